@@ -1,0 +1,80 @@
+"""ProcTHOR's databases, read as data from the installed ``procthor`` distribution.
+
+The package is never imported (its ``__init__`` pulls in ai2thor); the JSON files are located
+through ``importlib.metadata`` and parsed once per process.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import metadata
+from pathlib import Path
+
+from epog_cli.errors import UserError
+
+
+def database_path(name: str) -> Path:
+    """Return the path of ``procthor/databases/<name>`` in the installed distribution."""
+    try:
+        dist = metadata.distribution("procthor")
+    except metadata.PackageNotFoundError:
+        raise UserError("procthor", "package not installed", "run `make install`") from None
+    path = Path(str(dist.locate_file(f"procthor/databases/{name}")))
+    if not path.is_file():
+        raise UserError(str(path), "ProcTHOR database file missing", "reinstall with `make install`")
+    return path
+
+
+@lru_cache(maxsize=None)
+def load_database(name: str) -> dict:
+    """Return the parsed JSON of ``procthor/databases/<name>`` (cached)."""
+    return json.loads(database_path(name).read_text(encoding="utf-8"))
+
+
+@dataclass(frozen=True)
+class Asset:
+    """One ProcTHOR asset: id, object type, bounding-box size (x, y-up, z as ProcTHOR gives it)
+    and the properties that matter here."""
+
+    asset_id: str
+    object_type: str
+    size_xyz: tuple[float, float, float]
+    primary: str
+    secondary: tuple[str, ...]
+
+    @property
+    def pickupable(self) -> bool:
+        """Return whether the asset can be picked up (ProcTHOR ``CanPickup``)."""
+        return self.primary == "CanPickup"
+
+    @property
+    def receptacle(self) -> bool:
+        """Return whether other objects can be put on or in it (``Receptacle``)."""
+        return "Receptacle" in self.secondary
+
+    @property
+    def openable(self) -> bool:
+        """Return whether it opens (``CanOpen``)."""
+        return "CanOpen" in self.secondary
+
+
+@lru_cache(maxsize=None)
+def assets() -> dict[str, Asset]:
+    """Return every asset of ``asset-database.json`` keyed by asset id."""
+    out: dict[str, Asset] = {}
+    for otype, entries in load_database("asset-database.json").items():
+        for e in entries:
+            bb = e["boundingBox"]
+            out[e["assetId"]] = Asset(
+                asset_id=e["assetId"], object_type=e.get("objectType", otype),
+                size_xyz=(float(bb["x"]), float(bb["y"]), float(bb["z"])),
+                primary=e.get("primaryProperty", ""), secondary=tuple(e.get("secondaryProperties", ())),
+            )
+    return out
+
+
+def assets_of_type(object_type: str) -> list[Asset]:
+    """Return the assets of one object type, sorted by asset id."""
+    return sorted((a for a in assets().values() if a.object_type == object_type), key=lambda a: a.asset_id)

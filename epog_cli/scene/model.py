@@ -1,0 +1,266 @@
+"""The scene graph (paper §III-A, DESIGN.md §3).
+
+A tree rooted at the house: level 0 ``house``, 1 ``room``, 2 ``receptacle``, 3+ ``object``.
+Nodes are frozen :class:`Node` values held in a :class:`networkx.DiGraph` under the attribute
+``"node"``; an edge parent → child carries ``relation`` (``"on"`` or ``"in"``).
+
+Frame: metres, x east, y north (ProcTHOR's z), z up (ProcTHOR's y). Floor plans live in (x, y).
+``Box.center`` is the centre of the axis-aligned box; ``Box.size`` is its full extent after
+``yaw`` (degrees about z, kept for information: boxes are axis-aligned in the world frame).
+
+The relative pose t_ij of an edge is the offset of the child's centre from the parent's centre,
+derived by :meth:`Scene.relative_pose` rather than stored, so it can never go stale.
+"""
+
+from __future__ import annotations
+
+import copy as _copy
+from dataclasses import dataclass, field, replace
+from typing import Iterator, Literal
+
+import networkx as nx
+
+Kind = Literal["house", "room", "receptacle", "object"]
+Relation = Literal["on", "in"]
+LEVEL = {"house": 0, "room": 1, "receptacle": 2, "object": 3}
+
+Vec3 = tuple[float, float, float]
+Point = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned 3-D box: ``center`` (x, y, z) and full ``size`` (dx, dy, dz), metres."""
+
+    center: Vec3
+    size: Vec3
+    yaw: float = 0.0
+
+    @property
+    def bottom(self) -> float:
+        """Return the z of the box's underside."""
+        return self.center[2] - self.size[2] / 2
+
+    @property
+    def top(self) -> float:
+        """Return the z of the box's top face."""
+        return self.center[2] + self.size[2] / 2
+
+    def footprint(self) -> tuple[float, float, float, float]:
+        """Return (xmin, ymin, xmax, ymax) of the box in the floor plan."""
+        (x, y, _), (dx, dy, _) = self.center, self.size
+        return (x - dx / 2, y - dy / 2, x + dx / 2, y + dy / 2)
+
+    def moved_to(self, center: Vec3) -> "Box":
+        """Return the same box with a new centre."""
+        return replace(self, center=center)
+
+
+@dataclass(frozen=True)
+class Node:
+    """One entity of the scene graph.
+
+    ``open`` is ``None`` for nodes that cannot be opened, else whether the container is open.
+    ``polygon`` is the floor polygon of a room (x, y vertices), ``None`` for other kinds.
+    """
+
+    id: str
+    category: str
+    kind: Kind
+    level: int
+    room: str | None = None
+    box: Box | None = None
+    pickupable: bool = False
+    supports: bool = False
+    container: bool = False
+    open: bool | None = None
+    asset_id: str | None = None
+    polygon: tuple[Point, ...] | None = None
+
+    @property
+    def openable(self) -> bool:
+        """Return whether the node can be opened and closed."""
+        return self.open is not None
+
+
+@dataclass(frozen=True)
+class Door:
+    """A door hole between two rooms: a segment (``p0``, ``p1``) on their shared wall."""
+
+    id: str
+    room0: str
+    room1: str
+    p0: Point
+    p1: Point
+
+
+@dataclass(frozen=True)
+class Wall:
+    """A wall segment of one room (or the exterior), from ``p0`` to ``p1``."""
+
+    id: str
+    room: str
+    p0: Point
+    p1: Point
+
+
+@dataclass
+class Scene:
+    """A house: the scene graph plus its doors and walls.
+
+    ``graph`` holds one :class:`Node` per vertex (attribute ``"node"``) and ``relation`` per edge.
+    ``source`` records where the scene came from (importer file, generator seed...).
+    """
+
+    id: str
+    graph: nx.DiGraph
+    doors: tuple[Door, ...] = ()
+    walls: tuple[Wall, ...] = ()
+    source: dict = field(default_factory=dict)
+
+    # ---- construction -------------------------------------------------------------------
+    @classmethod
+    def empty(cls, scene_id: str, house_id: str = "house", source: dict | None = None) -> "Scene":
+        """Return a scene holding only its house node."""
+        g = nx.DiGraph()
+        g.add_node(house_id, node=Node(id=house_id, category="House", kind="house", level=0))
+        return cls(id=scene_id, graph=g, source=dict(source or {}))
+
+    def add(self, node: Node, parent: str | None = None, relation: Relation = "on") -> Node:
+        """Add ``node`` under ``parent`` (the house when omitted); return the node."""
+        if node.id in self.graph:
+            raise ValueError(f"duplicate node id {node.id!r}")
+        self.graph.add_node(node.id, node=node)
+        self.graph.add_edge(parent or self.house, node.id, relation=relation)
+        return node
+
+    def copy(self) -> "Scene":
+        """Return an independent copy (nodes are frozen, so a graph copy suffices)."""
+        return Scene(self.id, self.graph.copy(), self.doors, self.walls, _copy.deepcopy(self.source))
+
+    # ---- queries --------------------------------------------------------------------------
+    @property
+    def house(self) -> str:
+        """Return the id of the root (level-0) node."""
+        for n, d in self.graph.in_degree():
+            if d == 0:
+                return n
+        raise ValueError("scene has no root")
+
+    def node(self, node_id: str) -> Node:
+        """Return the node with ``node_id`` (KeyError if absent)."""
+        return self.graph.nodes[node_id]["node"]
+
+    def __contains__(self, node_id: object) -> bool:
+        return node_id in self.graph
+
+    def nodes(self, kind: Kind | None = None) -> list[Node]:
+        """Return all nodes (of one ``kind`` when given), in id order."""
+        out = [d["node"] for _, d in self.graph.nodes(data=True)]
+        if kind is not None:
+            out = [n for n in out if n.kind == kind]
+        return sorted(out, key=lambda n: n.id)
+
+    def rooms(self) -> list[Node]:
+        """Return the room nodes in id order."""
+        return self.nodes("room")
+
+    def receptacles(self, room: str | None = None) -> list[Node]:
+        """Return receptacle nodes (of one room when given) in id order."""
+        return [n for n in self.nodes("receptacle") if room is None or n.room == room]
+
+    def objects(self) -> list[Node]:
+        """Return object nodes (level 3+) in id order."""
+        return self.nodes("object")
+
+    def by_category(self, category: str) -> list[Node]:
+        """Return nodes whose category equals ``category``, in id order."""
+        return [n for n in self.nodes() if n.category == category]
+
+    def parent(self, node_id: str) -> str | None:
+        """Return the parent's id, or ``None`` for the house."""
+        preds = list(self.graph.predecessors(node_id))
+        return preds[0] if preds else None
+
+    def relation(self, node_id: str) -> Relation | None:
+        """Return the relation (``on``/``in``) from the parent to ``node_id``."""
+        p = self.parent(node_id)
+        return None if p is None else self.graph.edges[p, node_id]["relation"]
+
+    def children(self, node_id: str) -> list[str]:
+        """Return the ids of the direct children, sorted."""
+        return sorted(self.graph.successors(node_id))
+
+    def subtree(self, node_id: str) -> list[str]:
+        """Return ``node_id`` and all its descendants (pre-order, children sorted)."""
+        out = [node_id]
+        for c in self.children(node_id):
+            out.extend(self.subtree(c))
+        return out
+
+    def ancestors(self, node_id: str) -> list[str]:
+        """Return the chain of ancestors from the parent up to the house."""
+        out = []
+        p = self.parent(node_id)
+        while p is not None:
+            out.append(p)
+            p = self.parent(p)
+        return out
+
+    def receptacle_of(self, node_id: str) -> str | None:
+        """Return the receptacle that (transitively) holds ``node_id``, or itself if it is one."""
+        for n in [node_id, *self.ancestors(node_id)]:
+            if self.node(n).kind == "receptacle":
+                return n
+        return None
+
+    def room_of(self, node_id: str) -> str | None:
+        """Return the room that (transitively) holds ``node_id``, or itself if it is a room."""
+        for n in [node_id, *self.ancestors(node_id)]:
+            if self.node(n).kind == "room":
+                return n
+        return None
+
+    def enclosing_container(self, node_id: str) -> str | None:
+        """Return the nearest ancestor that ``node_id`` is *inside* (via an ``in`` edge chain).
+
+        An object on a plate inside a fridge is enclosed by the fridge. Returns ``None`` when no
+        ancestor contains it.
+        """
+        child = node_id
+        for p in self.ancestors(node_id):
+            if self.graph.edges[p, child]["relation"] == "in":
+                return p
+            child = p
+        return None
+
+    def relative_pose(self, node_id: str) -> Vec3 | None:
+        """Return t_ij: the offset of ``node_id``'s box centre from its parent's, if both have boxes."""
+        p = self.parent(node_id)
+        if p is None:
+            return None
+        a, b = self.node(p).box, self.node(node_id).box
+        if a is None or b is None:
+            return None
+        return tuple(round(b.center[i] - a.center[i], 6) for i in range(3))  # type: ignore[return-value]
+
+    def iter_edges(self) -> Iterator[tuple[str, str, Relation]]:
+        """Yield (parent, child, relation) for every edge, sorted by child id."""
+        for u, v, d in sorted(self.graph.edges(data=True), key=lambda e: e[1]):
+            yield u, v, d["relation"]
+
+    # ---- changes (used by the executor on the true world, and by belief updates) ----------
+    def replace_node(self, node: Node) -> None:
+        """Replace the stored node with the same id by ``node``."""
+        self.graph.nodes[node.id]["node"] = node
+
+    def move(self, node_id: str, new_parent: str, relation: Relation) -> None:
+        """Re-hang ``node_id`` (with its subtree) under ``new_parent`` with ``relation``."""
+        old = self.parent(node_id)
+        if old is not None:
+            self.graph.remove_edge(old, node_id)
+        self.graph.add_edge(new_parent, node_id, relation=relation)
+
+    def remove(self, node_id: str) -> None:
+        """Remove ``node_id`` and its subtree."""
+        self.graph.remove_nodes_from(self.subtree(node_id))
