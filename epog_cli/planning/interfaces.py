@@ -1,0 +1,122 @@
+"""The seams between the planner and what it asks or drives: the location predictor and repair
+planner (served by the LLM layer, or by the offline rule set), and the environment (the PyBullet
+executor). Planning code depends on these protocols only, never on litellm or pybullet.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, Sequence
+
+from epog_cli.planning.primitives import Action, MotionException, Observation, StepResult
+
+
+@dataclass(frozen=True)
+class PlaceOption:
+    """A candidate answer offered to a predictor: a node id and its category."""
+
+    id: str
+    category: str
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """A predictor's answer: ``node`` is the grounded node id (``None`` when the answer could not
+    be grounded), ``raw`` the model's text, ``failure`` a classified reason when ``node`` is None."""
+
+    node: str | None
+    raw: str = ""
+    failure: str | None = None
+
+
+@dataclass(frozen=True)
+class KnownNode:
+    """A node as the robot currently believes it: id, category, parent, relation, open state."""
+
+    id: str
+    category: str
+    parent: str | None
+    relation: str | None = None
+    open: bool | None = None
+
+
+@dataclass(frozen=True)
+class RepairContext:
+    """What a repair planner is told besides the exception: the hand, the parking place (a node
+    id one can Place on), the robot's place, and the nodes it knows (for grounding ids)."""
+
+    holding: str | None
+    parking: str
+    robot_place: str
+    known: tuple[KnownNode, ...] = ()
+    depth: int = 0
+    history: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class RepairProposal:
+    """A corrective action list (only grammar-valid actions over existing ids), with the raw text
+    and a classified ``failure`` when nothing usable came back."""
+
+    actions: tuple[Action, ...]
+    raw: str = ""
+    failure: str | None = None
+
+
+class LocationPredictor(Protocol):
+    """Answers the two belief-estimation prompts of paper §IV-A."""
+
+    def predict_room(self, category: str, rooms: Sequence[PlaceOption],
+                     excluded: frozenset[str]) -> Prediction:
+        """Return the predicted room (one of ``rooms`` not in ``excluded``) for ``category``."""
+        ...
+
+    def predict_receptacle(self, category: str, room: PlaceOption, receptacles: Sequence[PlaceOption],
+                           excluded: frozenset[str]) -> Prediction:
+        """Return the predicted receptacle in ``room`` (not in ``excluded``) for ``category``."""
+        ...
+
+
+class RepairPlanner(Protocol):
+    """The local planner's model: maps a motion exception to corrective actions (paper Fig. 5)."""
+
+    def repair(self, exception: MotionException, context: RepairContext) -> RepairProposal:
+        """Return the proposed corrective actions for ``exception``."""
+        ...
+
+
+class Environment(Protocol):
+    """What a planner drives: the executor's true world."""
+
+    @property
+    def robot_place(self) -> str:
+        """Return the robot's current place (room or receptacle id)."""
+        ...
+
+    @property
+    def holding(self) -> str | None:
+        """Return the id of the object in the hand, if any."""
+        ...
+
+    def observe(self) -> Observation:
+        """Return what the robot sees from where it stands, without acting."""
+        ...
+
+    def step(self, action: Action) -> StepResult:
+        """Check ``action`` against geometry; run it if feasible; return the outcome."""
+        ...
+
+    def parking_place(self, room: str) -> str:
+        """Return the parking node id of ``room`` (a place anything can be set down)."""
+        ...
+
+
+@dataclass
+class Usage:
+    """Counters a predictor/repairer accumulates over an episode (LLM calls, tokens, cost)."""
+
+    calls: int = 0
+    tokens_in: int = 0
+    tokens_out: int = 0
+    cost_usd: float = 0.0
+    failures: list[str] = field(default_factory=list)
