@@ -1,0 +1,35 @@
+# epog — set-up, tests, the default run and benchmarks. `make install` then `make test`.
+PY ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+export LITELLM_LOCAL_MODEL_COST_MAP := True
+
+.PHONY: install test test-all run bench lint clean
+
+install: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml requirements.lock
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q pip==26.3
+	$(BIN)/pip install -q -c requirements.lock -e ".[test]"
+	touch $@
+
+test: install
+	$(BIN)/pytest -q
+
+test-all: install  ## includes the slow tests (needs `make install-local`)
+	$(BIN)/pytest -q -m ""
+
+run: install
+	$(BIN)/epog run
+
+bench: install
+	$(BIN)/python benchmarks/run_all.py
+
+lint: install
+	$(BIN)/python -m compileall -q epog_cli tests benchmarks
+
+clean:
+	rm -rf $(VENV) build dist *.egg-info
+
+-include Makefile.local-model

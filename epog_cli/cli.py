@@ -1,0 +1,89 @@
+"""The ``epog`` command line (DESIGN.md §12). Thin: Hydra parses the overrides, the commands
+under ``epog_cli/commands/`` do the work, and heavy modules are imported only when a command runs,
+so ``epog --help`` answers at once.
+
+Every :class:`~epog_cli.errors.UserError` is printed as one line on stderr with exit status 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from epog_cli.errors import UserError
+
+_EXTRA = {"allow_extra_args": True, "ignore_unknown_options": True}
+
+app = typer.Typer(
+    name="epog",
+    help="EPoG benchmark: exploration and sequential manipulation planning on 3-D scene graphs.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+def _mount_scenes() -> None:
+    try:
+        from epog_cli.commands.scenes import app as scenes_app
+    except ImportError:  # pragma: no cover - only while the package is being assembled
+        return
+    app.add_typer(scenes_app, name="scenes", help="List, show, generate and import scenes.")
+
+
+_mount_scenes()
+
+
+@app.command(context_settings=_EXTRA)
+def run(
+    overrides: Optional[List[str]] = typer.Argument(None, help="Hydra overrides: scene.id=ID task=NAME method=NAME llm=NAME seed=N ..."),
+    json_out: bool = typer.Option(False, "--json", help="Print exactly one JSON object: the record."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Results directory (default: results/runs)."),
+) -> None:
+    """Run one episode through the PyBullet executor and print its summary (or record)."""
+    from epog_cli.commands.run import run_command
+
+    run_command(list(overrides or []), json_out=json_out, out=out)
+
+
+@app.command(context_settings=_EXTRA)
+def ablate(
+    overrides: Optional[List[str]] = typer.Argument(None, help="Hydra overrides: ablation=NAME launcher=local|dask|slurm workers=N ..."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Sweep directory (default: results/ablate/<ablation>)."),
+) -> None:
+    """Run a sweep of method x scene (x seed) cells; resumable; prints the table at the end."""
+    from epog_cli.commands.ablate import ablate_command
+
+    ablate_command(list(overrides or []), out=out)
+
+
+@app.command()
+def report(
+    directory: Path = typer.Argument(..., help="A sweep directory (or a folder of records)."),
+    fmt: str = typer.Option("rich", "--format", help="rich | markdown | latex | csv"),
+    compare_paper: bool = typer.Option(False, "--compare-paper", help="Show the paper's Table II numbers beside ours."),
+    figures: Optional[Path] = typer.Option(None, "--figures", help="Write PNG figures into this folder."),
+    episodes: Optional[str] = typer.Option(None, "--episodes", help="Comma-separated cell ids to plot paths for."),
+    allow_mixed: bool = typer.Option(False, "--allow-mixed", help="Report records of different code/config versions side by side."),
+) -> None:
+    """Turn a sweep's records into the paper's Table II (and figures)."""
+    from epog_cli.commands.report import report_command
+
+    report_command(directory, fmt=fmt, compare_paper=compare_paper, figures=figures,
+                   episodes=episodes, allow_mixed=allow_mixed)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of the ``epog`` script: run the app, turning UserError into exit status 2."""
+    try:
+        app(args=argv, prog_name="epog", standalone_mode=True)
+    except UserError as e:
+        print(f"epog: error: {e}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

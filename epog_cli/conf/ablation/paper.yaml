@@ -1,0 +1,7 @@
+# The paper's ablation (Table II): four methods + oracle x the 46 paper scenes, one seed.
+name: paper
+methods: [llm, explore_llm, explore_pog, epog, oracle]
+scene_set: paper
+tasks: null
+scenes: null
+seeds: [0]

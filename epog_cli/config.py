@@ -1,0 +1,205 @@
+"""Configuration: Hydra config groups (``conf/``) with dataclass schemas, composed in one place.
+
+``load_config(name, overrides)`` is used by the CLI and by the tests alike. It turns Hydra's own
+errors (an unknown group option, a bad override, a wrong type) into one-line
+:class:`~epog_cli.errors.UserError` messages. Configs never read the command line themselves.
+
+Groups: ``scene/`` ``task/`` ``method/`` ``llm/`` ``executor/`` ``ablation/``; top-level configs
+``run.yaml`` (one episode) and ``ablate.yaml`` (a sweep).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional
+
+from epog_cli.errors import UserError
+
+CONF_DIR = Path(__file__).resolve().parent / "conf"
+RUN_CONFIG = "run"
+ABLATE_CONFIG = "ablate"
+
+
+# ---------------------------------------------------------------------------------- schemas
+@dataclass
+class SceneConf:
+    """Which scene: an id as ``epog scenes list`` prints it, or a path to a scene file."""
+
+    id: str = "paper/breakfast_00"
+
+
+@dataclass
+class GoalConf:
+    child: str = "???"
+    relation: str = "on"
+    parent: str = "???"
+
+
+@dataclass
+class TaskConf:
+    name: str = "???"
+    title: str = "???"
+    goals: list[GoalConf] = field(default_factory=list)
+    rooms: list[str] = field(default_factory=lambda: ["Kitchen", "LivingRoom", "Bedroom", "Bathroom"])
+    placement: dict[str, str] = field(default_factory=dict)
+    scene_count: int = 10
+
+
+@dataclass
+class MethodConf:
+    """A planning method and its knobs (not every method reads every knob)."""
+
+    name: str = "epog"
+    search: str = "exact"              # exact | dfs (the paper's Algorithm 2)
+    max_expansions: Optional[int] = None  # dfs expansion cap
+    close_after: bool = False          # Close(c) after taking things out of c
+    repair_depth: int = 3              # local planner recursion limit
+    max_steps: int = 300               # executor steps per episode
+    max_repairs: int = 20              # local-planner calls per episode
+    max_replans: int = 60              # global replans per episode
+    max_failed_attempts: int = 20      # LLM-only planners: failed actions allowed
+
+
+@dataclass
+class LLMConf:
+    """Which model answers the three decision points (DESIGN.md §11). Keys come from the
+    environment only: ``api_key_env`` names the variable, never the key."""
+
+    backend: str = "offline"           # offline | local | litellm | replay
+    model: Optional[str] = None        # litellm provider string, e.g. openai/gpt-4o-mini
+    api_base: Optional[str] = None
+    api_key_env: Optional[str] = None
+    temperature: float = 0.0
+    max_tokens: int = 512
+    timeout_s: float = 60.0
+    max_retries: int = 3
+    cache: Optional[str] = "results/llm-cache.sqlite"
+
+
+@dataclass
+class ExecutorConf:
+    """The PyBullet world: reach, exception injection, optional GUI."""
+
+    reach_m: float = 1.5
+    inject_exceptions: bool = True
+    gui: bool = False
+
+
+@dataclass
+class RunConf:
+    scene: SceneConf = field(default_factory=SceneConf)
+    task: TaskConf = field(default_factory=TaskConf)
+    method: MethodConf = field(default_factory=MethodConf)
+    llm: LLMConf = field(default_factory=LLMConf)
+    executor: ExecutorConf = field(default_factory=ExecutorConf)
+    seed: int = 0
+    out: str = "results/runs"
+
+
+@dataclass
+class AblationConf:
+    name: str = "paper"
+    methods: list[str] = field(default_factory=lambda: ["llm", "explore_llm", "explore_pog", "epog", "oracle"])
+    scene_set: str = "paper"
+    tasks: Optional[list[str]] = None  # None: each scene's task from its set's manifest
+    scenes: Optional[list[str]] = None  # None: every scene of the set
+    seeds: list[int] = field(default_factory=lambda: [0])
+
+
+@dataclass
+class AblateConf(RunConf):
+    ablation: AblationConf = field(default_factory=AblationConf)
+    launcher: str = "local"            # local | dask | slurm
+    workers: int = 1
+    dask_address: Optional[str] = None
+    slurm: dict[str, Any] = field(default_factory=lambda: {"partition": None, "timeout_min": 60})
+    out: str = "results/ablate/${ablation.name}"
+
+
+_registered = False
+
+
+def _register_schemas() -> None:
+    global _registered
+    if _registered:
+        return
+    from hydra.core.config_store import ConfigStore
+
+    cs = ConfigStore.instance()
+    cs.store(name="run_schema", node=RunConf)
+    cs.store(name="ablate_schema", node=AblateConf)
+    for group, node in (("scene", SceneConf), ("task", TaskConf), ("method", MethodConf),
+                        ("llm", LLMConf), ("executor", ExecutorConf), ("ablation", AblationConf)):
+        cs.store(group=group, name=f"{group}_schema", node=node)
+    _registered = True
+
+
+def load_config(name: str = RUN_CONFIG, overrides: list[str] | tuple[str, ...] = ()) -> Any:
+    """Return the composed, schema-checked config ``name`` with ``overrides`` applied (a DictConfig).
+
+    Raises UserError for an unknown group option, a malformed override or a type mismatch.
+    """
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    _register_schemas()
+    overrides = list(overrides)
+    for o in overrides:
+        _check_group_choice(o)
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3", job_name="epog"):
+            cfg = compose(config_name=name, overrides=overrides)
+    except (HydraException, OmegaConfBaseException, ValueError) as e:
+        raise UserError("override", _one_line(e), _fix_for(e, overrides)) from None
+    finally:
+        GlobalHydra.instance().clear()
+    return cfg
+
+
+GROUPS = ("scene", "task", "method", "llm", "executor", "ablation")
+
+
+def _check_group_choice(override: str) -> None:
+    """Raise UserError with "did you mean" when ``group=option`` names no option of the group."""
+    import difflib
+
+    key, eq, value = override.partition("=")
+    key = key.lstrip("+~")
+    if not eq or key not in GROUPS or key == "scene":
+        return
+    options = group_options(key)
+    if value not in options:
+        close = difflib.get_close_matches(value, options, n=1)
+        hint = f"did you mean {key}={close[0]}? " if close else ""
+        raise UserError(override, f"unknown {key} {value!r}", f"{hint}choose one of: {', '.join(options)}")
+
+
+def _one_line(e: BaseException) -> str:
+    parts = [str(e)]
+    if e.__cause__ is not None and str(e.__cause__) not in parts[0]:
+        parts.append(str(e.__cause__))
+    text = " ".join(" ".join(parts).split())
+    return text[:400]
+
+
+def _fix_for(e: BaseException, overrides: list[str]) -> str:
+    text = str(e)
+    if "Could not find" in text or "MissingConfig" in type(e).__name__:
+        return "see `epog run --help` for the groups and `ls conf/<group>` for their options"
+    return f"check the overrides {overrides!r}; syntax is key=value, e.g. scene.id=paper/breakfast_00"
+
+
+def to_container(cfg: Any) -> dict:
+    """Return the composed config as plain, resolved Python containers."""
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+
+
+def group_options(group: str) -> list[str]:
+    """Return the option names of a config group (file stems under ``conf/<group>/``)."""
+    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
