@@ -1,0 +1,378 @@
+"""Navigation grid and travel distances (DESIGN.md §4).
+
+An occupancy grid of square cells (0.25 m by default) over the house's floor polygons:
+
+* a cell is *inside* a room when its centre lies in that room's floor polygon; cells outside every
+  polygon are blocked;
+* every receptacle footprint (``Box.footprint()`` of a level-2 node) blocks the cells it overlaps,
+  except receptacles of category ``"ParkingArea"`` (floor areas added by the executor);
+* a move between two cells of *different* rooms is allowed only when the segment between their
+  centres crosses a door hole joining those two rooms (``scene.doors`` p0/p1); any move whose segment
+  crosses a wall segment (``scene.walls``) away from a door hole is blocked;
+* moves are 8-connected; a diagonal move is allowed only when both orthogonal two-step routes around
+  it are allowed, so it never cuts a blocked corner or a wall end.
+
+Every *place* (each room and each receptacle) has exactly one standing cell, so travel distances
+form a metric:
+
+* a room stands at the free cell nearest its polygon centroid, preferring cells connected to the
+  house's largest free region;
+* a receptacle stands at one of its *approach cells* (free cells 8-adjacent to its footprint, in its
+  room, connected to the room's standing cell): the one with the shortest walk from the room's
+  standing cell (ties: lowest row, then column). A receptacle with no approach cell (boxed in) stands
+  at the reachable free cell of its room nearest its footprint; this is recorded in
+  :attr:`NavMap.notes`;
+* a ParkingArea stands at the reachable free cell of its room nearest its footprint centre.
+
+Distances are shortest 8-connected grid paths in metres (orthogonal step = ``cell``, diagonal step
+= ``cell * sqrt 2``), computed once for all pairs of places by a Dijkstra from each standing cell.
+Two places with no connecting path are ``math.inf`` apart, and :meth:`NavMap.path` between them is
+an empty list.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+
+from epog_cli.scene.model import Door, Scene, Wall
+
+PARKING = "ParkingArea"
+_EPS = 1e-9
+_DOOR_TOL = 0.02  # metres: a wall crossing this close to a door segment is inside the hole
+
+Cell = tuple[int, int]
+Point = tuple[float, float]
+
+
+# ---- the map --------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class NavMap:
+    """The occupancy grid of one scene, its places' standing cells and the all-pairs distances.
+
+    Cell (r, c) covers x in [ox + c*cell, ox + (c+1)*cell) and y in [oy + r*cell, oy + (r+1)*cell)
+    where ``origin = (ox, oy)``; rows run along y (north), columns along x (east).
+    """
+
+    cell: float
+    origin: tuple[float, float]
+    shape: tuple[int, int]
+    free: np.ndarray
+    room_grid: np.ndarray
+    places: tuple[str, ...]
+    rooms: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+    _cells: Mapping[str, Cell] = field(default_factory=dict, repr=False)
+    _approach: Mapping[str, tuple[Cell, ...]] = field(default_factory=dict, repr=False)
+    _table: Mapping[tuple[str, str], float] = field(default_factory=dict, repr=False)
+    _pred: Mapping[Cell, np.ndarray] = field(default_factory=dict, repr=False)
+
+    def _check(self, place: str) -> Cell:
+        try:
+            return self._cells[place]
+        except KeyError:
+            raise KeyError(
+                f"unknown place {place!r}: places are room and receptacle ids; "
+                "use place_of(scene, node_id) to map a node to its place"
+            ) from None
+
+    def cell_of(self, place: str) -> Cell:
+        """Return the (row, col) of the place's standing cell."""
+        return self._check(place)
+
+    def center(self, rc: Cell) -> Point:
+        """Return the world (x, y) of the centre of cell ``rc``."""
+        r, c = rc
+        return (self.origin[0] + (c + 0.5) * self.cell, self.origin[1] + (r + 0.5) * self.cell)
+
+    def point(self, place: str) -> Point:
+        """Return the world (x, y) of the place's standing cell centre."""
+        return self.center(self._check(place))
+
+    def approach_cells(self, receptacle: str) -> tuple[Cell, ...]:
+        """Return the receptacle's approach cells (sorted); the standing cell is one of them.
+
+        For a room this is its standing cell alone; for a boxed-in receptacle, its fallback cell.
+        """
+        self._check(receptacle)
+        return self._approach[receptacle]
+
+    def distance(self, a: str, b: str) -> float:
+        """Return the walking distance in metres between places ``a`` and ``b`` (a table lookup).
+
+        ``math.inf`` when no path joins them.
+        """
+        self._check(a)
+        self._check(b)
+        return self._table[(a, b)]
+
+    def path(self, a: str, b: str) -> list[Point]:
+        """Return the grid path from ``a`` to ``b`` as world points (cell centres).
+
+        It starts at ``point(a)`` and ends at ``point(b)`` and its length equals ``distance(a, b)``;
+        ``[point(a)]`` when both share a standing cell, ``[]`` when ``b`` is unreachable.
+        """
+        ca, cb = self._check(a), self._check(b)
+        if math.isinf(self._table[(a, b)]):
+            return []
+        if b < a:
+            return self.path(b, a)[::-1]
+        cells = _trace(self._pred[ca], cb, self.shape[1])
+        return [self.center(rc) for rc in cells]
+
+    def table(self) -> dict[tuple[str, str], float]:
+        """Return a fresh dict of the distance for every ordered pair of places (a, a) included."""
+        return dict(self._table)
+
+
+# ---- public entry points --------------------------------------------------------------------
+def place_of(scene: Scene, node_id: str) -> str:
+    """Return the place where ``node_id`` is acted on.
+
+    Its receptacle (``Scene.receptacle_of``) when it has one, except a ParkingArea, which maps to
+    its room; otherwise its room (rooms map to themselves). ValueError for the house node.
+    """
+    rec = scene.receptacle_of(node_id)
+    if rec is not None and scene.node(rec).category != PARKING:
+        return rec
+    room = scene.room_of(node_id)
+    if room is None:
+        raise ValueError(f"node {node_id!r} is not in any room, so it has no place")
+    return room
+
+
+def build_navmap(scene: Scene, cell: float = 0.25) -> NavMap:
+    """Return the :class:`NavMap` of ``scene``: grid, standing cells and all-pairs distances."""
+    rooms = [n for n in scene.rooms() if n.polygon]
+    if not rooms:
+        raise ValueError(f"scene {scene.id!r} has no room with a floor polygon")
+    origin, shape = _grid_frame([n.polygon for n in rooms], cell)
+    room_grid = _room_grid([n.polygon for n in rooms], origin, shape, cell)
+    recs = scene.receptacles()
+    free = room_grid >= 0
+    foot_cells: dict[str, list[Cell]] = {}
+    for rec in recs:
+        foot_cells[rec.id] = _footprint_cells(rec.box, origin, shape, cell)
+        if rec.category != PARKING:
+            for r, c in foot_cells[rec.id]:
+                free[r, c] = False
+    room_ids = [n.id for n in rooms]
+    adj = _adjacency(free, room_grid, origin, cell, scene.walls, scene.doors, room_ids)
+    comp = _components(adj)
+    grid = _Grid(cell, origin, shape, free, room_grid, adj, comp)
+
+    cells, approach, notes, trees = _standing_cells(scene, grid, rooms, recs, foot_cells)
+    places = tuple([n.id for n in rooms] + [n.id for n in recs])
+    for p in places:
+        if cells[p] not in trees:
+            trees[cells[p]] = _dijkstra(adj, _flat(cells[p], shape))
+    table = _table(places, cells, trees, shape)
+    return NavMap(
+        cell=cell,
+        origin=origin,
+        shape=shape,
+        free=free,
+        room_grid=room_grid,
+        places=places,
+        rooms=tuple(room_ids),
+        notes=tuple(notes),
+        _cells=MappingProxyType(cells),
+        _approach=MappingProxyType(approach),
+        _table=MappingProxyType(table),
+        _pred=MappingProxyType({rc: pred for rc, (_, pred) in trees.items()}),
+    )
+
+
+# ---- grid geometry ----------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class _Grid:
+    cell: float
+    origin: Point
+    shape: tuple[int, int]
+    free: np.ndarray
+    room_grid: np.ndarray
+    adj: list[list[tuple[int, float]]]
+    comp: np.ndarray  # component label per flat cell, -1 for blocked cells
+
+
+def _grid_frame(polygons: list, cell: float) -> tuple[Point, tuple[int, int]]:
+    """Return (origin, (rows, cols)) of a grid covering every polygon."""
+    pts = np.array([p for poly in polygons for p in poly], dtype=float)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    cols = max(1, int(math.ceil((hi[0] - lo[0]) / cell - 1e-9)))
+    rows = max(1, int(math.ceil((hi[1] - lo[1]) / cell - 1e-9)))
+    return (float(lo[0]), float(lo[1])), (rows, cols)
+
+
+def _centers(origin: Point, shape: tuple[int, int], cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return the x and y of every cell centre, each of shape ``shape``."""
+    rows, cols = shape
+    xs = origin[0] + (np.arange(cols) + 0.5) * cell
+    ys = origin[1] + (np.arange(rows) + 0.5) * cell
+    return np.meshgrid(xs, ys)
+
+
+def _points_in_polygon(x: np.ndarray, y: np.ndarray, poly) -> np.ndarray:
+    """Return a bool array: which points (x, y) lie inside ``poly`` (even-odd ray casting)."""
+    inside = np.zeros(x.shape, dtype=bool)
+    n = len(poly)
+    for i in range(n):
+        (x0, y0), (x1, y1) = poly[i], poly[(i + 1) % n]
+        if y0 == y1:
+            continue
+        straddle = (y0 > y) != (y1 > y)
+        xcross = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+        inside ^= straddle & (x < xcross)
+    return inside
+
+
+def _room_grid(polygons: list, origin: Point, shape: tuple[int, int], cell: float) -> np.ndarray:
+    """Return the room index of every cell (first room whose polygon holds its centre), else -1."""
+    x, y = _centers(origin, shape, cell)
+    grid = np.full(shape, -1, dtype=np.int32)
+    for i, poly in enumerate(polygons):
+        grid[(grid < 0) & _points_in_polygon(x, y, poly)] = i
+    return grid
+
+
+def _polygon_centroid(poly) -> Point:
+    """Return the area centroid of a simple polygon (vertex mean if it is degenerate)."""
+    p = np.asarray(poly, dtype=float)
+    q = np.roll(p, -1, axis=0)
+    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+    area = cross.sum() / 2
+    if abs(area) < 1e-12:
+        m = p.mean(axis=0)
+        return (float(m[0]), float(m[1]))
+    cx = ((p[:, 0] + q[:, 0]) * cross).sum() / (6 * area)
+    cy = ((p[:, 1] + q[:, 1]) * cross).sum() / (6 * area)
+    return (float(cx), float(cy))
+
+
+def _footprint_cells(box, origin: Point, shape: tuple[int, int], cell: float) -> list[Cell]:
+    """Return the grid cells a box footprint overlaps (at least the cell of its centre, if any)."""
+    if box is None:
+        return []
+    rows, cols = shape
+    xmin, ymin, xmax, ymax = box.footprint()
+    c0 = max(0, int(math.floor((xmin - origin[0]) / cell + 1e-9)))
+    c1 = min(cols - 1, int(math.ceil((xmax - origin[0]) / cell - 1e-9)) - 1)
+    r0 = max(0, int(math.floor((ymin - origin[1]) / cell + 1e-9)))
+    r1 = min(rows - 1, int(math.ceil((ymax - origin[1]) / cell - 1e-9)) - 1)
+    out = [(r, c) for r in range(r0, r1 + 1) for c in range(c0, c1 + 1)]
+    if not out:
+        r = int(math.floor((box.center[1] - origin[1]) / cell))
+        c = int(math.floor((box.center[0] - origin[0]) / cell))
+        if 0 <= r < rows and 0 <= c < cols:
+            out = [(r, c)]
+    return out
+
+
+# ---- moves ----------------------------------------------------------------------------------
+def _cross_params(p, q, a, b) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return (t, u, ok): p + t(q-p) = a + u(b-a) for segment pairs (N×M); ok where not parallel."""
+    d = (q - p)[:, None, :]
+    e = (b - a)[None, :, :]
+    w = a[None, :, :] - p[:, None, :]
+    den = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]
+    ok = np.abs(den) > _EPS
+    den = np.where(ok, den, 1.0)
+    t = (w[..., 0] * e[..., 1] - w[..., 1] * e[..., 0]) / den
+    u = (w[..., 0] * d[..., 1] - w[..., 1] * d[..., 0]) / den
+    return t, u, ok
+
+
+def _seg_dist(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Return the distance from each point (N×2) to each segment a→b (M×2 each), N×M."""
+    ab = (b - a)[None, :, :]
+    ap = pts[:, None, :] - a[None, :, :]
+    ll = np.maximum((ab**2).sum(-1), _EPS)
+    s = np.clip((ap * ab).sum(-1) / ll, 0.0, 1.0)
+    return np.linalg.norm(ap - s[..., None] * ab, axis=-1)
+
+
+def _allowed_moves(p, q, ra, rb, walls, doors, room_ids) -> np.ndarray:
+    """Return which orthogonal moves p→q (N×2 each, rooms ra/rb) respect walls and doors."""
+    n = len(p)
+    ok = np.ones(n, dtype=bool)
+    dp = np.array([d.p0 for d in doors], dtype=float).reshape(-1, 2)
+    dq = np.array([d.p1 for d in doors], dtype=float).reshape(-1, 2)
+    if walls:
+        wa = np.array([w.p0 for w in walls], dtype=float)
+        wb = np.array([w.p1 for w in walls], dtype=float)
+        t, u, par = _cross_params(p, q, wa, wb)
+        hit = par & (t > _EPS) & (t < 1 - _EPS) & (u >= -_EPS) & (u <= 1 + _EPS)
+        if hit.any() and len(doors):
+            ii, jj = np.nonzero(hit)
+            x = p[ii] + t[ii, jj, None] * (q[ii] - p[ii])
+            in_hole = (_seg_dist(x, dp, dq) <= _DOOR_TOL).any(axis=1)
+            hit[ii[in_hole], jj[in_hole]] = False
+        ok &= ~hit.any(axis=1)
+    diff = ra != rb
+    if diff.any():
+        through = np.zeros(n, dtype=bool)
+        if len(doors):
+            idx = {r: i for i, r in enumerate(room_ids)}
+            d0 = np.array([idx.get(d.room0, -2) for d in doors])
+            d1 = np.array([idx.get(d.room1, -2) for d in doors])
+            sel = np.nonzero(diff)[0]
+            t, u, par = _cross_params(p[sel], q[sel], dp, dq)
+            lim = _DOOR_TOL / max(float(np.linalg.norm(q[0] - p[0])), _EPS)
+            cross = par & (t >= -lim) & (t <= 1 + lim)
+            span = np.linalg.norm(dq - dp, axis=1)[None, :]
+            cross &= (u * span >= -_DOOR_TOL) & (u * span <= span + _DOOR_TOL)
+            a, b = ra[sel][:, None], rb[sel][:, None]
+            joins = ((a == d0) & (b == d1)) | ((a == d1) & (b == d0))
+            through[sel] = (cross & joins).any(axis=1)
+        ok &= ~diff | through
+    return ok
+
+
+def _orth_masks(free, room_grid, origin, cell, walls, doors, room_ids) -> dict[Cell, np.ndarray]:
+    """Return the allowed-move masks for the east (0, 1) and north (1, 0) steps."""
+    x, y = _centers(origin, free.shape, cell)
+    out = {}
+    for dr, dc in ((0, 1), (1, 0)):
+        rows, cols = free.shape[0] - dr, free.shape[1] - dc
+        a = (slice(0, rows), slice(0, cols))
+        b = (slice(dr, dr + rows), slice(dc, dc + cols))
+        mask = free[a] & free[b]
+        ii = np.nonzero(mask)
+        p = np.stack([x[a][ii], y[a][ii]], axis=1)
+        q = np.stack([x[b][ii], y[b][ii]], axis=1)
+        mask[ii] = _allowed_moves(p, q, room_grid[a][ii], room_grid[b][ii], walls, doors, room_ids)
+        out[(dr, dc)] = mask
+    return out
+
+
+def _adjacency(free, room_grid, origin, cell, walls, doors, room_ids) -> list[list[tuple[int, float]]]:
+    """Return, per flat cell index, the list of (neighbour index, step length in metres)."""
+    rows, cols = free.shape
+    east, north = (m for m in _orth_masks(free, room_grid, origin, cell, walls, doors, room_ids).values())
+    adj: list[list[tuple[int, float]]] = [[] for _ in range(rows * cols)]
+    diag = cell * math.sqrt(2)
+
+    def link(i: int, j: int, w: float) -> None:
+        adj[i].append((j, w))
+        adj[j].append((i, w))
+
+    for r, c in zip(*np.nonzero(east)):
+        link(r * cols + c, r * cols + c + 1, cell)
+    for r, c in zip(*np.nonzero(north)):
+        link(r * cols + c, (r + 1) * cols + c, cell)
+    # NE: (r,c)->(r+1,c+1) via (r,c+1) and via (r+1,c).
+    ne = east[:-1, :] & north[:, 1:] & north[:, :-1] & east[1:, :]
+    for r, c in zip(*np.nonzero(ne)):
+        link(r * cols + c, (r + 1) * cols + c + 1, diag)
+    # NW: (r,c+1)->(r+1,c) via (r,c) and via (r+1,c+1).
+    nw = east[:-1, :] & north[:, :-1] & north[:, 1:] & east[1:, :]
+    for r, c in zip(*np.nonzero(nw)):
+        link(r * cols + c + 1, (r + 1) * cols + c, diag)
+    for lst in adj:
+        lst.sort()
+    return adj
