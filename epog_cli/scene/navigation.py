@@ -8,7 +8,8 @@ An occupancy grid of square cells (0.25 m by default) over the house's floor pol
   except receptacles of category ``"ParkingArea"`` (floor areas added by the executor);
 * a move between two cells of *different* rooms is allowed only when the segment between their
   centres crosses a door hole joining those two rooms (``scene.doors`` p0/p1); any move whose segment
-  crosses a wall segment (``scene.walls``) away from a door hole is blocked;
+  crosses a wall segment (``scene.walls``) away from a door hole is blocked (the ProcTHOR importer
+  turns open passages, ProcTHOR's ``empty`` walls, into door-like ``opening|...`` doors);
 * moves are 8-connected; a diagonal move is allowed only when both orthogonal two-step routes around
   it are allowed, so it never cuts a blocked corner or a wall end.
 
@@ -17,11 +18,12 @@ form a metric:
 
 * a room stands at the free cell nearest its polygon centroid, preferring cells connected to the
   house's largest free region;
-* a receptacle stands at one of its *approach cells* (free cells 8-adjacent to its footprint, in its
-  room, connected to the room's standing cell): the one with the shortest walk from the room's
-  standing cell (ties: lowest row, then column). A receptacle with no approach cell (boxed in) stands
-  at the reachable free cell of its room nearest its footprint; this is recorded in
-  :attr:`NavMap.notes`;
+* a receptacle stands at one of its *approach cells* (free cells 8-adjacent to the cells its
+  footprint covers, in its room, connected to the room's standing cell): the one with the shortest
+  walk from the room's standing cell (ties: lowest row, then column). A receptacle with no such cell
+  (boxed in by walls and other furniture) stands at the reachable free cell of its room nearest its
+  footprint from which the footprint is not behind a wall; failing that, it is unreachable
+  (distance inf). Every such fallback is recorded in :attr:`NavMap.notes`;
 * a ParkingArea stands at the reachable free cell of its room nearest its footprint centre.
 
 Distances are shortest 8-connected grid paths in metres (orthogonal step = ``cell``, diagonal step
@@ -40,7 +42,7 @@ from typing import Mapping
 
 import numpy as np
 
-from epog_cli.scene.model import Door, Scene, Wall
+from epog_cli.scene.model import Scene
 
 PARKING = "ParkingArea"
 _EPS = 1e-9
@@ -71,6 +73,7 @@ class NavMap:
     _approach: Mapping[str, tuple[Cell, ...]] = field(default_factory=dict, repr=False)
     _table: Mapping[tuple[str, str], float] = field(default_factory=dict, repr=False)
     _pred: Mapping[Cell, np.ndarray] = field(default_factory=dict, repr=False)
+    _adj: tuple = field(default=(), repr=False)
 
     def _check(self, place: str) -> Cell:
         try:
@@ -125,6 +128,11 @@ class NavMap:
         cells = _trace(self._pred[ca], cb, self.shape[1])
         return [self.center(rc) for rc in cells]
 
+    def moves(self, rc: Cell) -> tuple[tuple[Cell, float], ...]:
+        """Return the allowed one-step moves from cell ``rc``: (neighbour cell, step length in m)."""
+        cols = self.shape[1]
+        return tuple((divmod(j, cols), w) for j, w in self._adj[rc[0] * cols + rc[1]])
+
     def table(self) -> dict[tuple[str, str], float]:
         """Return a fresh dict of the distance for every ordered pair of places (a, a) included."""
         return dict(self._table)
@@ -148,30 +156,22 @@ def place_of(scene: Scene, node_id: str) -> str:
 
 def build_navmap(scene: Scene, cell: float = 0.25) -> NavMap:
     """Return the :class:`NavMap` of ``scene``: grid, standing cells and all-pairs distances."""
-    rooms = [n for n in scene.rooms() if n.polygon]
-    if not rooms:
-        raise ValueError(f"scene {scene.id!r} has no room with a floor polygon")
-    origin, shape = _grid_frame([n.polygon for n in rooms], cell)
-    room_grid = _room_grid([n.polygon for n in rooms], origin, shape, cell)
-    recs = scene.receptacles()
-    free = room_grid >= 0
-    foot_cells: dict[str, list[Cell]] = {}
-    for rec in recs:
-        foot_cells[rec.id] = _footprint_cells(rec.box, origin, shape, cell)
-        if rec.category != PARKING:
-            for r, c in foot_cells[rec.id]:
-                free[r, c] = False
-    room_ids = [n.id for n in rooms]
-    adj = _adjacency(free, room_grid, origin, cell, scene.walls, scene.doors, room_ids)
-    comp = _components(adj)
-    grid = _Grid(cell, origin, shape, free, room_grid, adj, comp)
+    return _navmap_on(scene, *_build_grid(scene, cell))
 
+
+def _navmap_on(scene: Scene, rooms, recs, foot_cells, grid: "_Grid") -> NavMap:
+    """Return the NavMap on a built grid: standing cells, then a Dijkstra per standing cell."""
+    cell = grid.cell
+    origin, shape, free, room_grid, adj = grid.origin, grid.shape, grid.free, grid.room_grid, grid.adj
+    room_ids = [n.id for n in rooms]
     cells, approach, notes, trees = _standing_cells(scene, grid, rooms, recs, foot_cells)
     places = tuple([n.id for n in rooms] + [n.id for n in recs])
     for p in places:
         if cells[p] not in trees:
             trees[cells[p]] = _dijkstra(adj, _flat(cells[p], shape))
     table = _table(places, cells, trees, shape)
+    free.setflags(write=False)
+    room_grid.setflags(write=False)
     return NavMap(
         cell=cell,
         origin=origin,
@@ -185,6 +185,7 @@ def build_navmap(scene: Scene, cell: float = 0.25) -> NavMap:
         _approach=MappingProxyType(approach),
         _table=MappingProxyType(table),
         _pred=MappingProxyType({rc: pred for rc, (_, pred) in trees.items()}),
+        _adj=tuple(tuple(a) for a in adj),
     )
 
 
@@ -198,6 +199,27 @@ class _Grid:
     room_grid: np.ndarray
     adj: list[list[tuple[int, float]]]
     comp: np.ndarray  # component label per flat cell, -1 for blocked cells
+
+
+def _build_grid(scene: Scene, cell: float):
+    """Return (rooms, receptacles, footprint cells by id, :class:`_Grid`) of ``scene``."""
+    if not cell > 0:
+        raise ValueError(f"cell size must be positive, got {cell!r}")
+    rooms = [n for n in scene.rooms() if n.polygon]
+    if not rooms:
+        raise ValueError(f"scene {scene.id!r} has no room with a floor polygon")
+    origin, shape = _grid_frame([n.polygon for n in rooms], cell)
+    room_grid = _room_grid([n.polygon for n in rooms], origin, shape, cell)
+    recs = scene.receptacles()
+    free = room_grid >= 0
+    foot_cells: dict[str, list[Cell]] = {}
+    for rec in recs:
+        foot_cells[rec.id] = _footprint_cells(rec.box, origin, shape, cell)
+        if rec.category != PARKING:
+            for r, c in foot_cells[rec.id]:
+                free[r, c] = False
+    adj = _adjacency(free, room_grid, origin, cell, scene.walls, scene.doors, [n.id for n in rooms])
+    return rooms, recs, foot_cells, _Grid(cell, origin, shape, free, room_grid, adj, _components(adj))
 
 
 def _grid_frame(polygons: list, cell: float) -> tuple[Point, tuple[int, int]]:
@@ -287,32 +309,52 @@ def _cross_params(p, q, a, b) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return t, u, ok
 
 
-def _seg_dist(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Return the distance from each point (N×2) to each segment a→b (M×2 each), N×M."""
+def _in_hole(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Return which points (N×2) lie on some door segment a→b (M×2 each), N.
+
+    On = projecting within the segment's ends, and at most ``_DOOR_TOL`` from its line (doors are
+    placed on walls with rounding; their length is never stretched).
+    """
     ab = (b - a)[None, :, :]
     ap = pts[:, None, :] - a[None, :, :]
     ll = np.maximum((ab**2).sum(-1), _EPS)
-    s = np.clip((ap * ab).sum(-1) / ll, 0.0, 1.0)
-    return np.linalg.norm(ap - s[..., None] * ab, axis=-1)
+    s = (ap * ab).sum(-1) / ll
+    off = np.abs(ap[..., 0] * ab[..., 1] - ap[..., 1] * ab[..., 0]) / np.sqrt(ll)
+    return ((s >= -1e-9) & (s <= 1 + 1e-9) & (off <= _DOOR_TOL)).any(axis=1)
+
+
+def _door_arrays(doors) -> tuple[np.ndarray, np.ndarray]:
+    dp = np.array([d.p0 for d in doors], dtype=float).reshape(-1, 2)
+    dq = np.array([d.p1 for d in doors], dtype=float).reshape(-1, 2)
+    return dp, dq
+
+
+def _wall_blocked(p: np.ndarray, q: np.ndarray, walls, doors) -> np.ndarray:
+    """Return which segments p→q (N×2 each) cross a wall segment away from every door hole.
+
+    Touching a wall at either end of p→q does not count as crossing it.
+    """
+    hit_any = np.zeros(len(p), dtype=bool)
+    if not walls or not len(p):
+        return hit_any
+    wa = np.array([w.p0 for w in walls], dtype=float)
+    wb = np.array([w.p1 for w in walls], dtype=float)
+    t, u, par = _cross_params(p, q, wa, wb)
+    hit = par & (t > _EPS) & (t < 1 - _EPS) & (u >= -_EPS) & (u <= 1 + _EPS)
+    if hit.any() and len(doors):
+        dp, dq = _door_arrays(doors)
+        ii, jj = np.nonzero(hit)
+        x = p[ii] + t[ii, jj, None] * (q[ii] - p[ii])
+        in_hole = _in_hole(x, dp, dq)
+        hit[ii[in_hole], jj[in_hole]] = False
+    return hit.any(axis=1)
 
 
 def _allowed_moves(p, q, ra, rb, walls, doors, room_ids) -> np.ndarray:
     """Return which orthogonal moves p→q (N×2 each, rooms ra/rb) respect walls and doors."""
     n = len(p)
-    ok = np.ones(n, dtype=bool)
-    dp = np.array([d.p0 for d in doors], dtype=float).reshape(-1, 2)
-    dq = np.array([d.p1 for d in doors], dtype=float).reshape(-1, 2)
-    if walls:
-        wa = np.array([w.p0 for w in walls], dtype=float)
-        wb = np.array([w.p1 for w in walls], dtype=float)
-        t, u, par = _cross_params(p, q, wa, wb)
-        hit = par & (t > _EPS) & (t < 1 - _EPS) & (u >= -_EPS) & (u <= 1 + _EPS)
-        if hit.any() and len(doors):
-            ii, jj = np.nonzero(hit)
-            x = p[ii] + t[ii, jj, None] * (q[ii] - p[ii])
-            in_hole = (_seg_dist(x, dp, dq) <= _DOOR_TOL).any(axis=1)
-            hit[ii[in_hole], jj[in_hole]] = False
-        ok &= ~hit.any(axis=1)
+    ok = ~_wall_blocked(p, q, walls, doors)
+    dp, dq = _door_arrays(doors)
     diff = ra != rb
     if diff.any():
         through = np.zeros(n, dtype=bool)
@@ -324,8 +366,7 @@ def _allowed_moves(p, q, ra, rb, walls, doors, room_ids) -> np.ndarray:
             t, u, par = _cross_params(p[sel], q[sel], dp, dq)
             lim = _DOOR_TOL / max(float(np.linalg.norm(q[0] - p[0])), _EPS)
             cross = par & (t >= -lim) & (t <= 1 + lim)
-            span = np.linalg.norm(dq - dp, axis=1)[None, :]
-            cross &= (u * span >= -_DOOR_TOL) & (u * span <= span + _DOOR_TOL)
+            cross &= (u >= -1e-9) & (u <= 1 + 1e-9)
             a, b = ra[sel][:, None], rb[sel][:, None]
             joins = ((a == d0) & (b == d1)) | ((a == d1) & (b == d0))
             through[sel] = (cross & joins).any(axis=1)
@@ -365,14 +406,233 @@ def _adjacency(free, room_grid, origin, cell, walls, doors, room_ids) -> list[li
         link(r * cols + c, r * cols + c + 1, cell)
     for r, c in zip(*np.nonzero(north)):
         link(r * cols + c, (r + 1) * cols + c, cell)
-    # NE: (r,c)->(r+1,c+1) via (r,c+1) and via (r+1,c).
-    ne = east[:-1, :] & north[:, 1:] & north[:, :-1] & east[1:, :]
-    for r, c in zip(*np.nonzero(ne)):
-        link(r * cols + c, (r + 1) * cols + c + 1, diag)
-    # NW: (r,c+1)->(r+1,c) via (r,c) and via (r+1,c+1).
-    nw = east[:-1, :] & north[:, :-1] & north[:, 1:] & east[1:, :]
-    for r, c in zip(*np.nonzero(nw)):
-        link(r * cols + c + 1, (r + 1) * cols + c, diag)
+    # A diagonal step needs both L-shaped routes around it, i.e. all four sides of its 2x2 square.
+    square = east[:-1, :] & east[1:, :] & north[:, :-1] & north[:, 1:]
+    for r, c in zip(*np.nonzero(square)):
+        link(r * cols + c, (r + 1) * cols + c + 1, diag)  # north-east
+        link(r * cols + c + 1, (r + 1) * cols + c, diag)  # north-west
     for lst in adj:
         lst.sort()
     return adj
+
+
+# ---- graph search ---------------------------------------------------------------------------
+def _flat(rc: Cell, shape: tuple[int, int]) -> int:
+    return rc[0] * shape[1] + rc[1]
+
+
+def _components(adj: list[list[tuple[int, float]]]) -> np.ndarray:
+    """Return a connected-component label per flat cell (-1 for cells with no moves)."""
+    comp = np.full(len(adj), -1, dtype=np.int64)
+    label = 0
+    for s in range(len(adj)):
+        if comp[s] >= 0 or not adj[s]:
+            continue
+        comp[s] = label
+        stack = [s]
+        while stack:
+            i = stack.pop()
+            for j, _ in adj[i]:
+                if comp[j] < 0:
+                    comp[j] = label
+                    stack.append(j)
+        label += 1
+    return comp
+
+
+def _dijkstra(adj: list[list[tuple[int, float]]], src: int) -> tuple[np.ndarray, np.ndarray]:
+    """Return (distance, predecessor) arrays of the shortest paths from flat cell ``src``.
+
+    Unreached cells have distance inf and predecessor -1; the source is its own predecessor.
+    """
+    n = len(adj)
+    dist = [math.inf] * n
+    pred = [-1] * n
+    dist[src], pred[src] = 0.0, src
+    heap = [(0.0, src)]
+    pop, push = heapq.heappop, heapq.heappush
+    while heap:
+        d, i = pop(heap)
+        if d > dist[i]:
+            continue
+        for j, w in adj[i]:
+            nd = d + w
+            if nd < dist[j] - 1e-12:
+                dist[j], pred[j] = nd, i
+                push(heap, (nd, j))
+    return np.array(dist), np.array(pred, dtype=np.int64)
+
+
+def _trace(pred: np.ndarray, target: Cell, cols: int) -> list[Cell]:
+    """Return the cells from the tree's source to ``target`` along the predecessor array."""
+    i = target[0] * cols + target[1]
+    out = [i]
+    while pred[i] != i:
+        i = int(pred[i])
+        out.append(i)
+    return [divmod(k, cols) for k in reversed(out)]
+
+
+def _table(places, cells, trees, shape) -> dict[tuple[str, str], float]:
+    """Return the distance of every ordered pair, both orders read from the smaller id's tree."""
+    table: dict[tuple[str, str], float] = {}
+    for a in places:
+        dist = trees[cells[a]][0]
+        for b in places:
+            if a <= b:
+                table[(a, b)] = table[(b, a)] = float(dist[_flat(cells[b], shape)])
+    return table
+
+
+# ---- standing cells ---------------------------------------------------------------------------
+def _nearest(cands: list[Cell], key) -> Cell:
+    """Return the candidate with the smallest (key, row, col)."""
+    return min(cands, key=lambda rc: (key(rc), rc))
+
+
+def _room_standing(grid: _Grid, index: int, polygon) -> Cell:
+    """Return a room's standing cell: the free cell nearest its centroid, preferring connected ones."""
+    rows, cols = grid.shape
+    cand = [(int(r), int(c)) for r, c in zip(*np.nonzero(grid.free & (grid.room_grid == index)))]
+    if not cand:
+        return _cell_at(grid, _polygon_centroid(polygon))
+    labels = np.array([grid.comp[r * cols + c] for r, c in cand])
+    sizes = np.bincount(grid.comp[grid.comp >= 0]) if (grid.comp >= 0).any() else np.zeros(1)
+    main = int(np.argmax(sizes))
+    pool = [rc for rc, lab in zip(cand, labels) if lab == main]
+    if not pool:  # the room is cut off from the house: use its own largest region
+        own = labels[labels >= 0]
+        best = int(np.bincount(own).argmax()) if len(own) else -1
+        pool = [rc for rc, lab in zip(cand, labels) if lab == best] or cand
+    cx, cy = _polygon_centroid(polygon)
+    return _nearest(pool, lambda rc: _sq(_center(grid, rc), (cx, cy)))
+
+
+def _center(grid: _Grid, rc: Cell) -> Point:
+    """Return the world (x, y) of cell ``rc``'s centre."""
+    return (grid.origin[0] + (rc[1] + 0.5) * grid.cell, grid.origin[1] + (rc[0] + 0.5) * grid.cell)
+
+
+def _cell_at(grid: _Grid, pt: Point) -> Cell:
+    """Return the grid cell holding world point ``pt`` (clamped to the grid)."""
+    r = int(math.floor((pt[1] - grid.origin[1]) / grid.cell))
+    c = int(math.floor((pt[0] - grid.origin[0]) / grid.cell))
+    return (min(max(r, 0), grid.shape[0] - 1), min(max(c, 0), grid.shape[1] - 1))
+
+
+def _sq(a: Point, b: Point) -> float:
+    return (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2
+
+
+def _rect_dist(pt: Point, box) -> float:
+    """Return the distance from ``pt`` to a box footprint (0 inside)."""
+    if box is None:
+        return 0.0
+    xmin, ymin, xmax, ymax = box.footprint()
+    dx = max(xmin - pt[0], 0.0, pt[0] - xmax)
+    dy = max(ymin - pt[1], 0.0, pt[1] - ymax)
+    return math.hypot(dx, dy)
+
+
+def _reachable_in_room(grid: _Grid, index: int, anchor: Cell) -> list[Cell]:
+    """Return the free cells of room ``index`` connected to ``anchor``."""
+    cols = grid.shape[1]
+    lab = grid.comp[_flat(anchor, grid.shape)]
+    if lab < 0:
+        return []
+    mask = grid.free & (grid.room_grid == index) & (grid.comp.reshape(grid.shape) == lab)
+    return [(int(r), int(c)) for r, c in zip(*np.nonzero(mask))]
+
+
+def _approach(grid: _Grid, foot: list[Cell], index: int, reach: set[Cell] | None) -> list[Cell]:
+    """Return the sorted free cells 8-adjacent to ``foot`` in room ``index`` (and in ``reach``)."""
+    rows, cols = grid.shape
+    fs = set(foot)
+    out = set()
+    for r, c in foot:
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                rc = (r + dr, c + dc)
+                if rc in fs or not (0 <= rc[0] < rows and 0 <= rc[1] < cols):
+                    continue
+                if grid.free[rc] and grid.room_grid[rc] == index and (reach is None or rc in reach):
+                    out.add(rc)
+    return sorted(out)
+
+
+def _standing_cells(scene: Scene, grid: _Grid, rooms, recs, foot_cells):
+    """Return (cells, approach cells, notes, Dijkstra trees by cell) for every place."""
+    shape = grid.shape
+    index = {n.id: i for i, n in enumerate(rooms)}
+    cells: dict[str, Cell] = {}
+    approach: dict[str, tuple[Cell, ...]] = {}
+    notes: list[str] = []
+    trees: dict[Cell, tuple[np.ndarray, np.ndarray]] = {}
+    reach: dict[str, list[Cell]] = {}
+    for n in rooms:
+        rc = _room_standing(grid, index[n.id], n.polygon)
+        cells[n.id], approach[n.id] = rc, (rc,)
+        reach[n.id] = _reachable_in_room(grid, index[n.id], rc)
+        if not grid.free[rc]:
+            notes.append(f"room {n.id} has no free cell: it is unreachable")
+    for rec in recs:
+        room = _room_of_receptacle(scene, grid, rec, index)
+        if room is None:
+            rc = _cell_at(grid, (rec.box.center[0], rec.box.center[1])) if rec.box else (0, 0)
+            cells[rec.id], approach[rec.id] = rc, (rc,)
+            notes.append(f"receptacle {rec.id} lies in no room: it is unreachable")
+            continue
+        home = cells[room]
+        if home not in trees:
+            trees[home] = _dijkstra(grid.adj, _flat(home, shape))
+        rc, pts, note = _receptacle_standing(scene, grid, rec, foot_cells[rec.id], index[room],
+                                             reach[room], trees[home][0])
+        cells[rec.id], approach[rec.id] = rc, pts
+        if note:
+            notes.append(note)
+    return cells, approach, notes, trees
+
+
+def _receptacle_standing(scene, grid: _Grid, rec, foot, index, reach, home_dist):
+    """Return (standing cell, approach cells, note or "") of one receptacle.
+
+    In order: the reachable approach cell nearest the room's standing cell by walking; for a
+    ParkingArea, the reachable cell nearest its centre; else the reachable cell of the room nearest
+    the footprint whose straight reach to it crosses no wall; else an unreachable free adjacent
+    cell; else the room's nearest free cell.
+    """
+    shape = grid.shape
+    target = (rec.box.center[0], rec.box.center[1]) if rec.box else None
+    if rec.category == PARKING and reach and target is not None:
+        rc = _nearest(reach, lambda p: _sq(_center(grid, p), target))
+        return rc, (rc,), ""
+    adjacent = _approach(grid, foot, index, None)
+    reach_set = set(reach)
+    pts = [p for p in adjacent if p in reach_set]
+    if pts:
+        return _nearest(pts, lambda p: home_dist[_flat(p, shape)]), tuple(pts), ""
+    if rec.box is not None and reach:
+        cand = np.array([_center(grid, p) for p in reach])
+        xmin, ymin, xmax, ymax = rec.box.footprint()
+        near = np.stack([np.clip(cand[:, 0], xmin, xmax), np.clip(cand[:, 1], ymin, ymax)], axis=1)
+        clear = ~_wall_blocked(cand, near, scene.walls, scene.doors)
+        pool = [p for p, ok in zip(reach, clear) if ok]
+        if pool:
+            rc = _nearest(pool, lambda p: (_rect_dist(_center(grid, p), rec.box), _sq(_center(grid, p), target)))
+            return rc, (rc,), f"receptacle {rec.id} has no reachable free adjacent cell: it stands at {rc}"
+    if adjacent:
+        return adjacent[0], tuple(adjacent), f"receptacle {rec.id} is cut off from its room: it is unreachable"
+    free = [(int(r), int(c)) for r, c in zip(*np.nonzero(grid.free & (grid.room_grid == index)))]
+    rc = _nearest(free, lambda p: _rect_dist(_center(grid, p), rec.box)) if free else _cell_at(grid, target or (0, 0))
+    return rc, (rc,), f"receptacle {rec.id} has no free cell near it: it is unreachable"
+
+
+def _room_of_receptacle(scene: Scene, grid: _Grid, rec, index: dict[str, int]) -> str | None:
+    """Return the room a receptacle is reached from: its scene room, else the room under its centre."""
+    room = scene.room_of(rec.id)
+    if room in index:
+        return room
+    if rec.box is None:
+        return None
+    i = int(grid.room_grid[_cell_at(grid, (rec.box.center[0], rec.box.center[1]))])
+    return None if i < 0 else [k for k, v in index.items() if v == i][0]

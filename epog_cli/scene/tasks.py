@@ -63,6 +63,10 @@ class Task:
                 raise UserError(where, f"unsafe category label {c!r}", "use ProcTHOR objectType names")
         if not goals:
             raise UserError(where, "a task needs at least one goal relation")
+        for g in goals:
+            if g.relation not in ("on", "in"):
+                raise UserError(where, f"goal {g.child} -> {g.parent}: unknown relation {g.relation!r}",
+                                "use \"on\" or \"in\", quoted in YAML (a bare on reads as true)")
         return task
 
     def categories(self) -> tuple[str, ...]:

@@ -1,0 +1,288 @@
+"""Records → pandas DataFrame → the paper's Table II layout, rendered as rich, Markdown, LaTeX
+(booktabs) or CSV. Text output is deterministic (fixed float formats, fixed row and column order),
+so a serial and a parallel sweep give byte-identical CSV.
+
+Records written by another code version or config are never mixed: they are grouped by their
+compatibility fingerprint (:func:`epog_cli.bench.cells.fingerprint` of the record's own config and
+version) and each group is its own table.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Iterable, Sequence
+
+from epog_cli.bench.cells import fingerprint, method_fingerprint
+from epog_cli.bench.metrics import (METHOD_TITLES, TASK_TITLES, TOTAL, Episode, Stat, Table, compute_table,
+                                    duplicates)
+from epog_cli.bench.paper import paper_values
+from epog_cli.bench.records import Record, read_record
+from epog_cli.errors import UserError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+FORMATS = ("rich", "markdown", "latex", "csv")
+DASH = "—"
+CSV_COLUMNS = ("fingerprint", "method", "method_title", "column", "column_title", "sr", "en", "td",
+               "en_td", "episodes", "successes", "pairs", "paper_sr", "paper_en", "paper_td")
+
+
+@dataclass(frozen=True)
+class LoadedRecords:
+    """The valid records of a directory, sorted by cell id, and the paths of unreadable ones."""
+
+    records: tuple[Record, ...]
+    corrupt: tuple[Path, ...]
+
+
+@dataclass(frozen=True)
+class RecordGroup:
+    """Records sharing one compatibility fingerprint (code version + record schema + config)."""
+
+    fingerprint: str
+    version: str
+    records: tuple[Record, ...]
+
+
+def record_files(directory: Path) -> list[Path]:
+    """Return the record files of a sweep directory (``records/*.json``), else every ``*.json``
+    below ``directory`` except ``sweep.json`` and hidden temporaries, sorted."""
+    recs = directory / "records"
+    files = recs.glob("*.json") if recs.is_dir() else directory.rglob("*.json")
+    return sorted(p for p in files if p.name != "sweep.json" and not p.name.startswith("."))
+
+
+def load_records(directory: str | Path) -> LoadedRecords:
+    """Return the records under ``directory``; UserError if it is missing or holds none."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise UserError(str(directory), "is not a directory", "give the folder `epog ablate` wrote (results/ablate/NAME)")
+    in_sweep = (directory / "records").is_dir()
+    good, bad = [], []
+    for p in record_files(directory):
+        rec = read_record(p, expected_id=p.stem if in_sweep else None)
+        (good.append(rec) if rec is not None else bad.append(p))
+    if not good:
+        raise UserError(str(directory), "holds no valid episode records", "run `epog ablate --out DIR` first")
+    return LoadedRecords(tuple(sorted(good, key=lambda r: r.cell_id)), tuple(bad))
+
+
+def record_fingerprint(rec: Record) -> str:
+    """Return the compatibility fingerprint of a record (from its own config, version and schema)."""
+    return fingerprint(rec.config, rec.versions.get("epog", "unknown"), rec.schema_)
+
+
+def group_records(records: Iterable[Record]) -> list[RecordGroup]:
+    """Return the records grouped by fingerprint (largest group first, then by fingerprint).
+
+    UserError when one group ran a method with more than one method config.
+    """
+    groups: dict[str, list[Record]] = {}
+    for r in records:
+        groups.setdefault(record_fingerprint(r), []).append(r)
+    out = []
+    for fp, recs in groups.items():
+        for m in sorted({r.method for r in recs}):
+            configs = {method_fingerprint(r.config) for r in recs if r.method == m}
+            if len(configs) > 1:
+                raise UserError(f"method {m!r}", f"has records from {len(configs)} different method configs",
+                                "keep one sweep per directory (move the others out)")
+        out.append(RecordGroup(fp, recs[0].versions.get("epog", "unknown"), tuple(recs)))
+    return sorted(out, key=lambda g: (-len(g.records), g.fingerprint))
+
+
+def records_frame(records: Sequence[Record]) -> "pd.DataFrame":
+    """Return one DataFrame row per record (scalar fields, counts of actions/exceptions, fingerprint)."""
+    import pandas as pd
+
+    rows = [{"cell_id": r.cell_id, "scene": r.scene, "task": r.task, "method": r.method, "llm": r.llm,
+             "seed": r.seed, "success": r.success, "failure_reason": r.failure_reason,
+             "explored_nodes": r.explored_nodes, "travel_distance_m": r.travel_distance_m,
+             "actions": len(r.actions), "exceptions": len(r.exceptions),
+             "exceptions_resolved": sum(e.resolved for e in r.exceptions), "replans": r.replans,
+             "llm_calls": r.llm_calls, "tokens_in": r.tokens_in, "tokens_out": r.tokens_out,
+             "cost_usd": r.cost_usd, "planner_time_s": r.planner_time_s, "wall_time_s": r.wall_time_s,
+             "version": r.versions.get("epog", "unknown"), "fingerprint": record_fingerprint(r)}
+            for r in records]
+    columns = ["cell_id", "scene", "task", "method", "llm", "seed", "success", "failure_reason", "explored_nodes",
+               "travel_distance_m", "actions", "exceptions", "exceptions_resolved", "replans", "llm_calls",
+               "tokens_in", "tokens_out", "cost_usd", "planner_time_s", "wall_time_s", "version", "fingerprint"]
+    return pd.DataFrame(rows, columns=columns).sort_values("cell_id", kind="stable").reset_index(drop=True)
+
+
+def episodes_from_frame(frame: "pd.DataFrame") -> list[Episode]:
+    """Return the table's input rows from a records DataFrame."""
+    cols = ["scene", "task", "method", "seed", "success", "explored_nodes", "travel_distance_m"]
+    return [Episode(str(s), str(t), str(m), int(seed), bool(ok), int(en), float(td))
+            for s, t, m, seed, ok, en, td in frame[cols].itertuples(index=False, name=None)]
+
+
+def table_of(records: Sequence[Record], total: str = "scenes") -> Table:
+    """Return the ablation table of one group of records; UserError on duplicate episodes."""
+    eps = episodes_from_frame(records_frame(records))
+    dup = duplicates(eps)
+    if dup:
+        m, t, s, seed = dup[0]
+        raise UserError(f"scene {s} task {t} method {m} seed {seed}", f"has {len(dup)} duplicate records "
+                        "(e.g. from two llm settings)", "report each sweep directory on its own")
+    return compute_table(eps, total=total)
+
+
+# ------------------------------------------------------------------------------------ formatting
+def _fmt(v: float | None, signed: bool, dash: str = DASH) -> str:
+    if v is None:
+        return dash
+    return f"{v:+.1f}" if signed else f"{v:.1f}"
+
+
+def stat_texts(s: Stat | None, dash: str = DASH) -> tuple[str, str, str]:
+    """Return the (%SR, EN, TD) cell texts of a stat: one decimal, relative values signed."""
+    if s is None:
+        return (dash, dash, dash)
+    return (_fmt(s.sr, False, dash), _fmt(s.en, s.relative, dash), _fmt(s.td, s.relative, dash))
+
+
+def paper_texts(method: str, column: str, reference: str, dash: str = DASH) -> tuple[str, str, str]:
+    """Return the paper's (%SR, EN, TD) cell texts for a row/column (dashes where the paper has none)."""
+    v = paper_values(method, column)
+    if v is None:
+        return (dash, dash, dash)
+    rel = method != reference
+    return (_fmt(v[0], False), _fmt(v[1], rel), _fmt(v[2], rel))
+
+
+def method_title(m: str) -> str:
+    """Return a method's row label (the paper's names, else the method name)."""
+    return METHOD_TITLES.get(m, m)
+
+
+def column_title(c: str) -> str:
+    """Return a task column's label (the paper's names, else the task name)."""
+    return TASK_TITLES.get(c, c)
+
+
+def table_rows(table: Table, compare_paper: bool, dash: str = DASH) -> list[tuple[str, str, list[str]]]:
+    """Return the rows as (method, label, cell texts); with ``compare_paper`` each method row is
+    followed by its paper row (label ``"… (paper)"``, method key ``"<method>/paper"``)."""
+    rows = []
+    for m in table.methods:
+        cells = [x for c in table.columns for x in stat_texts(table.stats.get((m, c)), dash)]
+        rows.append((m, method_title(m), cells))
+        if compare_paper:
+            cells = [x for c in table.columns for x in paper_texts(m, c, table.reference, dash)]
+            rows.append((f"{m}/paper", f"{method_title(m)} (paper)", cells))
+    return rows
+
+
+def legend(table: Table) -> str:
+    """Return the one-line explanation of the EN/TD columns."""
+    ref = method_title(table.reference)
+    total = "over all scenes" if table.total_mode == "scenes" else "mean of the task columns"
+    return (f"EN/TD: {ref} absolute (nodes, metres) over its successful episodes; other methods % relative "
+            f"to {ref}, per scene where both succeeded, averaged. Total: SR over all episodes, EN/TD {total}.")
+
+
+def render_markdown(table: Table, compare_paper: bool = False) -> str:
+    """Return the table as GitHub Markdown (one header row, "Task %SR/%EN/%TD" columns)."""
+    head = ["Method"] + [f"{column_title(c)} {k}" for c in table.columns for k in ("%SR", "%EN", "%TD")]
+    lines = ["| " + " | ".join(head) + " |", "|---" + "|---:" * (len(head) - 1) + "|"]
+    for _, label, cells in table_rows(table, compare_paper):
+        lines.append("| " + " | ".join([label] + cells) + " |")
+    return "\n".join(lines) + "\n\n" + legend(table) + "\n"
+
+
+def _tex(s: str) -> str:
+    for a, b in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"), ("#", r"\#"),
+                 ("$", r"\$"), ("{", r"\{"), ("}", r"\}")):
+        s = s.replace(a, b)
+    return s
+
+
+def render_latex(table: Table, compare_paper: bool = False) -> str:
+    """Return the table as LaTeX in the paper's Table II layout (booktabs; needs multirow, graphicx)."""
+    n = len(table.columns)
+    groups = " & ".join(rf"\multicolumn{{3}}{{c}}{{\textbf{{{_tex(column_title(c))}}}}}" for c in table.columns)
+    rules = "".join(rf"\cmidrule(lr){{{2 + 3 * i}-{4 + 3 * i}}}" for i in range(n))
+    metric = r"\textbf{\%SR}$\uparrow$ & \textbf{\%EN}$\downarrow$ & \textbf{\%TD}$\downarrow$"
+    out = ["% " + legend(table), "% needs \\usepackage{booktabs,multirow,graphicx}",
+           r"\begin{table*}[t]", r"\centering", r"\caption{Ablation study}", r"\label{tab:ablation}",
+           r"\resizebox{\textwidth}{!}{%", rf"\begin{{tabular}}{{l{'ccc' * n}}}", r"\toprule",
+           rf"\multirow{{2}}{{*}}{{\textbf{{Method}}}} & {groups} \\", rules,
+           " & " + " & ".join([metric] * n) + r" \\", r"\midrule"]
+    rules_before = _rules_before(table)
+    for i, (m, label, cells) in enumerate(table_rows(table, compare_paper, dash="--")):
+        if i > 0 and m in rules_before:
+            out.append(r"\midrule")
+        text = rf"\textbf{{{_tex(label)}}}" if m == table.reference else _tex(label)
+        out.append(" & ".join([text] + [_tex(c) for c in cells]) + r" \\")
+    out += [r"\bottomrule", r"\end{tabular}%", "}", r"\end{table*}"]
+    return "\n".join(out) + "\n"
+
+
+def _rules_before(table: Table) -> set[str]:
+    """Return the method rows preceded by a rule: the reference's and the one after it (as in the paper)."""
+    ms = list(table.methods)
+    if table.reference not in ms:
+        return set()
+    i = ms.index(table.reference)
+    return set(ms[i:i + 2])
+
+
+def _num(v: float | None) -> str:
+    return "" if v is None else f"{v:.4f}"
+
+
+def render_csv(table: Table, fp: str = "", compare_paper: bool = False, header: bool = True) -> str:
+    """Return the table in long CSV form, one line per (method, column); floats with 4 decimals,
+    empty where there is no value; ``paper_*`` filled only with ``compare_paper``."""
+    import csv
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    if header:
+        w.writerow(CSV_COLUMNS)
+    for m in table.methods:
+        for c in table.columns:
+            s = table.stats[(m, c)]
+            p = paper_values(m, c) if compare_paper else None
+            w.writerow([fp, m, method_title(m), c, column_title(c), _num(s.sr), _num(s.en), _num(s.td),
+                        "relative" if s.relative else "absolute", s.episodes, s.successes, s.pairs,
+                        *(("", "", "") if p is None else (_num(p[0]), _num(p[1]), _num(p[2])))])
+    return buf.getvalue()
+
+
+def rich_table(table: Table, compare_paper: bool = False, title: str = "Ablation study"):
+    """Return a ``rich.table.Table`` of the ablation table (a rule before the reference row)."""
+    from rich.table import Table as RichTable
+
+    rt = RichTable(title=title, caption=legend(table), caption_justify="left")
+    rt.add_column("Method", no_wrap=True)
+    for c in table.columns:
+        for k in ("%SR", "%EN", "%TD"):
+            rt.add_column(f"{column_title(c)}\n{k}", justify="right")
+    rules_before = _rules_before(table)
+    for i, (m, label, cells) in enumerate(table_rows(table, compare_paper)):
+        if i > 0 and m in rules_before:
+            rt.add_section()
+        style = "bold" if m == table.reference else ("dim" if "/" in m else None)
+        rt.add_row(label, *cells, style=style)
+    return rt
+
+
+def render_text(table: Table, fmt: str, compare_paper: bool = False, fp: str = "", header: bool = True) -> str:
+    """Return the table as ``markdown``, ``latex`` or ``csv`` text."""
+    if fmt == "markdown":
+        return render_markdown(table, compare_paper)
+    if fmt == "latex":
+        return render_latex(table, compare_paper)
+    if fmt == "csv":
+        return render_csv(table, fp, compare_paper, header)
+    raise ValueError(f"no text rendering for format {fmt!r}")
+
+
+def group_heading(group: RecordGroup) -> str:
+    """Return the one-line heading of a record group (version, fingerprint, size)."""
+    return f"records of epog {group.version}, config fingerprint {group.fingerprint} ({len(group.records)} episodes)"

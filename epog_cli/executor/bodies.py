@@ -1,0 +1,111 @@
+"""PyBullet bodies for the scene's boxes: floor, solid boxes, open-top containers, lids, robot.
+
+Every body gets a collision group so that ray tests can see only movable objects:
+``OBJECT`` (pickupable things), ``RECEPTACLE`` (furniture), ``ROBOT``, ``FLOOR``, ``LID``,
+``HELD`` (the subtree in the hand) and ``HIDDEN`` (bodies a test ignores for a moment).
+"""
+
+from __future__ import annotations
+
+import math
+
+import pybullet as p
+
+OBJECT, RECEPTACLE, ROBOT, FLOOR, LID, HELD, HIDDEN = 1, 2, 4, 8, 16, 32, 64
+ALL = 127
+MIN_HALF = 0.002  # m: ProcTHOR has zero-thickness boxes (a CD); bodies are at least 4 mm thick
+Q_IDENTITY = (0.0, 0.0, 0.0, 1.0)
+Q_YAW90 = (0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4))
+
+
+def connect(gui: bool) -> int:
+    """Return a new physics client id (DIRECT, or GUI when asked) with gravity set."""
+    cid = p.connect(p.GUI if gui else p.DIRECT)
+    p.setGravity(0, 0, -9.81, physicsClientId=cid)
+    return cid
+
+
+def half_extents(size) -> list[float]:
+    """Return the half extents of a box of full ``size``, never thinner than ``MIN_HALF``."""
+    return [max(s / 2, MIN_HALF) for s in size]
+
+
+def _group(cid: int, body: int, group: int) -> None:
+    p.setCollisionFilterGroupMask(body, -1, group, ALL, physicsClientId=cid)
+
+
+def floor(cid: int) -> int:
+    """Return the id of a static ground plane at z = 0."""
+    shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
+    body = p.createMultiBody(0, shape, basePosition=(0, 0, 0), physicsClientId=cid)
+    _group(cid, body, FLOOR)
+    return body
+
+
+def solid_box(cid: int, center, size, mass: float, group: int) -> int:
+    """Return the id of a solid box body of full ``size`` centred at ``center``."""
+    shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half_extents(size), physicsClientId=cid)
+    body = p.createMultiBody(mass, shape, basePosition=center, physicsClientId=cid)
+    _group(cid, body, group)
+    return body
+
+
+def open_box(cid: int, center, size, wall: float, mass: float, group: int) -> int:
+    """Return the id of an open-top container body: a bottom plate and four side walls of
+    thickness ``wall`` (at most a fifth of each extent), centred at ``center``."""
+    hx, hy, hz = half_extents(size)
+    t = min(wall, hx / 5, hy / 5, hz / 5)
+    parts = [  # (half extents, offset)
+        ((hx, hy, t / 2), (0, 0, -hz + t / 2)),
+        ((t / 2, hy, hz), (-hx + t / 2, 0, 0)), ((t / 2, hy, hz), (hx - t / 2, 0, 0)),
+        ((hx, t / 2, hz), (0, -hy + t / 2, 0)), ((hx, t / 2, hz), (0, hy - t / 2, 0)),
+    ]
+    shape = p.createCollisionShapeArray(
+        [p.GEOM_BOX] * len(parts), halfExtents=[list(h) for h, _ in parts],
+        collisionFramePositions=[list(o) for _, o in parts], physicsClientId=cid)
+    body = p.createMultiBody(mass, shape, basePosition=center, physicsClientId=cid)
+    _group(cid, body, group)
+    return body
+
+
+def wall_thickness(size, wall: float) -> float:
+    """Return the wall thickness :func:`open_box` uses for a box of ``size``."""
+    hx, hy, hz = half_extents(size)
+    return min(wall, hx / 5, hy / 5, hz / 5)
+
+
+def lid(cid: int, center, size, wall: float) -> int:
+    """Return the id of a static lid closing the top of the container box (``center``, ``size``)."""
+    t = wall_thickness(size, wall)
+    hx, hy, hz = half_extents(size)
+    return solid_box(cid, (center[0], center[1], center[2] + hz - t / 2), (2 * hx, 2 * hy, t), 0.0, LID)
+
+
+def robot(cid: int, xy, radius: float, height: float) -> int:
+    """Return the id of the robot's mobile base: a static cylinder standing at ``xy``."""
+    shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=radius, height=height, physicsClientId=cid)
+    body = p.createMultiBody(0, shape, basePosition=(xy[0], xy[1], height / 2), physicsClientId=cid)
+    _group(cid, body, ROBOT)
+    return body
+
+
+def set_pose(cid: int, body: int, center, quat=Q_IDENTITY) -> None:
+    """Move ``body`` to ``center`` with orientation ``quat`` and zero velocity."""
+    p.resetBasePositionAndOrientation(body, center, quat, physicsClientId=cid)
+    p.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0), physicsClientId=cid)
+
+
+def set_group(cid: int, body: int, group: int) -> None:
+    """Put ``body`` in collision ``group`` (it still collides with everything)."""
+    _group(cid, body, group)
+
+
+def pose(cid: int, body: int) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+    """Return the body's (position, orientation quaternion)."""
+    return p.getBasePositionAndOrientation(body, physicsClientId=cid)
+
+
+def tilt_deg(quat) -> float:
+    """Return the angle in degrees between the body's up axis and the world's."""
+    m = p.getMatrixFromQuaternion(quat)
+    return math.degrees(math.acos(max(-1.0, min(1.0, m[8]))))

@@ -1,0 +1,79 @@
+"""Plain box geometry the executor needs (no pybullet): faces, overlaps, approach points.
+
+Boxes are axis-aligned :class:`~epog_cli.scene.model.Box` values; faces are (xmin, ymin, xmax, ymax).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+from epog_cli.scene.model import Box
+
+Face = tuple[float, float, float, float]
+XY = tuple[float, float]
+
+
+def top_face(box: Box, inset: float = 0.0) -> Face:
+    """Return the box's top face in the floor plan, shrunk by ``inset`` on every side (never
+    below a point at the centre)."""
+    x0, y0, x1, y1 = box.footprint()
+    ix = min(inset, (x1 - x0) / 2)
+    iy = min(inset, (y1 - y0) / 2)
+    return (x0 + ix, y0 + iy, x1 - ix, y1 - iy)
+
+
+def in_face(p: XY, face: Face) -> bool:
+    """Return whether point ``p`` lies in ``face`` (borders included)."""
+    return face[0] <= p[0] <= face[2] and face[1] <= p[1] <= face[3]
+
+
+def face_overlap(a: Face, b: Face) -> float:
+    """Return the area of the intersection of two faces (0 when they are apart)."""
+    w = min(a[2], b[2]) - max(a[0], b[0])
+    h = min(a[3], b[3]) - max(a[1], b[1])
+    return max(w, 0.0) * max(h, 0.0)
+
+
+def boxes_overlap(a: Box, b: Box, tol: float = 0.0) -> bool:
+    """Return whether boxes ``a`` and ``b`` interpenetrate by more than ``tol`` on every axis."""
+    for i in range(3):
+        lo = max(a.center[i] - a.size[i] / 2, b.center[i] - b.size[i] / 2)
+        hi = min(a.center[i] + a.size[i] / 2, b.center[i] + b.size[i] / 2)
+        if hi - lo <= tol:
+            return False
+    return True
+
+
+def dist_xy(a: Sequence[float], b: Sequence[float]) -> float:
+    """Return the horizontal distance between two points."""
+    return math.hypot(a[0] - b[0], a[1] - b[1])
+
+
+def nearest_point_of_face(p: XY, face: Face) -> XY:
+    """Return the point of ``face`` closest to ``p``."""
+    return (min(max(p[0], face[0]), face[2]), min(max(p[1], face[1]), face[3]))
+
+
+def approach_point(nav, place: str, target: XY) -> XY:
+    """Return where the base stands to act on ``target`` at ``place``: the centre of the place's
+    approach cell (``nav.approach_cells``) nearest to the target (ties: first cell in order).
+
+    The robot walks to the place's standing cell (``nav.point``) and side-steps along the
+    furniture to this cell; the side-step is not counted as travel (it stays within reach of
+    the standing cell's neighbourhood and is the same for every method).
+    """
+    best, best_d = None, math.inf
+    for rc in nav.approach_cells(place):
+        c = nav.center(rc)
+        d = dist_xy(c, target)
+        if d < best_d - 1e-12:
+            best, best_d = c, d
+    return best if best is not None else nav.point(place)
+
+
+def grid_points(face: Face, n: int) -> list[XY]:
+    """Return an n × n grid of points spanning ``face`` (its centre when the face is a point)."""
+    xs = [face[0] + (face[2] - face[0]) * i / (n - 1) for i in range(n)] if n > 1 else [(face[0] + face[2]) / 2]
+    ys = [face[1] + (face[3] - face[1]) * j / (n - 1) for j in range(n)] if n > 1 else [(face[1] + face[3]) / 2]
+    return sorted({(round(x, 6), round(y, 6)) for x in xs for y in ys})

@@ -1,0 +1,72 @@
+"""What the robot perceives (paper §IV RollOut, DESIGN.md §5). Pure functions over the true scene.
+
+Rule: standing in a room, the robot sees the room, every receptacle of the room and every object
+in the room except those inside a closed container (at any depth: an apple on a plate inside a
+closed fridge is hidden). Opening a container makes its contents visible. The object in the hand
+hangs under the house node (see ``world``), so it is in no room and is reported as ``holding``.
+"""
+
+from __future__ import annotations
+
+from epog_cli.planning.primitives import Observation, SeenNode
+from epog_cli.scene.model import Scene
+
+PARKING = "ParkingArea"
+
+
+def closed_enclosure(scene: Scene, node_id: str) -> str | None:
+    """Return the nearest closed container that ``node_id`` is (transitively) inside, else None.
+
+    Walking up from the node, an edge ``p --in--> child`` with ``p`` closed (``open is False``)
+    encloses it.
+    """
+    child = node_id
+    for p in scene.ancestors(node_id):
+        if scene.graph.edges[p, child]["relation"] == "in" and scene.node(p).open is False:
+            return p
+        child = p
+    return None
+
+
+def visible_in_room(scene: Scene, room: str) -> list[str]:
+    """Return the ids visible in ``room``: the room, its receptacles and its objects not hidden
+    in a closed container, in id order (the room first)."""
+    out = []
+    for n in scene.nodes():
+        if n.kind in ("receptacle", "object") and n.id != room and scene.room_of(n.id) == room:
+            if n.kind == "receptacle" or closed_enclosure(scene, n.id) is None:
+                out.append(n.id)
+    return [room, *out]
+
+
+def seen_node(scene: Scene, node_id: str) -> SeenNode:
+    """Return the :class:`SeenNode` of ``node_id`` as it stands in ``scene``."""
+    n = scene.node(node_id)
+    return SeenNode(id=n.id, category=n.category, parent=scene.parent(node_id) or "",
+                    relation=scene.relation(node_id) or "on", open=n.open)
+
+
+def searched_places(scene: Scene, visible: list[str]) -> tuple[str, ...]:
+    """Return the places among ``visible`` that are fully known: the room (first) and every
+    visible receptacle or container that is not closed."""
+    room, rest = visible[0], visible[1:]
+    out = [room]
+    for i in rest:
+        n = scene.node(i)
+        if (n.kind == "receptacle" or n.container or n.supports) and n.open is not False:
+            out.append(i)
+    return tuple(out)
+
+
+def observation(scene: Scene, place: str, room: str, holding: str | None) -> Observation:
+    """Return the robot's observation standing at ``place`` in ``room``."""
+    vis = visible_in_room(scene, room)
+    return Observation(place=place, room=room, seen=tuple(seen_node(scene, i) for i in vis),
+                       searched=searched_places(scene, vis), holding=holding)
+
+
+def counted(scene: Scene, node_id: str) -> bool:
+    """Return whether a seen node counts towards explored nodes (EN): rooms, receptacles and
+    objects do; the executor's ParkingArea floor mats do not (they are not part of the house)."""
+    n = scene.node(node_id)
+    return n.kind in ("room", "receptacle", "object") and n.category != PARKING

@@ -1,0 +1,86 @@
+"""Parking places (paper Fig. 5: "you may temporarily place objects in a designated parking area").
+
+One per room: a receptacle node of category ``ParkingArea`` — a 1 cm floor mat on free floor
+near the room's standing point, that supports anything. Being flat, it does not block navigation
+(the navigation grid skips ParkingArea footprints too), and ``navigation.place_of`` maps it to its
+room, so the robot acts on it from the room's standing point.
+
+The mat is the largest square of ``ExecutorConfig.parking_sizes_m`` whose grid cells are all free
+and in the room, that keeps clear of the robot's own footprint at the standing point and lies
+within reach; among those, the one nearest the standing point (ties: row, then column).
+"""
+
+from __future__ import annotations
+
+import math
+
+from epog_cli.executor.config import ExecutorConfig
+from epog_cli.scene.model import Box, Node, Scene
+
+PARKING = "ParkingArea"
+MAT_HEIGHT = 0.01
+
+
+def parking_id(room: str) -> str:
+    """Return the parking node id of ``room`` (``room|4`` → ``ParkingArea|4``)."""
+    return f"{PARKING}|{room.split('|', 1)[1]}" if "|" in room else f"{PARKING}|{room}"
+
+
+def _cells_free(nav, ri: int, cx: float, cy: float, half: float) -> bool:
+    c0 = int(math.floor((cx - half - nav.origin[0]) / nav.cell + 1e-9))
+    c1 = int(math.ceil((cx + half - nav.origin[0]) / nav.cell - 1e-9)) - 1
+    r0 = int(math.floor((cy - half - nav.origin[1]) / nav.cell + 1e-9))
+    r1 = int(math.ceil((cy + half - nav.origin[1]) / nav.cell - 1e-9)) - 1
+    rows, cols = nav.shape
+    if r0 < 0 or c0 < 0 or r1 >= rows or c1 >= cols:
+        return False
+    block = nav.free[r0:r1 + 1, c0:c1 + 1]
+    rooms = nav.room_grid[r0:r1 + 1, c0:c1 + 1]
+    return bool(block.all() and (rooms == ri).all())
+
+
+def parking_box(nav, room: str, cfg: ExecutorConfig) -> Box:
+    """Return the floor-mat box of ``room``'s parking place (see the module doc)."""
+    ri = list(nav.rooms).index(room)
+    sx, sy = nav.point(room)
+    rows, cols = nav.shape
+    for size in cfg.parking_sizes_m:
+        half = size / 2
+        best = None
+        for r in range(rows):
+            for c in range(cols):
+                if nav.room_grid[r, c] != ri or not nav.free[r, c]:
+                    continue
+                cx, cy = nav.center((r, c))
+                gap = max(abs(cx - sx) - half, abs(cy - sy) - half)  # Chebyshev gap mat → point
+                d = math.hypot(cx - sx, cy - sy)
+                if gap < cfg.robot_radius_m + 0.05 or d > cfg.reach_m - 0.1:
+                    continue
+                if not _cells_free(nav, ri, cx, cy, half):
+                    continue
+                key = (round(d, 9), r, c)
+                if best is None or key < best[0]:
+                    best = (key, cx, cy)
+        if best is not None:
+            return Box((best[1], best[2], MAT_HEIGHT / 2), (size, size, MAT_HEIGHT))
+    # No free square near the standing point: a small mat beside it (still flat, still reachable).
+    off = cfg.robot_radius_m + 0.3
+    return Box((sx + off, sy, MAT_HEIGHT / 2), (0.4, 0.4, MAT_HEIGHT))
+
+
+def add_parking(scene: Scene, nav, cfg: ExecutorConfig) -> dict[str, str]:
+    """Add one ParkingArea receptacle per room of ``scene`` (in place); return {room: parking id}."""
+    out = {}
+    for room in scene.rooms():
+        if room.id not in nav.rooms:
+            continue
+        pid = parking_id(room.id)
+        if pid in scene:
+            out[room.id] = pid
+            continue
+        sib = [c for c in scene.children(room.id) if scene.node(c).kind == "receptacle"]
+        rel = scene.relation(sib[0]) if sib else "on"
+        scene.add(Node(id=pid, category=PARKING, kind="receptacle", level=2, room=room.id,
+                       box=parking_box(nav, room.id, cfg), supports=True), parent=room.id, relation=rel)
+        out[room.id] = pid
+    return out

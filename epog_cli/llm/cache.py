@@ -1,0 +1,153 @@
+"""The response cache, owned by the project (litellm's own disk cache is not used).
+
+Key: sha256 of the canonical JSON of (provider, model, api_base, messages, temperature,
+max_tokens, response schema, prompt version). Value: the response text and its usage. Stored in
+SQLite in WAL mode, so several processes of a sweep can read and write one file; the first
+answer stored for a key wins (``INSERT OR IGNORE``), which keeps a shared cache stable.
+Secrets never enter the key or the value (the API key is not a keyed field).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sqlite3
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+from epog_cli.errors import UserError
+
+SCHEMA_VERSION = 1
+
+
+@dataclass(frozen=True)
+class CacheKeyFields:
+    """Everything a cached answer depends on (and nothing else)."""
+
+    provider: str
+    model: str
+    api_base: str | None
+    messages: tuple[tuple[str, str], ...]
+    temperature: float
+    max_tokens: int
+    schema: dict | None
+    prompt_version: str
+
+
+@dataclass(frozen=True)
+class CachedAnswer:
+    """A stored response: text, token counts, cost of producing it and the finish reason."""
+
+    text: str
+    tokens_in: int
+    tokens_out: int
+    cost_usd: float
+    finish_reason: str | None = None
+
+
+def messages_tuple(messages: Sequence[dict[str, Any]]) -> tuple[tuple[str, str], ...]:
+    """Return chat messages as ``((role, content), ...)`` (the keyed form)."""
+    return tuple((str(m["role"]), str(m["content"])) for m in messages)
+
+
+def cache_key(fields: CacheKeyFields) -> str:
+    """Return the hex sha256 of the canonical JSON of ``fields``."""
+    temperature = float(fields.temperature)
+    if not math.isfinite(temperature):
+        raise ValueError("temperature must be finite")
+    doc = {
+        "v": SCHEMA_VERSION,
+        "provider": fields.provider,
+        "model": fields.model,
+        "api_base": fields.api_base or None,
+        "messages": [list(m) for m in fields.messages],
+        "temperature": temperature,
+        "max_tokens": int(fields.max_tokens),
+        "schema": fields.schema,
+        "prompt_version": fields.prompt_version,
+    }
+    text = json.dumps(doc, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+_DDL = """
+CREATE TABLE IF NOT EXISTS responses (
+    key TEXT PRIMARY KEY,
+    text TEXT NOT NULL,
+    tokens_in INTEGER NOT NULL,
+    tokens_out INTEGER NOT NULL,
+    cost_usd REAL NOT NULL,
+    finish_reason TEXT,
+    provider TEXT NOT NULL,
+    model TEXT NOT NULL,
+    purpose TEXT NOT NULL,
+    prompt_version TEXT NOT NULL,
+    created_unix REAL NOT NULL
+)
+"""
+
+
+class ResponseCache:
+    """A SQLite-backed map from cache key to :class:`CachedAnswer`, safe across processes.
+
+    Connections are opened per process (a forked child reconnects) and guarded by a lock within
+    a process.
+    """
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        self._lock = threading.Lock()
+        self._conn: sqlite3.Connection | None = None
+        self._pid = -1
+
+    def _connection(self) -> sqlite3.Connection:
+        if self._conn is None or self._pid != os.getpid():
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                conn = sqlite3.connect(str(self.path), timeout=30.0, isolation_level=None,
+                                       check_same_thread=False)
+                conn.execute("PRAGMA journal_mode=WAL")
+                conn.execute("PRAGMA synchronous=NORMAL")
+                conn.execute(_DDL)
+            except sqlite3.DatabaseError as err:
+                raise UserError(f"llm.cache_path={self.path}", f"cannot open the response cache: {err}",
+                                "point llm.cache_path at a writable file, or delete a corrupt one") from None
+            self._conn, self._pid = conn, os.getpid()
+        return self._conn
+
+    def get(self, key: str) -> CachedAnswer | None:
+        """Return the stored answer for ``key``, or ``None``."""
+        with self._lock:
+            row = self._connection().execute(
+                "SELECT text, tokens_in, tokens_out, cost_usd, finish_reason FROM responses WHERE key = ?",
+                (key,)).fetchone()
+        if row is None:
+            return None
+        return CachedAnswer(text=row[0], tokens_in=int(row[1]), tokens_out=int(row[2]),
+                            cost_usd=float(row[3]), finish_reason=row[4])
+
+    def put(self, key: str, answer: CachedAnswer, *, provider: str, model: str, purpose: str,
+            prompt_version: str) -> bool:
+        """Store ``answer`` under ``key`` unless one is there; return whether it was stored."""
+        with self._lock:
+            cur = self._connection().execute(
+                "INSERT OR IGNORE INTO responses VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (key, answer.text, int(answer.tokens_in), int(answer.tokens_out), float(answer.cost_usd),
+                 answer.finish_reason, provider, model, purpose, prompt_version, time.time()))
+            return cur.rowcount == 1
+
+    def __len__(self) -> int:
+        with self._lock:
+            return int(self._connection().execute("SELECT COUNT(*) FROM responses").fetchone()[0])
+
+    def close(self) -> None:
+        """Close this process's connection (it reopens on next use)."""
+        with self._lock:
+            if self._conn is not None and self._pid == os.getpid():
+                self._conn.close()
+            self._conn, self._pid = None, -1

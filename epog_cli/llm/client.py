@@ -1,0 +1,209 @@
+"""The one client every model call goes through: cache, retries, timeouts, usage, redaction.
+
+* Temperature 0 by default; each attempt is bounded by ``timeout_s``.
+* Retries (at most ``max_retries``, spaced ``backoff_s * 2**i`` s) only for rate limits (429),
+  server errors (5xx), connection failures and timeouts; a 400/401/404 fails at once. The model
+  is never swapped for another.
+* A rejected key (401/403) or a missing one is a :class:`~epog_cli.errors.UserError`; other
+  provider failures raise :class:`LLMCallError` with a message scrubbed of secrets.
+* Every answer is stored in the response cache (when configured) and served from it on a hit.
+  A cached answer keeps the tokens and cost of the call that produced it (so a replayed sweep
+  reproduces its records); :attr:`LLMClient.records` tells cached calls apart.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict, dataclass
+from typing import Any, Callable, Sequence
+
+from epog_cli.errors import UserError
+from epog_cli.llm.backends import Backend, RawResponse, Request, make_backend
+from epog_cli.llm.cache import CachedAnswer, CacheKeyFields, ResponseCache, cache_key, messages_tuple
+from epog_cli.llm.redact import scrub
+from epog_cli.llm.settings import LLMSettings
+from epog_cli.planning.interfaces import Usage
+
+log = logging.getLogger("epog.llm")
+MAX_BACKOFF_S = 30.0
+_RETRYABLE_STATUS = frozenset({408, 429})  # and every 5xx
+
+
+@dataclass(frozen=True)
+class Completion:
+    """One answered call: the text, its usage, how long it took and whether the cache served it.
+
+    ``truncated``: the model stopped at ``max_tokens``; ``attempts``: attempts made (0 if cached).
+    """
+
+    text: str
+    tokens_in: int
+    tokens_out: int
+    cost_usd: float
+    latency_s: float
+    cached: bool
+    truncated: bool = False
+    attempts: int = 1
+
+
+@dataclass(frozen=True)
+class CallRecord:
+    """One call as the episode record keeps it (no prompt, no key)."""
+
+    purpose: str
+    prompt_version: str
+    cached: bool
+    attempts: int
+    tokens_in: int
+    tokens_out: int
+    cost_usd: float
+    latency_s: float
+    error: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return a JSON-ready dict of the record."""
+        return asdict(self)
+
+
+class LLMCallError(RuntimeError):
+    """A call that failed after its allowed attempts (message scrubbed of secrets)."""
+
+    def __init__(self, purpose: str, attempts: int, message: str, retryable: bool) -> None:
+        self.purpose, self.attempts, self.retryable = purpose, attempts, retryable
+        super().__init__(f"llm call for {purpose} failed after {attempts} attempt(s): {message}")
+
+
+def status_of(exc: BaseException) -> int | None:
+    """Return the HTTP-like status code an exception carries, if any."""
+    code = getattr(exc, "status_code", None)
+    return code if isinstance(code, int) else None
+
+
+def is_retryable(exc: BaseException) -> bool:
+    """Return whether ``exc`` is worth retrying: rate limit, 5xx, connection failure, timeout."""
+    if isinstance(exc, (TimeoutError, ConnectionError)):
+        return True
+    name = type(exc).__name__
+    if name in {"RateLimitError", "InternalServerError", "ServiceUnavailableError", "BadGatewayError",
+                "APIConnectionError", "Timeout", "APITimeoutError"}:
+        return True
+    code = status_of(exc)
+    return code in _RETRYABLE_STATUS or (code is not None and 500 <= code < 600)
+
+
+def _is_auth_error(exc: BaseException) -> bool:
+    return type(exc).__name__ in {"AuthenticationError", "PermissionDeniedError"} or status_of(exc) in (401, 403)
+
+
+class LLMClient:
+    """All calls to a model go through :meth:`complete`.
+
+    ``backend`` defaults to the one ``settings.backend`` names; ``cache`` to a
+    :class:`ResponseCache` at ``settings.cache_path`` (none when that is ``None``). ``sleep`` is
+    the backoff wait (tests pass a recorder). The backend's environment is checked here, before
+    any call, unless ``check`` is false.
+    """
+
+    def __init__(self, settings: LLMSettings, *, backend: Backend | None = None,
+                 cache: ResponseCache | None = None, sleep: Callable[[float], None] = time.sleep,
+                 check: bool = True) -> None:
+        self.settings = settings
+        self.backend = backend if backend is not None else make_backend(settings)
+        if cache is None and settings.cache_path:
+            cache = ResponseCache(settings.cache_path)
+        self.cache = cache
+        self.sleep = sleep
+        self.usage = Usage()
+        self.records: list[CallRecord] = []
+        self._secret_names = (settings.api_key_env,) if settings.api_key_env else ()
+        if check:
+            self.backend.check()
+
+    def key_fields(self, messages: Sequence[dict[str, str]], schema: dict | None,
+                   prompt_version: str) -> CacheKeyFields:
+        """Return the cache-key fields of a call."""
+        return CacheKeyFields(provider=self.backend.provider, model=self.backend.model,
+                              api_base=self.settings.api_base or None, messages=messages_tuple(messages),
+                              temperature=float(self.settings.temperature),
+                              max_tokens=int(self.settings.max_tokens), schema=schema,
+                              prompt_version=prompt_version)
+
+    def complete(self, messages: Sequence[dict[str, str]], *, schema: dict | None = None, purpose: str,
+                 prompt_version: str = "") -> Completion:
+        """Return the model's answer to ``messages`` (from the cache when recorded there).
+
+        Raises UserError for configuration problems (replay miss, rejected key) and
+        LLMCallError when the provider fails after the allowed retries.
+        """
+        start = time.monotonic()
+        key = cache_key(self.key_fields(messages, schema, prompt_version))
+        hit = self.cache.get(key) if self.cache is not None else None
+        if hit is not None:
+            done = Completion(hit.text, hit.tokens_in, hit.tokens_out, hit.cost_usd,
+                              time.monotonic() - start, True, hit.finish_reason == "length", 0)
+            return self._account(done, purpose, prompt_version)
+        if self.backend.cache_only:
+            raise self._replay_miss(purpose, prompt_version, key)
+        request = Request(messages=tuple(dict(m) for m in messages), temperature=float(self.settings.temperature),
+                          max_tokens=int(self.settings.max_tokens), timeout_s=float(self.settings.timeout_s),
+                          schema=schema)
+        raw, attempts = self._call_with_retries(request, purpose, prompt_version, start)
+        text = scrub(raw.text, self._secret_names)
+        if self.cache is not None:
+            self.cache.put(key, CachedAnswer(text, raw.tokens_in, raw.tokens_out, raw.cost_usd, raw.finish_reason),
+                           provider=self.backend.provider, model=self.backend.model, purpose=purpose,
+                           prompt_version=prompt_version)
+        done = Completion(text, raw.tokens_in, raw.tokens_out, raw.cost_usd, time.monotonic() - start, False,
+                          raw.finish_reason == "length", attempts)
+        return self._account(done, purpose, prompt_version)
+
+    def _replay_miss(self, purpose: str, prompt_version: str, key: str) -> UserError:
+        model = self.settings.model
+        return UserError(f"llm=replay llm.model={model}",
+                         f"no recorded answer for the {purpose} prompt ({prompt_version}, key {key[:12]}) "
+                         f"in {self.settings.cache_path}",
+                         f"record it with llm=litellm llm.model={model} llm.cache_path={self.settings.cache_path} "
+                         "(same settings) first")
+
+    def _call_with_retries(self, request: Request, purpose: str, prompt_version: str,
+                           start: float) -> tuple[RawResponse, int]:
+        attempts_allowed = 1 + max(0, int(self.settings.max_retries))
+        for attempt in range(1, attempts_allowed + 1):
+            try:
+                return self.backend.call(request), attempt
+            except UserError:
+                raise
+            except Exception as exc:  # provider errors come in many classes; classified below
+                message = scrub(f"{type(exc).__name__}: {exc}", self._secret_names)[:2000]
+                if _is_auth_error(exc):
+                    self._fail(purpose, prompt_version, attempt, start, "auth")
+                    raise UserError(f"llm.model={self.settings.model}",
+                                    f"the provider rejected the credentials ({message[:300]})",
+                                    "check the API key in the environment variable the provider reads"
+                                    + (f" ({self.settings.api_key_env})" if self.settings.api_key_env else "")
+                                    ) from None
+                retry = is_retryable(exc)
+                if not retry or attempt == attempts_allowed:
+                    self._fail(purpose, prompt_version, attempt, start, message[:300])
+                    raise LLMCallError(purpose, attempt, message, retry) from None
+                wait = min(MAX_BACKOFF_S, float(self.settings.backoff_s) * 2 ** (attempt - 1))
+                log.warning("llm %s attempt %d/%d failed (%s); retrying in %.1fs", purpose, attempt,
+                            attempts_allowed, message[:200], wait)
+                self.sleep(wait)
+        raise AssertionError("unreachable")
+
+    def _fail(self, purpose: str, prompt_version: str, attempts: int, start: float, error: str) -> None:
+        self.records.append(CallRecord(purpose, prompt_version, False, attempts, 0, 0, 0.0,
+                                       time.monotonic() - start, error))
+
+    def _account(self, done: Completion, purpose: str, prompt_version: str) -> Completion:
+        self.usage.calls += 1
+        self.usage.tokens_in += done.tokens_in
+        self.usage.tokens_out += done.tokens_out
+        self.usage.cost_usd += done.cost_usd
+        self.records.append(CallRecord(purpose, prompt_version, done.cached, done.attempts, done.tokens_in,
+                                       done.tokens_out, done.cost_usd, done.latency_s))
+        log.debug("llm %s (%s): %d tokens in, %d out, $%.6f, %.2fs%s", purpose, prompt_version, done.tokens_in,
+                  done.tokens_out, done.cost_usd, done.latency_s, " (cached)" if done.cached else "")
+        return done

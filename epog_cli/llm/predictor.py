@@ -1,0 +1,175 @@
+"""The planner-facing adapters: prompt → client → parse → ground, and their offline versions.
+
+* :class:`LLMLocationPredictor` and :class:`LLMRepairPlanner` implement the protocols of
+  :mod:`epog_cli.planning.interfaces` with a generative model.
+* :class:`OfflineLocationPredictor` (ProcTHOR placement statistics) and :class:`RuleRepairPlanner`
+  (the rule set of :mod:`epog_cli.planning.rules`) serve ``llm=offline``.
+* :class:`LLMActionPlanner` serves the LLM-only baselines (``offline`` cannot).
+* :func:`make_agents` is the runner's factory.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+from epog_cli.llm.backends import needs_generative_model
+from epog_cli.llm.client import LLMCallError, LLMClient
+from epog_cli.llm.parsing import (CALL_FAILED, NEXT_ACTIONS, NO_OPTIONS, REPAIR_ACTIONS, keep_raw,
+                                  parse_action_list, parse_choice)
+from epog_cli.llm.priors import rank_receptacles, rank_rooms
+from epog_cli.llm.prompts import (NextActionContext, Prompt, render_next_action_prompt, render_receptacle_prompt,
+                                  render_repair_prompt, render_room_prompt)
+from epog_cli.llm.settings import LLMSettings
+from epog_cli.planning.interfaces import (LocationPredictor, PlaceOption, Prediction, RepairContext,
+                                          RepairPlanner, RepairProposal, Usage)
+from epog_cli.planning.primitives import MotionException
+
+
+def _ask(client: LLMClient, prompt: Prompt, purpose: str):
+    """Return (completion, None) or (None, scrubbed error text) for one prompt."""
+    try:
+        return client.complete(list(prompt.messages), schema=prompt.schema, purpose=purpose,
+                               prompt_version=prompt.version), None
+    except LLMCallError as err:
+        return None, str(err)
+
+
+class LLMLocationPredictor:
+    """Answers paper §IV-A's two prompts with a model; usage accumulates in ``client.usage``."""
+
+    def __init__(self, client: LLMClient) -> None:
+        self.client = client
+        self.usage = client.usage
+
+    def _choose(self, prompt: Prompt, key: str, options: Sequence[PlaceOption], excluded: frozenset[str]) -> Prediction:
+        if not [o for o in options if o.id not in excluded]:
+            return self._failed(key, "", NO_OPTIONS)
+        done, error = _ask(self.client, prompt, key)
+        if done is None:
+            return self._failed(key, error or "", CALL_FAILED)
+        got = parse_choice(done.text, key, options, excluded, truncated=done.truncated)
+        if got.node is None:
+            return self._failed(key, done.text, got.failure or NO_OPTIONS)
+        return Prediction(got.node, keep_raw(done.text), None)
+
+    def _failed(self, purpose: str, raw: str, failure: str) -> Prediction:
+        self.usage.failures.append(f"{purpose}:{failure}")
+        return Prediction(None, keep_raw(raw), failure)
+
+    def predict_room(self, category: str, rooms: Sequence[PlaceOption], excluded: frozenset[str]) -> Prediction:
+        """Return the model's room for ``category`` grounded to one of ``rooms`` (not excluded)."""
+        return self._choose(render_room_prompt(category, rooms, excluded), "room", rooms, excluded)
+
+    def predict_receptacle(self, category: str, room: PlaceOption, receptacles: Sequence[PlaceOption],
+                           excluded: frozenset[str]) -> Prediction:
+        """Return the model's receptacle in ``room`` for ``category`` grounded to ``receptacles``."""
+        return self._choose(render_receptacle_prompt(category, room, receptacles, excluded), "receptacle",
+                            receptacles, excluded)
+
+
+def context_ids(exception: MotionException, context: RepairContext) -> frozenset[str]:
+    """Return the node ids a repair may mention: known nodes, parking, robot place, hand, exception."""
+    ids = {n.id for n in context.known} | {n.parent for n in context.known if n.parent}
+    ids |= {context.parking, context.robot_place, exception.action.obj, *exception.objects}
+    if context.holding:
+        ids.add(context.holding)
+    if exception.action.target:
+        ids.add(exception.action.target)
+    return frozenset(ids)
+
+
+class LLMRepairPlanner:
+    """The local planner's model (paper Fig. 5): exception → corrective actions over known ids."""
+
+    def __init__(self, client: LLMClient) -> None:
+        self.client = client
+        self.usage = client.usage
+
+    def repair(self, exception: MotionException, context: RepairContext) -> RepairProposal:
+        """Return the model's corrective actions, or no actions with a classified failure."""
+        done, error = _ask(self.client, render_repair_prompt(exception, context), "repair")
+        if done is None:
+            self.usage.failures.append(f"repair:{CALL_FAILED}")
+            return RepairProposal((), keep_raw(error or ""), CALL_FAILED)
+        got = parse_action_list(done.text, context_ids(exception, context), kinds=REPAIR_ACTIONS,
+                                truncated=done.truncated)
+        if got.failure:
+            self.usage.failures.append(f"repair:{got.failure}")
+        return RepairProposal(got.actions, keep_raw(done.text), got.failure)
+
+
+class LLMActionPlanner:
+    """The LLM-only baselines' planner: scene text and feedback → next actions (Walk allowed)."""
+
+    def __init__(self, client: LLMClient) -> None:
+        self.client = client
+        self.usage = client.usage
+
+    def next_actions(self, ctx: NextActionContext) -> RepairProposal:
+        """Return the model's next actions over ids in ``ctx``, or none with a classified failure."""
+        done, error = _ask(self.client, render_next_action_prompt(ctx), "next_action")
+        if done is None:
+            self.usage.failures.append(f"next_action:{CALL_FAILED}")
+            return RepairProposal((), keep_raw(error or ""), CALL_FAILED)
+        known = {n.id for n in ctx.known} | {n.parent for n in ctx.known if n.parent} | {ctx.robot_place}
+        if ctx.holding:
+            known.add(ctx.holding)
+        got = parse_action_list(done.text, frozenset(known), kinds=NEXT_ACTIONS, truncated=done.truncated)
+        if got.failure:
+            self.usage.failures.append(f"next_action:{got.failure}")
+        return RepairProposal(got.actions, keep_raw(done.text), got.failure)
+
+
+class OfflineLocationPredictor:
+    """Locations from ProcTHOR's placement statistics (no generative model, no calls)."""
+
+    def __init__(self, usage: Usage | None = None) -> None:
+        self.usage = usage if usage is not None else Usage()
+
+    @staticmethod
+    def _best(ranked: list) -> Prediction:
+        if not ranked:
+            return Prediction(None, "", NO_OPTIONS)
+        best = ranked[0]
+        return Prediction(best.option.id, f"offline prior: {best.reason}", None)
+
+    def predict_room(self, category: str, rooms: Sequence[PlaceOption], excluded: frozenset[str]) -> Prediction:
+        """Return the room ProcTHOR most often places ``category`` in (ties: offered order)."""
+        return self._best(rank_rooms(category, rooms, excluded))
+
+    def predict_receptacle(self, category: str, room: PlaceOption, receptacles: Sequence[PlaceOption],
+                           excluded: frozenset[str]) -> Prediction:
+        """Return the receptacle type with the highest rate of ``category`` in ProcTHOR."""
+        return self._best(rank_receptacles(category, receptacles, excluded))
+
+
+class RuleRepairPlanner:
+    """Repairs from the rule set of DESIGN §8 (:func:`epog_cli.planning.rules.rule_repair`)."""
+
+    def __init__(self, usage: Usage | None = None) -> None:
+        self.usage = usage if usage is not None else Usage()
+
+    def repair(self, exception: MotionException, context: RepairContext) -> RepairProposal:
+        """Return the rule set's corrective actions for ``exception``."""
+        from epog_cli.planning.rules import rule_repair  # owned by the planning layer
+
+        return rule_repair(exception, context)
+
+
+def make_agents(settings: LLMSettings, **client_kwargs) -> tuple[LocationPredictor, RepairPlanner, Usage]:
+    """Return (location predictor, repair planner, shared usage counters) for ``settings``.
+
+    ``client_kwargs`` go to :class:`LLMClient` (``backend``, ``cache``, ``sleep``, ``check``).
+    """
+    if settings.backend == "offline" and "backend" not in client_kwargs:
+        usage = Usage()
+        return OfflineLocationPredictor(usage), RuleRepairPlanner(usage), usage
+    client = LLMClient(settings, **client_kwargs)
+    return LLMLocationPredictor(client), LLMRepairPlanner(client), client.usage
+
+
+def make_action_planner(settings: LLMSettings, **client_kwargs) -> LLMActionPlanner:
+    """Return the next-action planner of the LLM-only baselines; ``llm=offline`` → UserError."""
+    if settings.backend == "offline":
+        raise needs_generative_model("method llm")
+    return LLMActionPlanner(LLMClient(settings, **client_kwargs))

@@ -1,0 +1,36 @@
+"""LLM configuration as a plain dataclass (the runner maps Hydra's ``llm`` group onto it).
+
+Secrets are never part of the settings: ``api_key_env`` only *names* the environment variable
+that holds the key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+BACKEND_NAMES: tuple[str, ...] = ("offline", "local", "litellm", "replay")
+
+
+@dataclass(frozen=True)
+class LLMSettings:
+    """How to reach a model.
+
+    ``backend``: ``offline`` | ``local`` | ``litellm`` | ``replay``; ``model``: a litellm provider
+    string (``openai/gpt-4o-mini``, ``ollama/llama3``, ``hosted_vllm/<name>`` with ``api_base``);
+    ``timeout_s`` bounds each attempt; ``max_retries`` counts retries after the first attempt
+    (only for rate limits, 5xx and timeouts), spaced ``backoff_s * 2**i`` seconds;
+    ``cache_path``: the SQLite response cache (``None``: no cache; ``replay`` needs one);
+    ``api_key_env``: the name of the environment variable holding the key (``None``: the
+    provider's usual variable, e.g. ``OPENAI_API_KEY``).
+    """
+
+    backend: str = "offline"
+    model: str = ""
+    api_base: str | None = None
+    temperature: float = 0.0
+    max_tokens: int = 512
+    timeout_s: float = 60.0
+    max_retries: int = 3
+    cache_path: str | None = None
+    api_key_env: str | None = None
+    backoff_s: float = 1.0

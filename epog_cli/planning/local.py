@@ -1,0 +1,77 @@
+"""The local planner (paper §IV-B, Alg. 1 ``LocalPlanner``): on a motion exception ask the repair
+planner for corrective actions, execute them, recurse on new exceptions up to a depth limit.
+
+It drives the episode through a :class:`Driver` (the global loop's episode state), so it can be
+tested with any environment. Returns ``None`` when the exception was resolved, else a failure
+reason from the fixed vocabulary (``repair_failed``, ``llm_error``).
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from epog_cli.planning.belief import Belief, known_nodes
+from epog_cli.planning.interfaces import RepairContext, RepairPlanner, RepairProposal
+from epog_cli.planning.primitives import Action, MotionException, StepResult
+
+
+class Driver(Protocol):
+    """What the local planner needs from the episode: the belief, a way to act, bookkeeping."""
+
+    belief: Belief
+    actions: list[str]
+
+    def execute(self, action: Action) -> StepResult:
+        """Run ``action`` in the environment, updating the belief; return the step result."""
+        ...
+
+    def parking(self) -> str:
+        """Return the parking node of the robot's current room."""
+        ...
+
+    def record_exception(self, exc: MotionException) -> int:
+        """Record an exception (unresolved); return its index."""
+        ...
+
+    def mark_resolved(self, index: int) -> None:
+        """Mark recorded exception ``index`` resolved."""
+        ...
+
+    def count_repair(self) -> None:
+        """Count one repair request (raises when the episode's repair budget is spent)."""
+        ...
+
+
+def classify_failure(proposal: RepairProposal) -> str:
+    """Return the episode failure reason for an unusable proposal: ``llm_error`` when the model
+    call itself failed (failure ``llm_error...``), else ``repair_failed``."""
+    return "llm_error" if (proposal.failure or "").startswith("llm_error") else "repair_failed"
+
+
+def repair_context(driver: Driver, depth: int) -> RepairContext:
+    """Return what the repair planner is told: hand, parking place, robot place, known nodes."""
+    b = driver.belief
+    return RepairContext(holding=b.holding, parking=driver.parking(), robot_place=b.robot_place,
+                         known=known_nodes(b), depth=depth, history=tuple(driver.actions[-12:]))
+
+
+def resolve(driver: Driver, exc: MotionException, repairer: RepairPlanner, max_depth: int,
+            depth: int = 0) -> str | None:
+    """Resolve ``exc`` by corrective actions; return ``None`` if resolved, else the failure reason."""
+    index = driver.record_exception(exc)
+    if depth >= max_depth:
+        return "repair_failed"
+    driver.count_repair()
+    proposal = repairer.repair(exc, repair_context(driver, depth))
+    if proposal.failure is not None or not proposal.actions:
+        return classify_failure(proposal)
+    for action in proposal.actions:
+        result = driver.execute(action)
+        if result.exception is not None:
+            why = resolve(driver, result.exception, repairer, max_depth, depth + 1)
+            if why is not None:
+                return why
+        elif result.error is not None:
+            return "repair_failed"
+    driver.mark_resolved(index)
+    return None

@@ -1,0 +1,126 @@
+"""Shipped scene sets: where they live, what they hold, and how an id becomes a file.
+
+Scene sets are folders under the repository's ``scenes/`` (or ``$EPOG_SCENES``), each with scene
+files and a ``manifest.json`` ({set, command, generator, scenes: [{id, file, task, sha256, ...}]}).
+A scene id is ``<set>/<file stem>`` (``paper/breakfast_00``); any path to a scene file works too.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import os
+from pathlib import Path
+
+from epog_cli.errors import UserError
+
+ENV_VAR = "EPOG_SCENES"
+TASK_DIR = Path(__file__).resolve().parents[1] / "conf" / "task"
+
+
+def scenes_root() -> Path:
+    """Return the folder holding the scene sets: ``$EPOG_SCENES`` or the repo's ``scenes/``."""
+    env = os.environ.get(ENV_VAR)
+    if env:
+        return Path(env)
+    import epog_cli
+
+    return Path(epog_cli.__file__).resolve().parents[1] / "scenes"
+
+
+def scene_sets(root: Path | None = None) -> list[str]:
+    """Return the names of the scene sets (sub-folders holding scene files), sorted."""
+    root = Path(root) if root is not None else scenes_root()
+    if not root.is_dir():
+        return []
+    return sorted(p.name for p in root.iterdir() if p.is_dir() and any(_scene_files(p)))
+
+
+def _scene_files(folder: Path) -> list[Path]:
+    return sorted(p for p in folder.glob("*.json") if p.name != "manifest.json")
+
+
+def _manifest(folder: Path) -> dict:
+    path = folder / "manifest.json"
+    if not path.is_file():
+        return {}
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as e:
+        raise UserError(str(path), f"unreadable scene-set manifest ({e})", "regenerate the set") from None
+
+
+def list_scenes(set_name: str | None = None, root: Path | None = None) -> list[dict]:
+    """Return one dict per shipped scene (``id``, ``set``, ``task`` or None, ``rooms``,
+    ``receptacles``, ``objects``, ``file``), sets and scenes in sorted order.
+
+    Counts come from the scene files themselves. An unknown ``set_name`` raises UserError.
+    """
+    from epog_cli.scene.io import load_scene
+
+    root = Path(root) if root is not None else scenes_root()
+    sets = scene_sets(root)
+    if set_name is not None and set_name not in sets:
+        raise UserError(f"scene set {set_name!r}", "no such set", _did_you_mean(set_name, sets, "sets"))
+    out = []
+    for name in sets if set_name is None else [set_name]:
+        folder = root / name
+        tasks = {e.get("file"): e.get("task") for e in _manifest(folder).get("scenes", [])}
+        for f in _scene_files(folder):
+            s = load_scene(f)
+            out.append({"id": f"{name}/{f.stem}", "set": name, "task": tasks.get(f.name),
+                        "rooms": len(s.rooms()), "receptacles": len(s.receptacles()),
+                        "objects": len(s.objects()), "file": str(f)})
+    return out
+
+
+def known_ids(root: Path | None = None) -> list[str]:
+    """Return every shipped scene id (``<set>/<stem>``) without loading the files."""
+    root = Path(root) if root is not None else scenes_root()
+    return [f"{s}/{f.stem}" for s in scene_sets(root) for f in _scene_files(root / s)]
+
+
+def resolve_scene(id_or_path: str, root: Path | None = None) -> Path:
+    """Return the scene file for a shipped id (``paper/breakfast_00``) or an existing file path.
+
+    Raises UserError naming the id, with a did-you-mean over the known ids.
+    """
+    root = Path(root) if root is not None else scenes_root()
+    text = str(id_or_path)
+    p = Path(text)
+    if p.is_file():
+        return p
+    stem = text[:-5] if text.endswith(".json") else text
+    cand = root / f"{stem}.json"
+    if "/" in stem and not stem.startswith("/") and ".." not in Path(stem).parts and cand.is_file():
+        return cand
+    ids = known_ids(root)
+    if text.endswith(".json") or os.sep in text and not ids:
+        raise UserError(text, "no such scene file", "check the path, or use an id from `epog scenes list`")
+    raise UserError(f"scene {text!r}", "unknown scene id or file", _did_you_mean(text, ids, "ids"))
+
+
+def _did_you_mean(text: str, options: list[str], what: str) -> str:
+    close = difflib.get_close_matches(text, options, n=3, cutoff=0.5)
+    if close:
+        return f"did you mean {' or '.join(close)}? see `epog scenes list`"
+    return f"see `epog scenes list` for the known {what}"
+
+
+def task_names() -> list[str]:
+    """Return the task names of ``conf/task/`` (sorted)."""
+    return sorted(p.stem for p in TASK_DIR.glob("*.yaml"))
+
+
+def load_task(name: str):
+    """Return the :class:`~epog_cli.scene.tasks.Task` defined by ``conf/task/<name>.yaml``."""
+    from omegaconf import OmegaConf
+
+    from epog_cli.scene.tasks import Task
+
+    path = TASK_DIR / f"{name}.yaml"
+    if not path.is_file():
+        raise UserError(f"task {name!r}", "unknown task", _did_you_mean(name, task_names(), "tasks")
+                        .replace("`epog scenes list`", "conf/task/"))
+    data = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+    return Task.from_mapping(data, str(path))  # type: ignore[arg-type]

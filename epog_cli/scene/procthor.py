@@ -1,0 +1,313 @@
+"""ProcTHOR house JSON → scene graph (DESIGN.md §3 "ProcTHOR import").
+
+Frame change: ProcTHOR is (x, y up, z); the scene is (x, y = ProcTHOR z, z up = ProcTHOR y).
+
+* one ``house`` node; one ``room`` node per ``rooms[]`` entry (category = ``roomType``);
+* every top-level ``objects[]`` entry becomes a level-2 ``receptacle`` under the room whose floor
+  polygon contains its position (the nearest room when it sits on a boundary); its ``children[]``
+  become ``object`` nodes at parent level + 1, recursively, in the same room;
+* categories, box sizes and flags come from the asset database, never from the id;
+* ``container`` = the asset opens and is a receptacle (Fridge, Microwave, Box, Safe...), except
+  assets whose opening part does not enclose what stands on them (:data:`NOT_ENCLOSING`);
+  every openable node starts closed (``open=False``); children of a container are ``in`` it;
+* interior doors become :class:`Door` segments on their wall; ProcTHOR's exterior doors (``room0 ==
+  room1``, the second wall is the exterior) are dropped, since the robot never leaves the house;
+* walls marked ``empty`` are open passages between two rooms: they are not walls, and each pair
+  becomes a door-like :class:`Door` ``opening|...`` spanning the whole segment.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from epog_cli.errors import SceneFormatError, UserError
+from epog_cli.scene.assets import Asset, assets
+from epog_cli.scene.io import dumps_scene, loads_scene, save_scene
+from epog_cli.scene.labels import is_safe_id
+from epog_cli.scene.model import Box, Door, Node, Point, Scene, Wall
+from epog_cli.scene.validate import (HOUSE_ID, point_in_polygon, polygon_distance, validate_house,
+                                     validate_scene, wall_floor_segment)
+
+# Openable receptacles whose opening part is not what holds things: a toilet's lid opens, but
+# soap and paper stand on its tank.
+NOT_ENCLOSING = frozenset({"Toilet"})
+PROCTHOR10K_SPLITS = ("train", "val", "test")
+
+
+# ----------------------------------------------------------------------------- per element
+def is_container(asset: Asset) -> bool:
+    """Return whether objects go *in* this asset: it opens, is a receptacle and encloses."""
+    return asset.openable and asset.receptacle and asset.object_type not in NOT_ENCLOSING
+
+
+def _rotation_matrix(rx: float, ry: float, rz: float) -> list[list[float]]:
+    """Return the rotation matrix Unity uses for Euler angles in degrees (about z, then x, then y).
+
+    Written in ProcTHOR's (x, y-up, z) components; the formulas coincide with the usual ones."""
+    cx, sx = math.cos(math.radians(rx)), math.sin(math.radians(rx))
+    cy, sy = math.cos(math.radians(ry)), math.sin(math.radians(ry))
+    cz, sz = math.cos(math.radians(rz)), math.sin(math.radians(rz))
+    mx = [[1, 0, 0], [0, cx, -sx], [0, sx, cx]]
+    my = [[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]]
+    mz = [[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]]
+    return _matmul(my, _matmul(mx, mz))
+
+
+def _matmul(a: list[list[float]], b: list[list[float]]) -> list[list[float]]:
+    return [[sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+
+
+def _is_quarter(deg: float) -> bool:
+    return abs(deg / 90.0 - round(deg / 90.0)) < 1e-6
+
+
+def aabb_size(size_xyz: tuple[float, float, float], rotation: tuple[float, float, float]) -> tuple[float, float, float]:
+    """Return the scene-frame (dx, dy, dz) of an asset box of ProcTHOR size (x, y-up, z) turned by
+    the Euler ``rotation`` (x, y, z degrees): a turn about the vertical by 90/270 swaps the
+    horizontal extents; any other turn gives the axis-aligned extent of the rotated box (a
+    tilted baseball bat lying on the floor is low and long, not upright)."""
+    sx, sup, sz = size_xyz
+    rx, ry, rz = rotation
+    if _is_quarter(ry) and abs(rx) % 360 < 1e-6 and abs(rz) % 360 < 1e-6:
+        return (sz, sx, sup) if round(ry / 90.0) % 2 else (sx, sz, sup)
+    m = _rotation_matrix(rx, ry, rz)
+    ext = [sum(abs(m[i][j]) * size_xyz[j] for j in range(3)) for i in range(3)]
+    return (ext[0], ext[2], ext[1])
+
+
+def _vec(v: dict) -> tuple[float, float, float]:
+    """Return a ProcTHOR (x, y-up, z) point in the scene frame (x, y, z-up)."""
+    return (float(v["x"]), float(v["z"]), float(v["y"]))
+
+
+def object_box(obj: dict, asset: Asset) -> Box:
+    """Return the scene-frame box of a ProcTHOR object: centre = its ``position``, size = the
+    asset's bounding box turned by ``rotation``, yaw = ``rotation.y`` (degrees)."""
+    rot = obj.get("rotation", {})
+    euler = (float(rot.get("x", 0.0)), float(rot.get("y", 0.0)), float(rot.get("z", 0.0)))
+    return Box(center=_vec(obj["position"]), size=aabb_size(asset.size_xyz, euler), yaw=euler[1])
+
+
+def room_node(room: dict) -> Node:
+    """Return the room node of a ProcTHOR ``rooms[]`` entry (polygon in the scene's (x, y))."""
+    poly = tuple((float(p["x"]), float(p["z"])) for p in room["floorPolygon"])
+    return Node(id=room["id"], category=room["roomType"], kind="room", level=1, polygon=poly)
+
+
+def object_node(obj: dict, level: int, room: str) -> Node:
+    """Return the node of a ProcTHOR object at ``level`` in ``room`` (category, box and flags
+    from the asset database)."""
+    asset = assets()[obj["assetId"]]
+    return Node(
+        id=obj["id"], category=asset.object_type, kind="receptacle" if level == 2 else "object",
+        level=level, room=room, box=object_box(obj, asset), pickupable=asset.pickupable,
+        supports=asset.receptacle, container=is_container(asset),
+        open=False if asset.openable else None, asset_id=asset.asset_id)
+
+
+def room_containing(point: Point, rooms: list[Node]) -> Node:
+    """Return the room whose polygon contains ``point``, else the nearest one."""
+    for r in rooms:
+        if point_in_polygon(point, r.polygon):  # type: ignore[arg-type]
+            return r
+    return min(rooms, key=lambda r: polygon_distance(point, r.polygon))  # type: ignore[arg-type]
+
+
+def _add_subtree(scene: Scene, obj: dict, parent: Node, level: int, room: str) -> int:
+    """Add ``obj`` and its children under ``parent``; return how many nodes were added."""
+    node = object_node(obj, level, room)
+    scene.add(node, parent.id, "in" if parent.container else "on")
+    return 1 + sum(_add_subtree(scene, c, node, level + 1, room) for c in obj.get("children", []))
+
+
+# ------------------------------------------------------------------------- doors and walls
+def _floor_segments(house: dict) -> dict[str, tuple[Point, Point]]:
+    return {w["id"]: wall_floor_segment([_procthor_xyz(p) for p in w["polygon"]]) for w in house["walls"]}
+
+
+def _procthor_xyz(p: dict) -> tuple[float, float, float]:
+    return (float(p["x"]), float(p["y"]), float(p["z"]))
+
+
+def door_segment(door: dict, wall: tuple[Point, Point]) -> tuple[Point, Point]:
+    """Return the world (x, y) ends of a door hole: its ``holePolygon`` x range measured along
+    ``wall`` (wall0's floor segment) from the wall's first vertex."""
+    (ax, ay), (bx, by) = wall
+    length = math.hypot(bx - ax, by - ay)
+    ux, uy = (bx - ax) / length, (by - ay) / length
+    xs = [float(p["x"]) for p in door["holePolygon"]]
+    lo, hi = min(xs), max(xs)
+    return (ax + ux * lo, ay + uy * lo), (ax + ux * hi, ay + uy * hi)
+
+
+def interior_doors(house: dict, segments: dict[str, tuple[Point, Point]]) -> list[Door]:
+    """Return the doors between two different rooms (exterior doors are dropped)."""
+    out = []
+    for d in house["doors"]:
+        if d["room0"] == d["room1"]:
+            continue
+        p0, p1 = door_segment(d, segments[d["wall0"]])
+        out.append(Door(d["id"], d["room0"], d["room1"], p0, p1))
+    return out
+
+
+def _segment_key(seg: tuple[Point, Point]) -> tuple:
+    return tuple(sorted((round(p[0], 3), round(p[1], 3)) for p in seg))
+
+
+def openings(house: dict, segments: dict[str, tuple[Point, Point]]) -> list[Door]:
+    """Return one ``opening|...`` door per pair of ``empty`` walls of two rooms on one segment."""
+    groups: dict[tuple, list[dict]] = {}
+    for w in house["walls"]:
+        if w.get("empty"):
+            groups.setdefault(_segment_key(segments[w["id"]]), []).append(w)
+    out = []
+    for ws in groups.values():
+        ws = sorted(ws, key=lambda w: w["id"])
+        rooms = sorted({w["roomId"] for w in ws})
+        if len(rooms) != 2:
+            continue
+        first = ws[0]
+        room1 = next(w["roomId"] for w in ws if w["roomId"] != first["roomId"])
+        p0, p1 = segments[first["id"]]
+        out.append(Door("opening|" + first["id"].split("|", 1)[1], first["roomId"], room1, p0, p1))
+    return out
+
+
+def solid_walls(house: dict, segments: dict[str, tuple[Point, Point]]) -> list[Wall]:
+    """Return every wall that is not ``empty`` as its floor segment."""
+    return [Wall(w["id"], w["roomId"], *segments[w["id"]]) for w in house["walls"] if not w.get("empty")]
+
+
+# ---------------------------------------------------------------------------------- house
+def sha256_of(house: dict) -> str:
+    """Return the sha256 of the canonical JSON of ``house`` (for houses that come without bytes)."""
+    return hashlib.sha256(json.dumps(house, sort_keys=True).encode("utf-8")).hexdigest()
+
+
+def house_to_scene(house: dict, scene_id: str, file: str, sha256: str | None = None) -> Scene:
+    """Return the scene of ProcTHOR ``house`` (validated first; SceneFormatError naming ``file``,
+    node and field if malformed). ``sha256`` is that of the input bytes; when omitted, that of
+    the house's canonical JSON."""
+    validate_house(house, file)
+    source = {"type": "procthor", "file": Path(file).name, "sha256": sha256 or sha256_of(house)}
+    scene = Scene.empty(scene_id, HOUSE_ID, source)
+    rooms = [scene.add(room_node(r)) for r in house["rooms"]]
+    for obj in house["objects"]:
+        room = room_containing(_vec(obj["position"])[:2], rooms)
+        _add_subtree(scene, obj, room, 2, room.id)
+    segments = _floor_segments(house)
+    scene.doors = tuple(interior_doors(house, segments) + openings(house, segments))
+    scene.walls = tuple(solid_walls(house, segments))
+    return scene
+
+
+def _read_house(path: Path) -> tuple[Any, bytes]:
+    """Return the parsed JSON of ``path`` and its bytes; SceneFormatError if unreadable."""
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise SceneFormatError(str(path), None, None, f"cannot read: {e.strerror or e}",
+                               "pass an existing ProcTHOR house JSON file") from None
+    try:
+        return json.loads(data.decode("utf-8")), data
+    except UnicodeDecodeError:
+        raise SceneFormatError(str(path), None, None, "not UTF-8 text") from None
+    except json.JSONDecodeError as e:
+        raise SceneFormatError(str(path), None, None, f"not valid JSON: {e.msg} at line {e.lineno}") from None
+
+
+def _scene_prefix(out_dir: Path) -> str:
+    prefix = out_dir.name or out_dir.resolve().name
+    if not is_safe_id(prefix):
+        raise UserError(str(out_dir), f"folder name {prefix!r} cannot prefix a scene id",
+                        "use a folder name of letters, digits and _ . -")
+    return prefix
+
+
+def checked_scene(house: Any, scene_id: str, file: str, sha256: str | None = None) -> Scene:
+    """Return the imported scene after every check: house format, scene geometry, and a
+    round trip through the scene file format (so what is written will load)."""
+    scene = house_to_scene(house, scene_id, file, sha256)
+    validate_scene(scene, file)
+    loads_scene(dumps_scene(scene), file)
+    return scene
+
+
+@dataclass(frozen=True)
+class _Planned:
+    path: Path
+    scene: Scene
+
+
+def _write_all(planned: list[_Planned]) -> list[Path]:
+    """Write every planned scene (each atomically); return the paths in input order."""
+    return [save_scene(p.scene, p.path) for p in planned]
+
+
+def import_houses(paths: list[Path], out_dir: Path) -> list[Path]:
+    """Import ProcTHOR house files into ``out_dir/<stem>.json`` (scene id ``<out_dir name>/<stem>``);
+    return the written paths. Every input is read and validated before anything is written: on
+    the first bad input this raises SceneFormatError/UserError and writes nothing."""
+    out_dir = Path(out_dir)
+    if not paths:
+        raise UserError("scenes import", "no house files given", "pass one or more ProcTHOR house JSON files")
+    prefix = _scene_prefix(out_dir)
+    planned: list[_Planned] = []
+    stems: dict[str, Path] = {}
+    for raw in paths:
+        path = Path(raw)
+        stem = path.stem
+        if not is_safe_id(stem):
+            raise UserError(str(path), f"file name {stem!r} cannot be a scene id", "rename it to letters, digits and _ . -")
+        if stem in stems:
+            raise UserError(str(path), f"same name as {stems[stem]}: both would write {stem}.json",
+                            "rename one of them")
+        stems[stem] = path
+        house, data = _read_house(path)
+        scene = checked_scene(house, f"{prefix}/{stem}", str(path), hashlib.sha256(data).hexdigest())
+        planned.append(_Planned(out_dir / f"{stem}.json", scene))
+    return _write_all(planned)
+
+
+# ------------------------------------------------------------------- ProcTHOR-10k (optional)
+def load_procthor10k(split: str, index: int) -> dict:
+    """Return house ``index`` of ProcTHOR-10k's ``split`` as a dict. Needs the optional ``prior``
+    package and the network; UserError naming the extra when ``prior`` is missing."""
+    try:
+        import prior  # type: ignore[import-not-found]
+    except ImportError:
+        raise UserError("procthor-10k", "needs the optional package `prior`",
+                        "pip install epog[procthor10k]") from None
+    if split not in PROCTHOR10K_SPLITS:
+        raise UserError("procthor-10k", f"unknown split {split!r}", f"use one of {', '.join(PROCTHOR10K_SPLITS)}")
+    try:
+        houses = prior.load_dataset("procthor-10k")[split]
+    except Exception as e:  # network, authentication, cache: all are the user's environment
+        raise UserError("procthor-10k", f"could not load the dataset ({e})",
+                        "check the network connection") from e
+    if not 0 <= index < len(houses):
+        raise UserError("procthor-10k", f"index {index} out of range for split {split!r}",
+                        f"use 0..{len(houses) - 1}")
+    house = houses[index]
+    return json.loads(house) if isinstance(house, str) else dict(house)
+
+
+def import_procthor10k(split: str, indices: list[int], out_dir: Path) -> list[Path]:
+    """Import ProcTHOR-10k houses ``indices`` of ``split`` as ``out_dir/<split>_<index>.json`` with
+    the same checks as :func:`import_houses`; return the written paths (nothing written on error)."""
+    out_dir = Path(out_dir)
+    prefix = _scene_prefix(out_dir)
+    planned = []
+    for i in indices:
+        name = f"{split}_{i}"
+        house = load_procthor10k(split, i)
+        scene = checked_scene(house, f"{prefix}/{name}", f"procthor-10k/{split}/{i}")
+        scene.source["file"] = f"procthor-10k/{split}/{i}"
+        planned.append(_Planned(out_dir / f"{name}.json", scene))
+    return _write_all(planned)

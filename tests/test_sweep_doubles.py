@@ -1,0 +1,51 @@
+"""Test doubles for the sweep tests: a deterministic fake episode (``fake_run_cell``).
+
+It derives a record from the cell alone (sha256 of scene, task, method, seed), so the same cell
+always gives the same record, and leaves a marker file per run when ``EPOG_TEST_MARKERS`` names a
+folder (to count runs), sleeping ``EPOG_TEST_SLEEP_S`` seconds first. Collected by pytest but
+holds no tests; the sweep tests import it as a top-level module so worker processes can unpickle it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+import uuid
+from pathlib import Path
+
+FAIL_EVERY = 4  # about one episode in four fails
+
+
+def _h(*parts: object) -> int:
+    return int(hashlib.sha256("|".join(map(str, parts)).encode()).hexdigest()[:12], 16)
+
+
+def fake_run_cell(cell) -> dict:
+    """Return a deterministic fake record for ``cell`` (a test double of the episode runner)."""
+    t0 = time.perf_counter()
+    markers = os.environ.get("EPOG_TEST_MARKERS")
+    if markers:
+        Path(markers).mkdir(parents=True, exist_ok=True)
+        (Path(markers) / f"{cell.scene}~{cell.task}~{cell.method}~{cell.seed}~{uuid.uuid4().hex}").touch()
+    time.sleep(float(os.environ.get("EPOG_TEST_SLEEP_S", "0")))
+    h = _h(cell.scene, cell.task, cell.method, cell.seed)
+    success = cell.method == "oracle" or h % FAIL_EVERY != 0
+    return {
+        "success": success,
+        "failure_reason": None if success else "unresolved_exception",
+        "explored_nodes": 20 + h % 40,
+        "travel_distance_m": round(10.0 + (h >> 8) % 400 / 10.0, 2),
+        "actions": [f"Walk({cell.scene}|room)", f"Pick(Apple|{h % 7}|0, CounterTop|1|0)"],
+        "exceptions": [{"type": "blocked", "action": "Pick(Apple|1|0, CounterTop|1|0)", "resolved": success}],
+        "replans": h % 3, "llm_calls": h % 5, "tokens_in": 10 * (h % 5), "tokens_out": 3 * (h % 5),
+        "cost_usd": 0.0, "planner_time_s": time.perf_counter() - t0,
+        "path": [[0.0, 0.0], [float(h % 5), 1.5]],
+    }
+
+
+def crashing_run_cell(cell) -> dict:
+    """Raise for method ``crash``, else behave like :func:`fake_run_cell` (tests crash handling)."""
+    if cell.method == "crash":
+        raise RuntimeError("episode exploded")
+    return fake_run_cell(cell)
