@@ -210,8 +210,13 @@ def test_boxed_in_receptacle_falls_back_to_nearest_reachable_cell():
     rc = nm.cell_of("Shelf|A|0")
     assert nm.free[rc] and nm.room_grid[rc] == 0 and nm.approach_cells("Shelf|A|0") == (rc,)
     assert nm.distance("room|A", "Shelf|A|0") < math.inf
-    # Its enclosed pocket (rows 9-11, cols 0-1... minus the shelf) is not where it stands.
-    assert rc[0] <= 8 or rc[1] >= 3
+    # Its free neighbours form a pocket walled in by the desk and the sofa: it does not stand there.
+    pocket = {(9, 0), (9, 1), (9, 2), (10, 2), (11, 2)}
+    assert all(nm.free[rc] for rc in pocket) and rc not in pocket
+    # Nearest reachable cells to the footprint [0, 0.5]x[2.5, 3]: (7, 0) and (7, 1), 0.625 m below
+    # it, tie on the distance to its centre too; the lower (row, col) wins.
+    assert rc == (7, 0)
+    assert nm.distance("Sofa|A|1", "Desk|A|2") < math.inf
 
 
 def test_unknown_place_is_a_clear_key_error():
@@ -329,7 +334,8 @@ def check_metric(nm: NavMap) -> None:
             assert D[i, j] >= math.dist(nm.point(nm.places[i]), nm.point(nm.places[j])) - 1e-9
     via = D[:, :, None] + D[None, :, :]  # via[i, j, k] = d(i, j) + d(j, k)
     assert (D[:, None, :] <= via + 1e-9).all()
-    assert nm.table() == {(a, b): D[i, j] for (i, a), (j, b) in itertools.product(enumerate(nm.places), repeat=2)}
+    pairs = itertools.product(enumerate(nm.places), repeat=2)
+    assert nm.table() == {(a, b): D[i, j] for (i, a), (j, b) in pairs}
 
 
 def test_synthetic_paths_and_metric():
@@ -378,3 +384,14 @@ def test_houses_paths_cross_walls_only_at_doors(house_maps):
     for scene, nm in house_maps:
         total += check_paths(scene, nm)
     assert total > 5000
+
+
+def test_cell_size_is_a_parameter():
+    coarse = build_navmap(two_rooms(), cell=0.5)
+    assert coarse.shape == (6, 16) and coarse.cell == 0.5
+    # Door y in [0.25, 1]: only row 1 (centre 0.75) crosses. (2,3)->(1,7) = 3 straight + 1 diagonal,
+    # one step east, (1,8)->(2,11) = 2 straight + 1 diagonal.
+    assert coarse.cell_of("room|A") == (2, 3) and coarse.cell_of("room|B") == (2, 11)
+    assert coarse.distance("room|A", "room|B") == pytest.approx(0.5 * (3 + 1 + 2 + 2 * SQ2), abs=1e-9)
+    with pytest.raises(ValueError, match="cell"):
+        build_navmap(two_rooms(), cell=0.0)

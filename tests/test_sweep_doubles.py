@@ -49,3 +49,22 @@ def crashing_run_cell(cell) -> dict:
     if cell.method == "crash":
         raise RuntimeError("episode exploded")
     return fake_run_cell(cell)
+
+
+def make_record(cell_id: str = "0123456789abcdef", **fields) -> dict:
+    """Return a complete, valid record dict with fixed provenance; ``fields`` override any key."""
+    rec = {
+        "schema": "epog-record/1", "cell_id": cell_id, "scene": "paper/breakfast_00", "task": "breakfast",
+        "method": "epog", "llm": "offline", "seed": 0, "success": True, "failure_reason": None,
+        "explored_nodes": 10, "travel_distance_m": 20.0, "actions": ["Pick(Apple|1|0, CounterTop|1|0)"],
+        "exceptions": [{"type": "blocked", "action": "Pick(Apple|1|0, CounterTop|1|0)", "resolved": True}],
+        "replans": 0, "llm_calls": 0, "tokens_in": 0, "tokens_out": 0, "cost_usd": 0.0,
+        "planner_time_s": 0.01, "wall_time_s": 0.5,
+        "config": {"llm": {"backend": "offline"}, "executor": {"reach_m": 1.5}, "method": {"name": "epog"}},
+        "versions": {"epog": "0.1.0", "numpy": "2.4.6", "python": "3.11.7"}, "git_commit": "unknown",
+        "path": [[0.0, 0.0], [1.0, 2.0]],
+    }
+    rec.update(fields)
+    if "method" in fields and "config" not in fields:
+        rec["config"] = {**rec["config"], "method": {"name": fields["method"]}}
+    return rec

@@ -132,10 +132,15 @@ def table_of(records: Sequence[Record], total: str = "scenes") -> Table:
 
 
 # ------------------------------------------------------------------------------------ formatting
-def _fmt(v: float | None, signed: bool, dash: str = DASH) -> str:
+def _fmt(v: float | None, signed: bool, dash: str = DASH, digits: int = 1) -> str:
     if v is None:
         return dash
-    return f"{v:+.1f}" if signed else f"{v:.1f}"
+    v = round(v, digits) + 0.0  # + 0.0 turns -0.0 into 0.0
+    return f"{v:+.{digits}f}" if signed else f"{v:.{digits}f}"
+
+
+def _paper_digits(v: float) -> int:
+    return 1 if round(v, 1) == v else 2
 
 
 def stat_texts(s: Stat | None, dash: str = DASH) -> tuple[str, str, str]:
@@ -151,12 +156,17 @@ def paper_texts(method: str, column: str, reference: str, dash: str = DASH) -> t
     if v is None:
         return (dash, dash, dash)
     rel = method != reference
-    return (_fmt(v[0], False), _fmt(v[1], rel), _fmt(v[2], rel))
+    return tuple(_fmt(x, rel and k > 0, dash, _paper_digits(x)) for k, x in enumerate(v))  # type: ignore[return-value]
 
 
 def method_title(m: str) -> str:
     """Return a method's row label (the paper's names, else the method name)."""
     return METHOD_TITLES.get(m, m)
+
+
+def paper_title(m: str) -> str:
+    """Return the label of a method's paper row (``"EPoG (paper)"``)."""
+    return f"{method_title(m).replace(' (ours)', '')} (paper)"
 
 
 def column_title(c: str) -> str:
@@ -173,7 +183,7 @@ def table_rows(table: Table, compare_paper: bool, dash: str = DASH) -> list[tupl
         rows.append((m, method_title(m), cells))
         if compare_paper:
             cells = [x for c in table.columns for x in paper_texts(m, c, table.reference, dash)]
-            rows.append((f"{m}/paper", f"{method_title(m)} (paper)", cells))
+            rows.append((f"{m}/paper", paper_title(m), cells))
     return rows
 
 
@@ -255,20 +265,24 @@ def render_csv(table: Table, fp: str = "", compare_paper: bool = False, header: 
 
 
 def rich_table(table: Table, compare_paper: bool = False, title: str = "Ablation study"):
-    """Return a ``rich.table.Table`` of the ablation table (a rule before the reference row)."""
+    """Return a ``rich.table.Table`` of the ablation table, transposed to fit a terminal: one row
+    per task and metric, one column per method; with ``compare_paper`` a dim "paper" row follows each."""
     from rich.table import Table as RichTable
 
     rt = RichTable(title=title, caption=legend(table), caption_justify="left")
-    rt.add_column("Method", no_wrap=True)
+    rt.add_column("Task", no_wrap=True)
+    rt.add_column("", no_wrap=True)
+    for m in table.methods:
+        rt.add_column(method_title(m), justify="right", no_wrap=True,
+                      style="bold" if m == table.reference else None)
     for c in table.columns:
-        for k in ("%SR", "%EN", "%TD"):
-            rt.add_column(f"{column_title(c)}\n{k}", justify="right")
-    rules_before = _rules_before(table)
-    for i, (m, label, cells) in enumerate(table_rows(table, compare_paper)):
-        if i > 0 and m in rules_before:
-            rt.add_section()
-        style = "bold" if m == table.reference else ("dim" if "/" in m else None)
-        rt.add_row(label, *cells, style=style)
+        rt.add_section()
+        for k, metric in enumerate(("%SR", "%EN", "%TD")):
+            ours = [stat_texts(table.stats.get((m, c)))[k] for m in table.methods]
+            rt.add_row(column_title(c) if k == 0 else "", metric, *ours)
+            if compare_paper:
+                paper = [paper_texts(m, c, table.reference)[k] for m in table.methods]
+                rt.add_row("", "paper", *paper, style="dim")
     return rt
 
 

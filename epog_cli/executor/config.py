@@ -17,6 +17,7 @@ class ExecutorConfig:
     centre of mass lies inside the object's top face shrunk by this margin (see ``checks``).
     ``fall_threshold_m`` / ``fall_tilt_deg``: in the lift test, a resting body that moves this far
     relative to the lifted object, or tilts this much, has fallen.
+    ``arm_rise_m``: the gripper comes down on its target from this far above it (ray origin).
     ``inject_exceptions`` is read by the episode runner (whether to call ``plan_obstacles``).
     """
 
@@ -27,6 +28,7 @@ class ExecutorConfig:
     robot_height_m: float = 1.4
     carry_height_m: float = 0.9
     arm_height_min_m: float = 0.1
+    arm_rise_m: float = 0.35
     arm_height_max_m: float = 1.8
     penetration_tol_m: float = 0.004
     place_grid: int = 9

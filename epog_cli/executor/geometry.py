@@ -77,3 +77,23 @@ def grid_points(face: Face, n: int) -> list[XY]:
     xs = [face[0] + (face[2] - face[0]) * i / (n - 1) for i in range(n)] if n > 1 else [(face[0] + face[2]) / 2]
     ys = [face[1] + (face[3] - face[1]) * j / (n - 1) for j in range(n)] if n > 1 else [(face[1] + face[3]) / 2]
     return sorted({(round(x, 6), round(y, 6)) for x in xs for y in ys})
+
+
+def subtree_boxes(scene, root: str, center, yaw90: bool = False) -> dict:
+    """Return {node id: Box} for ``root``'s subtree moved rigidly so that ``root``'s box centre is
+    at ``center``, turned by 90° about z first when ``yaw90`` (extents x/y swap, offsets rotate)."""
+    base = scene.node(root).box
+    out = {}
+    for nid in scene.subtree(root):
+        b = scene.node(nid).box
+        if b is None:
+            continue
+        ox, oy, oz = (b.center[i] - base.center[i] for i in range(3))
+        size = b.size
+        yaw = b.yaw
+        if yaw90:
+            ox, oy = -oy, ox
+            size = (size[1], size[0], size[2])
+            yaw = (yaw + 90.0) % 360.0
+        out[nid] = Box((center[0] + ox, center[1] + oy, center[2] + oz), size, yaw)
+    return out

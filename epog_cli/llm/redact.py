@@ -14,7 +14,7 @@ from typing import Iterable, Mapping
 REDACTED = "[redacted]"
 _SECRET_NAME_RE = re.compile(r"(KEY|TOKEN|SECRET|PASSWORD|PASSWD|CREDENTIAL|AUTH)", re.IGNORECASE)
 _KEY_SHAPES = (
-    re.compile(r"\bsk-[A-Za-z0-9_\-]{6,}"),               # OpenAI / Anthropic style
+    re.compile(r"(?i)\bsk-[A-Za-z0-9_\-]{6,}"),               # OpenAI / Anthropic style
     re.compile(r"(?i)\bbearer\s+[A-Za-z0-9_\-.=:/+]{6,}"),  # Authorization headers
     re.compile(r"(?i)(api[_-]?key['\"]?\s*[:=]\s*['\"]?)[^\s'\",}]{4,}"),
 )
@@ -35,7 +35,11 @@ def scrub(text: str, extra_names: Iterable[str] = (), env: Mapping[str, str] | N
     out = str(text)
     for value in secret_values(env, extra_names):
         out = out.replace(value, REDACTED)
-    out = _KEY_SHAPES[0].sub(REDACTED, out)
-    out = _KEY_SHAPES[1].sub("Bearer " + REDACTED, out)
-    out = _KEY_SHAPES[2].sub(lambda m: m.group(1) + REDACTED, out)
+    lower = out.lower()
+    if "sk-" in lower:
+        out = _KEY_SHAPES[0].sub(REDACTED, out)
+    if "bearer" in lower:
+        out = _KEY_SHAPES[1].sub("Bearer " + REDACTED, out)
+    if "key" in lower:
+        out = _KEY_SHAPES[2].sub(lambda m: m.group(1) + REDACTED, out)
     return out

@@ -185,15 +185,20 @@ def effective_excluded(b: Belief, category: str) -> frozenset[str]:
 
 
 def _searched_places(scene: Scene, ids: Iterable[str]) -> set[str]:
-    """Expand searched ids: a room covers itself and its receptacles that are not closed."""
+    """Expand searched ids: a room covers its receptacles that are not closed (and itself when
+    it has no closed one)."""
     out: set[str] = set()
     for i in ids:
         if i not in scene:
             continue
         n = scene.node(i)
-        out.add(i)
-        if n.kind == "room":
-            out.update(r.id for r in scene.receptacles(i) if r.open is not False)
+        if n.kind != "room":
+            out.add(i)
+            continue
+        recs = scene.receptacles(i)
+        out.update(r.id for r in recs if r.open is not False)
+        if all(r.open is not False for r in recs):
+            out.add(i)
     return out
 
 

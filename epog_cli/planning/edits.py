@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from epog_cli.planning.belief import Belief, location, relation_for
+from epog_cli.planning.belief import Belief, is_placeholder, location, relation_for
 from epog_cli.planning.primitives import Action
 from epog_cli.scene.model import Scene
 from epog_cli.scene.tasks import Task
@@ -97,14 +97,16 @@ def touched(scene: Scene, action: Action) -> list[str]:
 
 def edit_actions(b: Belief, goal: tuple[GoalEdge, ...], close_after: bool = True) -> list[Action]:
     """Return the edit actions turning the belief into the goal: Pick/Place per goal edge not
-    holding yet (only Place when the child is in the hand), Open for each closed container whose
+    holding yet (and per unseen placeholder child even when predicted on its goal parent, so the
+    robot goes to look) (only Place when the child is in the hand), Open for each closed container whose
     inside is touched, and — with ``close_after`` — Close for those and for containers the robot
     opened earlier."""
     moves: list[Action] = []
     for g in goal:
         if b.holding == g.child:
             moves.append(Action("Place", g.child, g.parent))
-        elif b.scene.parent(g.child) != g.parent:
+        elif b.scene.parent(g.child) != g.parent or is_placeholder(g.child):
+            # a placeholder already on its goal parent must still be looked at: re-seat it
             moves += [Action("Pick", g.child, b.scene.parent(g.child)), Action("Place", g.child, g.parent)]
     touch = {c for a in moves if not (a.kind == "Pick" and a.obj == b.holding) for c in touched(b.scene, a)}
     closed = sorted(c for c in touch if b.scene.node(c).open is False)

@@ -27,6 +27,7 @@ import hashlib
 import random
 from collections import deque
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -108,7 +109,7 @@ def _snap(v: float) -> float:
 
 
 def _r(v: float) -> float:
-    return round(v, 4)
+    return round(v, 6)
 
 
 # ------------------------------------------------------------------------------ priors (data)
@@ -316,6 +317,55 @@ def walkable(rooms: Mapping[str, Rect], doors: Sequence[Door], footprints: Seque
     return True
 
 
+def room_walkable(rect: Rect, doors: Sequence[Door], footprints: Sequence[Rect]) -> bool:
+    """Return whether one room stays walkable with ``footprints`` in it: its free cells (not
+    touching a footprint grown by ROBOT_CLEARANCE) form one region that reaches the inside of
+    every door on its boundary and an approach cell of every footprint.
+
+    Checking each room alone suffices: rooms are joined by the door tree, and keep-out zones keep
+    both sides of every door free, so whole-house connectivity (:func:`walkable`) follows."""
+    nx, ny = round(rect.w / CELL), round(rect.h / CELL)
+    blocked = [[False] * ny for _ in range(nx)]
+    grown = [fp.grow(ROBOT_CLEARANCE) for fp in footprints]
+    for g in grown:
+        for i, j in _cells_touching(g, rect.x0, rect.y0, nx, ny):
+            blocked[i][j] = True
+    free = [(i, j) for i in range(nx) for j in range(ny) if not blocked[i][j]]
+    if not free:
+        return False
+    seen = {free[0]}
+    todo = deque([free[0]])
+    while todo:
+        i, j = todo.popleft()
+        for a, b in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
+            if 0 <= a < nx and 0 <= b < ny and not blocked[a][b] and (a, b) not in seen:
+                seen.add((a, b))
+                todo.append((a, b))
+    if len(seen) != len(free):
+        return False
+    for d in doors:
+        inside = [c for c in _cells_touching(_door_strip(d, rect), rect.x0, rect.y0, nx, ny)]
+        if inside and not all(c in seen for c in inside):
+            return False
+    return all(any(c in seen for c in _cells_touching(g.grow(CELL), rect.x0, rect.y0, nx, ny)) for g in grown)
+
+
+def _door_strip(d: Door, rect: Rect) -> Rect:
+    """Return the one-cell strip just inside ``rect`` along door ``d`` (empty if not on ``rect``)."""
+    (x0, y0), (x1, y1) = d.p0, d.p1
+    if abs(x0 - x1) < 1e-9:
+        if abs(x0 - rect.x0) < 1e-9:
+            return Rect(x0, min(y0, y1), x0 + CELL, max(y0, y1))
+        if abs(x0 - rect.x1) < 1e-9:
+            return Rect(x0 - CELL, min(y0, y1), x0, max(y0, y1))
+    else:
+        if abs(y0 - rect.y0) < 1e-9:
+            return Rect(min(x0, x1), y0, max(x0, x1), y0 + CELL)
+        if abs(y0 - rect.y1) < 1e-9:
+            return Rect(min(x0, x1), y0 - CELL, max(x0, x1), y0)
+    return Rect(0.0, 0.0, 0.0, 0.0)
+
+
 def _cells_touching(r: Rect, bx: float, by: float, nx: int, ny: int) -> list[tuple[int, int]]:
     import math
 
@@ -383,8 +433,13 @@ class _Build:
     footprints: list[Rect]
 
 
+@lru_cache(maxsize=None)
+def _assets_of(category: str) -> tuple[Asset, ...]:
+    return tuple(assets_of_type(category))
+
+
 def _asset_choices(category: str, room_type: str) -> list[Asset]:
-    found = assets_of_type(category)
+    found = list(_assets_of(category))
     if category == "Faucet":
         prefix = "Bathroom_Faucet" if room_type == "Bathroom" else "Kitchen_Faucet"
         found = [a for a in found if a.asset_id.startswith(prefix)] or found
@@ -429,7 +484,8 @@ def place_furniture(b: _Build, room: _Room, category: str, tries: int = 40) -> N
             continue
         if any(fp.overlaps(o.grow(0.05)) for o in b.footprints):
             continue
-        if not walkable(b.rects, b.doors, [*b.footprints, fp]):
+        mine = [o for o in b.footprints if o.grow(-1e-6).inside(room.rect)]
+        if not room_walkable(room.rect, b.doors, [*mine, fp]):
             continue
         b.footprints.append(fp)
         (cx, cy) = fp.centre
@@ -565,17 +621,18 @@ def _weighted(rng: random.Random, items: Sequence[tuple[float, object]]) -> list
     return out
 
 
-def require_object(b: _Build, room: _Room, category: str) -> Node:
+def require_object(b: _Build, room: _Room, category: str, avoid: str | None = None) -> Node:
     """Place ``category`` in ``room`` on a host chosen by the receptacle prior (adding a host the
-    room priors allow when none can hold it); return the node or raise GenerationError."""
+    room priors allow when none can hold it), never on a host of category ``avoid``; return the
+    node or raise GenerationError."""
     hosts = [n for n in b.scene.nodes() if n.room == room.id and n.kind in ("receptacle", "object")
-             and receptacle_prior(n.category).get(category, 0) > 0]
+             and n.category != avoid and receptacle_prior(n.category).get(category, 0) > 0]
     for host in _weighted(b.rng, [(receptacle_prior(h.category)[category], h) for h in hosts]):
         node = place_object(b, host, category, room)  # type: ignore[arg-type]
         if node is not None:
             return node
     new_hosts = [(receptacle_prior(c).get(category, 0.0), c) for c in floor_categories()
-                 if room_prior(room.type, c) > 0]
+                 if room_prior(room.type, c) > 0 and c != avoid]
     for cat in _weighted(b.rng, new_hosts):
         host = place_furniture(b, room, cat)  # type: ignore[arg-type]
         if host is not None:
@@ -590,7 +647,8 @@ def _rng(seed: int, index: int, tag: str, attempt: int) -> random.Random:
     return random.Random(f"epog-generator/{GENERATOR_VERSION}/{seed}/{tag}/{index}/{attempt}")
 
 
-def _build_once(rng: random.Random, scene_id: str, source: dict, require: Mapping[str, str]) -> Scene:
+def _build_once(rng: random.Random, scene_id: str, source: dict, require: Mapping[str, str],
+                avoid: Mapping[str, str]) -> Scene:
     rects = sample_floorplan(rng)
     order = list(ROOM_TYPES)
     rng.shuffle(order)
@@ -614,12 +672,14 @@ def _build_once(rng: random.Random, scene_id: str, source: dict, require: Mappin
         for cat in plan:
             if place_furniture(b, rooms[t], cat) is None and cat in must and not _in_room(b, rooms[t], cat):
                 raise GenerationError(f"cannot place {cat} in the {t}")
+    if not walkable(b.rects, doors, b.footprints):  # the per-room checks imply it; make sure
+        raise GenerationError("the floor is not one walkable region")
     if "Bathroom" in rooms:  # every ProcTHOR bathroom sink carries a faucet
         for sink in [n for n in scene.receptacles(rooms["Bathroom"].id) if n.category == "Sink"]:
             place_object(b, sink, "Faucet", rooms["Bathroom"])
     for cat, rt in sorted(require.items()):
         if cat not in floor and not _in_room(b, rooms[rt], cat):
-            require_object(b, rooms[rt], cat)
+            require_object(b, rooms[rt], cat, avoid.get(cat))
     for t in sorted(ROOM_TYPES, key=lambda t: ids[t]):
         for host in list(scene.receptacles(rooms[t].id)):
             for small in populate(b, rooms[t], host):
@@ -629,14 +689,17 @@ def _build_once(rng: random.Random, scene_id: str, source: dict, require: Mappin
 
 
 def generate_house(seed: int, index: int, require: Mapping[str, str] | None = None,
-                   scene_id: str | None = None, tag: str = "", max_attempts: int = MAX_ATTEMPTS) -> Scene:
+                   scene_id: str | None = None, tag: str = "", max_attempts: int = MAX_ATTEMPTS,
+                   avoid: Mapping[str, str] | None = None) -> Scene:
     """Return house ``index`` of the stream ``seed`` (and ``tag``), a ProcTHOR-like 4-room scene.
 
-    ``require`` maps categories to room types that must hold one (see the module docstring).
+    ``require`` maps categories to room types that must hold one (see the module docstring);
+    ``avoid`` maps a required small category to a host category it must not be placed on (the
+    paper set keeps each goal object off its goal parent).
     Deterministic: the same arguments give the same scene. Raises GenerationError if no attempt
     of ``max_attempts`` succeeds; unknown room types in ``require`` raise ValueError.
     """
-    require = dict(require or {})
+    require, avoid = dict(require or {}), dict(avoid or {})
     for cat, rt in require.items():
         if rt not in ROOM_TYPES:
             raise ValueError(f"require: {cat} -> unknown room type {rt!r} (one of {ROOM_TYPES})")
@@ -644,8 +707,10 @@ def generate_house(seed: int, index: int, require: Mapping[str, str] | None = No
     for attempt in range(max_attempts):
         source = {"generator": "epog_cli.scene.generator", "version": GENERATOR_VERSION, "seed": seed,
                   "index": index, "tag": tag, "attempt": attempt, "require": dict(sorted(require.items()))}
+        if avoid:
+            source["avoid"] = dict(sorted(avoid.items()))
         try:
-            return _build_once(_rng(seed, index, tag, attempt), sid, source, require)
+            return _build_once(_rng(seed, index, tag, attempt), sid, source, require, avoid)
         except GenerationError:
             continue
     raise GenerationError(f"house {index} (seed {seed}) failed {max_attempts} attempts")
@@ -657,20 +722,34 @@ def generate_houses(count: int, seed: int, set_name: str = "procgen",
     return [generate_house(seed, i, require, f"{set_name}/house_{i:04d}") for i in range(count)]
 
 
-def generate_task_houses(task, count: int, seed: int, set_name: str) -> list[Scene]:
-    """Return ``count`` houses that pass ``task``'s filter and do not already satisfy its goal,
-    ids ``<set_name>/<task>_00`` ...; houses are drawn with ``require=task.placement``."""
-    from epog_cli.scene.tasks import goal_satisfied, passes_filter
+def unsatisfied_start(scene: Scene, task) -> bool:
+    """Return whether no goal relation of ``task`` holds yet for any node: no goal child sits
+    directly on/in a node of its goal parent's category (every goal object must be moved)."""
+    for g in task.goals:
+        for n in scene.by_category(g.child):
+            parent = scene.parent(n.id)
+            if parent is not None and scene.node(parent).category == g.parent:
+                return False
+    return True
 
+
+def generate_task_houses(task, count: int, seed: int, set_name: str) -> list[Scene]:
+    """Return ``count`` houses that pass ``task``'s filter with every goal relation unsatisfied
+    (:func:`unsatisfied_start`), ids ``<set_name>/<task>_00`` ...; house indices 0, 1, ... of the
+    stream (seed, task name) are drawn with ``require=task.placement`` and ``avoid`` = each goal
+    child's goal parent, and the first ``count`` that qualify are kept."""
+    from epog_cli.scene.tasks import passes_filter
+
+    avoid = {g.child: g.parent for g in task.goals}
     out: list[Scene] = []
     index = 0
     while len(out) < count:
         if index > 50 * (count + 1):
             raise GenerationError(f"too few houses pass the {task.name} filter")
         scene = generate_house(seed, index, dict(task.placement), f"{set_name}/{task.name}_{len(out):02d}",
-                               tag=task.name)
+                               tag=task.name, avoid=avoid)
         index += 1
-        if passes_filter(scene, task) and not goal_satisfied(scene, task):
+        if passes_filter(scene, task) and unsatisfied_start(scene, task):
             scene.source["task"] = task.name
             out.append(scene)
     return out
@@ -690,13 +769,16 @@ def write_scene_set(scenes: Sequence[Scene], out_dir: Path, set_name: str, comma
                     params: dict, tasks: Sequence[str | None]) -> Path:
     """Write each scene as ``<out_dir>/<name>.json`` and a ``manifest.json``; return the manifest path.
 
-    Scenes are validated by a round trip through the strict reader before anything is written.
+    Scenes are validated (a round trip through the strict reader, then the geometry checks of
+    :func:`epog_cli.scene.validate.validate_scene`) before anything is written.
     """
     from epog_cli.atomic import write_json_atomic
     from epog_cli.scene.io import dumps_scene, loads_scene, save_scene
 
+    from epog_cli.scene.validate import validate_scene
+
     for s in scenes:
-        loads_scene(dumps_scene(s), s.id)
+        validate_scene(loads_scene(dumps_scene(s), s.id), s.id)
     out_dir = Path(out_dir)
     entries = []
     for s, task in zip(scenes, tasks):
@@ -709,9 +791,17 @@ def write_scene_set(scenes: Sequence[Scene], out_dir: Path, set_name: str, comma
     return write_json_atomic(out_dir / "manifest.json", manifest)
 
 
-def build_paper_set(out_dir: Path, seed: int = PAPER_SEED, set_name: str = "paper") -> Path:
+def paper_set_command(seed: int, set_name: str, out: str) -> str:
+    """Return the ``epog scenes generate`` command line that builds a paper set."""
+    return f"epog scenes generate --paper-set --seed {seed} --set {set_name} --out {out}"
+
+
+def build_paper_set(out_dir: Path, seed: int = PAPER_SEED, set_name: str = "paper",
+                    command_out: str | None = None) -> Path:
     """Generate the 46-scene paper set (10/10/10/10/6 per task) into ``out_dir``; return the
-    manifest path. Regenerating with the same seed reproduces every file byte for byte."""
+    manifest path. The manifest records the command with ``--out command_out`` (default
+    ``scenes/<set_name>``, the shipped location), so regenerating anywhere with the same seed
+    reproduces every file, the manifest included, byte for byte."""
     from epog_cli.scene.catalog import load_task
 
     scenes, tasks = [], []
@@ -720,6 +810,6 @@ def build_paper_set(out_dir: Path, seed: int = PAPER_SEED, set_name: str = "pape
         got = generate_task_houses(task, task.scene_count, seed, set_name)
         scenes.extend(got)
         tasks.extend([name] * len(got))
-    command = f"epog scenes generate --paper-set --seed {seed} --out {{out}}"
+    command = paper_set_command(seed, set_name, command_out or f"scenes/{set_name}")
     return write_scene_set(scenes, out_dir, set_name, command,
                            {"seed": seed, "tasks": list(PAPER_TASKS), "mode": "paper-set"}, tasks)

@@ -58,7 +58,13 @@ class NavMap:
     """The occupancy grid of one scene, its places' standing cells and the all-pairs distances.
 
     Cell (r, c) covers x in [ox + c*cell, ox + (c+1)*cell) and y in [oy + r*cell, oy + (r+1)*cell)
-    where ``origin = (ox, oy)``; rows run along y (north), columns along x (east).
+    where ``origin = (ox, oy)``; rows run along y (north), columns along x (east). ``free`` and
+    ``room_grid`` (index into ``rooms``, -1 outside every room) are read-only arrays.
+
+    ``places`` lists the rooms (id order) then the receptacles (id order, ParkingAreas included);
+    ``rooms`` the room ids in grid-index order; ``notes`` one sentence per place that needed a
+    fallback standing cell (boxed-in or unreachable receptacles, rooms without a free cell).
+    Build it with :func:`build_navmap`.
     """
 
     cell: float
@@ -492,7 +498,7 @@ def _nearest(cands: list[Cell], key) -> Cell:
 
 def _room_standing(grid: _Grid, index: int, polygon) -> Cell:
     """Return a room's standing cell: the free cell nearest its centroid, preferring connected ones."""
-    rows, cols = grid.shape
+    cols = grid.shape[1]
     cand = [(int(r), int(c)) for r, c in zip(*np.nonzero(grid.free & (grid.room_grid == index)))]
     if not cand:
         return _cell_at(grid, _polygon_centroid(polygon))
@@ -612,19 +618,32 @@ def _receptacle_standing(scene, grid: _Grid, rec, foot, index, reach, home_dist)
     if pts:
         return _nearest(pts, lambda p: home_dist[_flat(p, shape)]), tuple(pts), ""
     if rec.box is not None and reach:
-        cand = np.array([_center(grid, p) for p in reach])
-        xmin, ymin, xmax, ymax = rec.box.footprint()
-        near = np.stack([np.clip(cand[:, 0], xmin, xmax), np.clip(cand[:, 1], ymin, ymax)], axis=1)
-        clear = ~_wall_blocked(cand, near, scene.walls, scene.doors)
-        pool = [p for p, ok in zip(reach, clear) if ok]
+        pool = _clear_of_walls(scene, grid, reach, rec.box)
         if pool:
-            rc = _nearest(pool, lambda p: (_rect_dist(_center(grid, p), rec.box), _sq(_center(grid, p), target)))
-            return rc, (rc,), f"receptacle {rec.id} has no reachable free adjacent cell: it stands at {rc}"
+            def key(p: Cell) -> tuple[float, float]:
+                c = _center(grid, p)
+                return (_rect_dist(c, rec.box), _sq(c, target))
+
+            rc = _nearest(pool, key)
+            return rc, (rc,), f"receptacle {rec.id} has no reachable free adjacent cell: it stands at cell {rc}"
     if adjacent:
-        return adjacent[0], tuple(adjacent), f"receptacle {rec.id} is cut off from its room: it is unreachable"
+        note = f"receptacle {rec.id} is cut off from its room: it is unreachable"
+        return adjacent[0], tuple(adjacent), note
     free = [(int(r), int(c)) for r, c in zip(*np.nonzero(grid.free & (grid.room_grid == index)))]
-    rc = _nearest(free, lambda p: _rect_dist(_center(grid, p), rec.box)) if free else _cell_at(grid, target or (0, 0))
-    return rc, (rc,), f"receptacle {rec.id} has no free cell near it: it is unreachable"
+    if not free:
+        rc = _cell_at(grid, target or grid.origin)
+        return rc, (rc,), f"receptacle {rec.id} has no free cell in its room: it is unreachable"
+    rc = _nearest(free, lambda p: _rect_dist(_center(grid, p), rec.box))
+    return rc, (rc,), f"receptacle {rec.id} can be reached from no connected cell: it stands at cell {rc}"
+
+
+def _clear_of_walls(scene: Scene, grid: _Grid, cells: list[Cell], box) -> list[Cell]:
+    """Return the cells from whose centre the nearest point of ``box``'s footprint is not behind a wall."""
+    cand = np.array([_center(grid, p) for p in cells])
+    xmin, ymin, xmax, ymax = box.footprint()
+    near = np.stack([np.clip(cand[:, 0], xmin, xmax), np.clip(cand[:, 1], ymin, ymax)], axis=1)
+    clear = ~_wall_blocked(cand, near, scene.walls, scene.doors)
+    return [p for p, ok in zip(cells, clear) if ok]
 
 
 def _room_of_receptacle(scene: Scene, grid: _Grid, rec, index: dict[str, int]) -> str | None:

@@ -174,6 +174,8 @@ def passes_filter(scene: Scene, task: Task) -> bool:
     if any(len(types.get(t, [])) != 1 for t in task.rooms):
         return False
     for cat, rtype in task.placement:
+        if len(types.get(rtype, [])) != 1:
+            return False
         room = types[rtype][0]
         if not any(scene.room_of(n.id) == room for n in scene.by_category(cat)):
             return False

@@ -1,0 +1,97 @@
+"""``epog report DIR [--format rich|markdown|latex|csv] [--compare-paper] [--figures DIR]``:
+a sweep's records as the paper's Table II (and figures)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from epog_cli.errors import UserError
+
+FORMATS = ("rich", "markdown", "latex", "csv")
+
+
+def _episode_ids(episodes: str | Sequence[str] | None) -> list[str] | None:
+    if episodes is None:
+        return None
+    items = episodes.split(",") if isinstance(episodes, str) else list(episodes)
+    ids = [e.strip() for e in items if e.strip()]
+    return ids or None
+
+
+def load_groups(directory: str | Path, allow_mixed: bool = False, warn: bool = True) -> list:
+    """Return the record groups of ``directory`` (see :func:`epog_cli.bench.report.group_records`).
+
+    More than one group (records of another code version or config) raises UserError unless
+    ``allow_mixed``; unreadable records are skipped with a warning on stderr.
+    """
+    from epog_cli.bench.report import group_heading, group_records, load_records
+
+    loaded = load_records(directory)
+    if loaded.corrupt and warn:
+        print(f"epog: warning: skipped {len(loaded.corrupt)} unreadable record(s) in {directory} "
+              f"(e.g. {loaded.corrupt[0].name}); `epog ablate` re-runs their cells", file=sys.stderr)
+    groups = group_records(loaded.records)
+    if len(groups) > 1 and not allow_mixed:
+        listing = "; ".join(group_heading(g) for g in groups)
+        raise UserError(str(directory), f"mixes records of {len(groups)} code versions or configs: {listing}",
+                        "report each sweep directory on its own, or pass --allow-mixed for one table per group")
+    return groups
+
+
+def render_groups(groups: Sequence, fmt: str, compare_paper: bool = False, total: str = "scenes") -> str:
+    """Return ``markdown``, ``latex`` or ``csv`` text with one table per record group."""
+    from epog_cli.bench.report import group_heading, render_text, table_of
+
+    parts = []
+    for i, g in enumerate(groups):
+        text = render_text(table_of(g.records, total), fmt, compare_paper, fp=g.fingerprint, header=i == 0)
+        if len(groups) > 1 and fmt != "csv":
+            text = f"{'%' if fmt == 'latex' else '###'} {group_heading(g)}\n\n{text}"
+        parts.append(text)
+    return ("" if fmt == "csv" else "\n").join(parts)
+
+
+def render_report(directory: str | Path, fmt: str = "markdown", compare_paper: bool = False,
+                  allow_mixed: bool = False, total: str = "scenes") -> str:
+    """Return the report of a sweep directory as ``markdown``, ``latex`` or ``csv`` text."""
+    return render_groups(load_groups(directory, allow_mixed), fmt, compare_paper, total)
+
+
+def print_rich(groups: Sequence, compare_paper: bool = False, total: str = "scenes") -> None:
+    """Print one rich table per record group on stdout."""
+    from rich.console import Console
+
+    from epog_cli.bench.report import group_heading, rich_table, table_of
+
+    console = Console()
+    for g in groups:
+        title = "Ablation study" if len(groups) == 1 else f"Ablation study — {group_heading(g)}"
+        console.print(rich_table(table_of(g.records, total), compare_paper, title=title))
+
+
+def report_command(directory: str | Path, fmt: str = "rich", compare_paper: bool = False,
+                   figures: str | Path | None = None, episodes: str | Sequence[str] | None = None,
+                   allow_mixed: bool = False, total: str = "scenes") -> str | None:
+    """Print the report of ``directory`` on stdout (and write figures into ``figures``); return
+    the text printed (``None`` for the rich table). UserError for a bad format, directory, mix of
+    record groups or episode id."""
+    if fmt not in FORMATS:
+        raise UserError(f"--format {fmt}", "is not a report format", f"use one of: {', '.join(FORMATS)}")
+    if total not in ("scenes", "tasks"):
+        raise UserError(f"total={total}", "is not a Total mode", "use scenes (DESIGN.md) or tasks (the paper's)")
+    groups = load_groups(directory, allow_mixed)
+    text = None
+    if fmt == "rich":
+        print_rich(groups, compare_paper, total)
+    else:
+        text = render_groups(groups, fmt, compare_paper, total)
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    if figures is not None:
+        from epog_cli.bench.figures import write_figures
+
+        for f in write_figures(groups[0].records, Path(figures), _episode_ids(episodes)):
+            print(f"wrote {f}", file=sys.stderr)
+    return text

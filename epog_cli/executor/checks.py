@@ -1,0 +1,364 @@
+"""Action validity and the four motion exceptions, from the PyBullet geometry (paper Fig. 4).
+
+Checks run before an action and leave the world as they found it (bodies they move are put
+back with ``saveState``/``restoreState``). Order: Pick — inaccessible, blocked, unstable;
+Place — inaccessible, collision, blocked; Open/Close — inaccessible. The first that fires is
+returned as ``MotionException(type, action, objects)``, ``objects[0]`` being the offending body's
+node id (for ``inaccessible``: the closed container).
+
+* **inaccessible** — picking something enclosed by a closed container, or placing into (or onto
+  something inside) one; opening/closing a container that sits inside a closed one.
+* **blocked** — from the approach point (``geometry.approach_point``, ``arm_rise_m`` above the
+  aim, clamped to the arm's range) five rays go to the target (centre, ±35 % of its half-width across
+  the line of sight, ±35 % of its half-height); the rays see only movable objects (receptacles,
+  robot and the hand's load are ignored), and the target's ancestors are hidden. A ray that hits
+  the target's subtree first (or, for Place, nothing before the pose) is clear; when at least
+  ``ray_majority`` rays hit another object first, the pose is blocked by the object hit most.
+* **collision** — candidate poses for the placed object (with its carried subtree): a
+  ``place_grid``² grid of centres over the target's top face shrunk by ``secure_margin_m`` (inside an
+  open container: its interior, keeping the footprint inside the walls), at yaw 0° and 90°, within
+  reach of the approach point, tried nearest the robot first. A pose is free when no body of the
+  subtree penetrates another body (``getClosestPoints`` deeper than ``penetration_tol_m``), the
+  target, its ancestors, the robot and the floor aside. The first free pose that is not blocked
+  (rays as above, to the pose) is used. Free poses but all blocked → blocked by the object that
+  blocked most of them; no free pose → collision with the body that spoiled most candidates (the
+  target itself when nothing fits at all).
+* **unstable** — which resting things are *securely held*: lifting x carries x and, recursively,
+  every graph child that is ``in`` its parent or whose centre of mass (box centre) lies inside its
+  parent's top face shrunk by ``secure_margin_m``. Not securely held: the other children (with
+  their subtrees) and any object outside x's subtree whose underside touches (within 1 cm) the top
+  of a carried body over an overlapping area. If there are such things, the lift is simulated:
+  save state; freeze every other dynamic body; raise the carried bodies kinematically by
+  ``lift_height_m`` over ``lift_steps`` steps, then hold for ``settle_steps`` (240 Hz, gravity on);
+  a not-held thing that moved more than ``fall_threshold_m`` relative to x or tilted more than
+  ``fall_tilt_deg`` has fallen; restore state. Anything fallen → unstable, naming the top-most
+  not-held thing whose subtree moved most. So a fruit well inside a plate is carried with it, and
+  a book overhanging the edge of the object under it drops and makes the Pick fail.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import pybullet as p
+
+from epog_cli.executor import bodies as B
+from epog_cli.executor.geometry import (approach_point, dist_xy, face_overlap, grid_points, in_face,
+                                        nearest_point_of_face, subtree_boxes, top_face)
+from epog_cli.executor.observe import closed_enclosure
+from epog_cli.planning.primitives import Action, MotionException
+from epog_cli.scene.navigation import place_of
+
+RESTING_TOL = 0.01  # m: an underside this close to a top face rests on it
+
+
+# ---- validity ---------------------------------------------------------------------------------
+def invalid(w, a: Action) -> str | None:
+    """Return why action ``a`` is not valid in world ``w`` (a short sentence), or None."""
+    s = w.scene
+    for i in (a.obj, a.target):
+        if i is not None and i not in s:
+            return f"unknown node {i}"
+    if a.kind == "Walk":
+        if s.node(a.obj).kind not in ("room", "receptacle"):
+            return f"{a.obj} is not a place (walk to a room or a receptacle)"
+    else:
+        why = _precondition(w, a)
+        if why:
+            return why
+    place = w.action_place(a)
+    if place not in w.nav.places or math.isinf(w.nav.distance(w.robot_place, place)):
+        return f"{place} cannot be reached from {w.robot_place}"
+    if a.kind in ("Pick", "Place"):
+        return _reach(w, a)
+    return None
+
+
+def _precondition(w, a: Action) -> str | None:
+    s, x = w.scene, w.scene.node(a.obj)
+    if a.kind == "Pick":
+        if x.kind != "object" or not x.pickupable:
+            return f"{a.obj} cannot be picked up"
+        if w.holding is not None:
+            return f"the hand already holds {w.holding}"
+        if s.parent(a.obj) != a.target:
+            return f"{a.obj} is not on or in {a.target}"
+    elif a.kind == "Place":
+        if w.holding is None:
+            return "the hand is empty"
+        if w.holding != a.obj:
+            return f"the hand holds {w.holding}, not {a.obj}"
+        y = s.node(a.target)
+        if y.kind not in ("receptacle", "object") or not (y.supports or y.container) or y.box is None:
+            return f"{a.target} cannot support objects"
+        if a.target in s.subtree(a.obj):
+            return f"{a.obj} cannot be placed on itself or on what it carries"
+    else:
+        if not x.openable:
+            return f"{a.obj} cannot be opened or closed"
+        if a.kind == "Open" and x.open:
+            return f"{a.obj} is already open"
+        if a.kind == "Close" and not x.open:
+            return f"{a.obj} is already closed"
+    return None
+
+
+def _reach(w, a: Action) -> str | None:
+    s = w.scene
+    node = a.obj if a.kind == "Pick" else a.target
+    box = s.node(node).box
+    place = place_of(s, node)
+    ap = approach_point(w.nav, place, box.center[:2])
+    if dist_xy(ap, nearest_point_of_face(ap, top_face(box))) > w.cfg.reach_m:
+        return f"{node} is out of reach from every side of {place}"
+    return None
+
+
+# ---- dispatch ---------------------------------------------------------------------------------
+def motion(w, a: Action) -> tuple[MotionException | None, dict | None]:
+    """Return (the first motion exception of valid action ``a``, or None; the execution plan —
+    for Place ``{"center", "yaw90"}``, else ``{}``)."""
+    s = w.scene
+    if a.kind == "Pick":
+        c = closed_enclosure(s, a.obj)
+        if c:
+            return MotionException("inaccessible", a, (c,)), None
+        exc = blocked(w, a, s.node(a.obj).box, set(s.subtree(a.obj)), a.obj)
+        return (exc or unstable(w, a)), {}
+    if a.kind == "Place":
+        y = s.node(a.target)
+        c = a.target if (y.container and y.open is False) else closed_enclosure(s, a.target)
+        if c:
+            return MotionException("inaccessible", a, (c,)), None
+        plan, exc = place_pose(w, a)
+        return exc, plan
+    if a.kind in ("Open", "Close"):
+        c = closed_enclosure(s, a.obj)
+        if c:
+            return MotionException("inaccessible", a, (c,)), None
+    return None, {}
+
+
+# ---- blocked --------------------------------------------------------------------------------------
+def _aim_points(origin, box) -> list[tuple[float, float, float]]:
+    cx, cy, cz = box.center
+    dx, dy = cx - origin[0], cy - origin[1]
+    n = math.hypot(dx, dy) or 1.0
+    lx, ly = -dy / n, dx / n
+    half_w = (abs(lx) * box.size[0] + abs(ly) * box.size[1]) / 2
+    off, up = 0.35 * half_w, 0.35 * box.size[2] / 2
+    return [(cx, cy, cz), (cx + lx * off, cy + ly * off, cz), (cx - lx * off, cy - ly * off, cz),
+            (cx, cy, cz + up), (cx, cy, cz - up)]
+
+
+def blocked(w, a: Action, aim_box, goal: set[str], anchor: str) -> MotionException | None:
+    """Return a ``blocked`` exception if objects stand between the robot and ``aim_box``.
+
+    ``goal``: node ids whose hit means the ray arrived; ``anchor``: the node whose place and
+    ancestors define the approach point and the hidden bodies.
+    """
+    s, cfg = w.scene, w.cfg
+    ox, oy = approach_point(w.nav, place_of(s, anchor), aim_box.center[:2])
+    oz = min(max(aim_box.center[2] + cfg.arm_rise_m, cfg.arm_height_min_m), cfg.arm_height_max_m)
+    ends = _aim_points((ox, oy), aim_box)
+    hidden = [w.bodies[i] for i in [anchor, *s.ancestors(anchor)]
+              if i in w.bodies and s.node(i).kind == "object" and i not in goal and i != w.holding]
+    for b in hidden:
+        B.set_group(w.cid, b, B.HIDDEN)
+    try:
+        hits = p.rayTestBatch([(ox, oy, oz)] * len(ends), ends, collisionFilterMask=B.OBJECT,
+                              physicsClientId=w.cid)
+    finally:
+        for b in hidden:
+            B.set_group(w.cid, b, B.OBJECT)
+    blockers = []
+    for h in hits:
+        nid = w.node_at.get(h[0])
+        if h[0] >= 0 and nid is not None and nid not in goal:
+            blockers.append(nid)
+    if len(blockers) >= cfg.ray_majority:
+        worst = sorted(Counter(blockers).items(), key=lambda kv: (-kv[1], kv[0]))[0][0]
+        return MotionException("blocked", a, (worst,))
+    return None
+
+
+# ---- collision ------------------------------------------------------------------------------------
+def _surface(w, y: str):
+    node = w.scene.node(y)
+    if node.container:
+        t = B.wall_thickness(node.box.size, w.cfg.wall_m)
+        return node.box.bottom + t, top_face(node.box, inset=t), True
+    return node.box.top, top_face(node.box), False
+
+
+def _candidates(w, x: str, y: str, approach) -> list[tuple[float, bool, tuple[float, float]]]:
+    z0, face, inside = _surface(w, y)
+    xb = w.scene.node(x).box
+    out = []
+    for yaw90 in (False, True):
+        hx, hy = (xb.size[1] / 2, xb.size[0] / 2) if yaw90 else (xb.size[0] / 2, xb.size[1] / 2)
+        if inside:
+            cf = (face[0] + hx, face[1] + hy, face[2] - hx, face[3] - hy)
+        else:
+            m = w.cfg.secure_margin_m
+            cf = (face[0] + min(m, (face[2] - face[0]) / 2), face[1] + min(m, (face[3] - face[1]) / 2),
+                  face[2] - min(m, (face[2] - face[0]) / 2), face[3] - min(m, (face[3] - face[1]) / 2))
+        if cf[0] > cf[2] + 1e-9 or cf[1] > cf[3] + 1e-9:
+            continue
+        pts = set(grid_points(cf, w.cfg.place_grid))
+        pts.add(tuple(round(v, 6) for v in nearest_point_of_face(approach, cf)))
+        for pt in pts:
+            d = dist_xy(pt, approach)
+            if d <= w.cfg.reach_m:
+                out.append((round(d, 6), yaw90, pt))
+    return sorted(out)
+
+
+def colliding(w, boxes: dict, ignore: set[int]) -> set[str]:
+    """Return the node ids of bodies that the bodies of ``boxes`` (already posed there) penetrate,
+    bodies in ``ignore`` aside."""
+    out: set[str] = set()
+    mine = {w.bodies[i] for i in boxes if i in w.bodies}
+    lid_owner = {b: c for c, b in w.lids.items()}
+    for nid, box in boxes.items():
+        if nid not in w.bodies:
+            continue
+        lo = [box.center[i] - box.size[i] / 2 for i in range(3)]
+        hi = [box.center[i] + box.size[i] / 2 for i in range(3)]
+        near = p.getOverlappingObjects(lo, hi, physicsClientId=w.cid) or []
+        for other, _ in sorted(set(near)):
+            if other in mine or other in ignore:
+                continue
+            owner = w.node_at.get(other) or lid_owner.get(other)
+            if owner is None:
+                continue
+            pts = p.getClosestPoints(w.bodies[nid], other, 0.0, physicsClientId=w.cid)
+            if any(pt[8] < -w.cfg.penetration_tol_m for pt in pts):
+                out.add(owner)
+    return out
+
+
+def place_pose(w, a: Action) -> tuple[dict | None, MotionException | None]:
+    """Return (the chosen pose ``{"center", "yaw90"}``, None) or (None, a collision exception)."""
+    s = w.scene
+    x, y = a.obj, a.target
+    ybox = s.node(y).box
+    approach = approach_point(w.nav, place_of(s, y), ybox.center[:2])
+    cands = _candidates(w, x, y, approach)
+    if not cands:
+        return None, MotionException("collision", a, (y,))
+    z0, _, _ = _surface(w, y)
+    cz = z0 + s.node(x).box.size[2] / 2 + 0.001
+    ignore = {w.bodies[i] for i in [y, *s.ancestors(y)] if i in w.bodies} | {w.robot, w.floor}
+    ignore |= {w.lids[i] for i in [y, *s.ancestors(y)] if i in w.lids}
+    spoiled: Counter = Counter()
+    blockers: Counter = Counter()
+    state = p.saveState(physicsClientId=w.cid)
+    try:
+        for _, yaw90, (px, py) in cands:
+            boxes = subtree_boxes(s, x, (px, py, cz), yaw90)
+            w.pose_bodies(boxes)
+            hits = colliding(w, boxes, ignore)
+            if hits:
+                spoiled.update(hits)
+                continue
+            exc = blocked(w, a, boxes[x], set(), y)
+            if exc is None:
+                return {"center": (px, py, cz), "yaw90": yaw90}, None
+            blockers[exc.objects[0]] += 1
+    finally:
+        p.restoreState(stateId=state, physicsClientId=w.cid)
+        p.removeState(state, physicsClientId=w.cid)
+    kind, count = ("blocked", blockers) if blockers else ("collision", spoiled)
+    worst = sorted(count.items(), key=lambda kv: (-kv[1], kv[0]))[0][0]
+    return None, MotionException(kind, a, (worst,))
+
+
+# ---- unstable -------------------------------------------------------------------------------------
+def held_split(scene, x: str, margin: float) -> tuple[list[str], list[str]]:
+    """Return (carried, loose): the nodes lifting ``x`` carries securely (x first) and the roots
+    of x's sub-subtrees that are not securely held (see the module doc)."""
+    carried, loose, stack = [x], [], [x]
+    while stack:
+        par = stack.pop()
+        pb = scene.node(par).box
+        for c in scene.children(par):
+            cb = scene.node(c).box
+            if cb is None or pb is None:
+                continue
+            if scene.relation(c) == "in" or in_face(cb.center[:2], top_face(pb, margin)):
+                carried.append(c)
+                stack.append(c)
+            else:
+                loose.append(c)
+    return carried, loose
+
+
+def resting_on(scene, carried: list[str], x: str) -> list[str]:
+    """Return objects outside x's subtree (and not its ancestors) resting on a carried body's top."""
+    skip = set(scene.subtree(x)) | set(scene.ancestors(x))
+    room = scene.room_of(x)
+    out = []
+    for n in scene.objects():
+        if n.id in skip or n.box is None or scene.room_of(n.id) != room:
+            continue
+        for c in carried:
+            cb = scene.node(c).box
+            if abs(n.box.bottom - cb.top) <= RESTING_TOL and face_overlap(top_face(n.box), top_face(cb)) > 0:
+                out.append(n.id)
+                break
+    return out
+
+
+def unstable(w, a: Action) -> MotionException | None:
+    """Return an ``unstable`` exception if lifting ``a.obj`` drops something (module doc)."""
+    s, cfg = w.scene, w.cfg
+    carried, loose = held_split(s, a.obj, cfg.secure_margin_m)
+    roots = loose + [r for r in resting_on(s, carried, a.obj) if r not in loose]
+    if not roots:
+        return None
+    members = {r: [i for i in s.subtree(r) if i in w.bodies] for r in roots}
+    free = {w.bodies[i] for ms in members.values() for i in ms}
+    moved = _simulate_lift(w, [w.bodies[c] for c in carried if c in w.bodies], free, w.bodies[a.obj])
+    worst, worst_d = None, 0.0
+    for r in roots:
+        d = max((moved[w.bodies[i]] for i in members[r]), default=0.0)
+        if d > worst_d:
+            worst, worst_d = r, d
+    return MotionException("unstable", a, (worst,)) if worst is not None else None
+
+
+def _simulate_lift(w, carried: list[int], free: set[int], anchor: int) -> dict[int, float]:
+    """Return {free body: how far it fell behind (m), or +inf if it tilted} for a simulated lift."""
+    cid, cfg = w.cid, w.cfg
+    frozen = [b for b, m in w.masses.items() if m > 0 and b not in free]
+    state = p.saveState(physicsClientId=cid)
+    try:
+        for b in frozen:
+            p.changeDynamics(b, -1, mass=0.0, physicsClientId=cid)
+        start = {b: B.pose(cid, b) for b in carried}
+        free0 = {b: B.pose(cid, b)[0] for b in free}
+        a0 = start[anchor][0]
+        total = cfg.lift_steps + cfg.settle_steps
+        for i in range(total):
+            dz = cfg.lift_height_m * min(i + 1, cfg.lift_steps) / cfg.lift_steps
+            for b, (pos, q) in start.items():
+                B.set_pose(cid, b, (pos[0], pos[1], pos[2] + dz), q)
+            p.stepSimulation(physicsClientId=cid)
+        a1 = B.pose(cid, anchor)[0]
+        out = {}
+        for b in free:
+            pos, q = B.pose(cid, b)
+            rel = [(pos[k] - a1[k]) - (free0[b][k] - a0[k]) for k in range(3)]
+            d = math.sqrt(sum(v * v for v in rel))
+            fell = d > cfg.fall_threshold_m or B.tilt_deg(q) > cfg.fall_tilt_deg
+            out[b] = d if fell else 0.0
+            if fell and d <= cfg.fall_threshold_m:
+                out[b] = cfg.fall_threshold_m + 1e-6
+        return out
+    finally:
+        for b in frozen:
+            p.changeDynamics(b, -1, mass=w.masses[b], physicsClientId=cid)
+        p.restoreState(stateId=state, physicsClientId=cid)
+        p.removeState(state, physicsClientId=cid)

@@ -1,0 +1,313 @@
+"""The true world of one episode, in PyBullet (DESIGN.md §5, §7; paper §IV RollOut).
+
+:class:`World` builds the TRUE scene in its own DIRECT physics client: a ground plane, a static
+body per receptacle (open-top hollow boxes for containers, plus a lid while an openable one is
+closed), a dynamic body with mass per object at its :class:`~epog_cli.scene.model.Box`, a
+ParkingArea floor mat per room and the robot (a cylinder mobile base with an arm reach limit).
+It keeps its own copy of the scene graph and is the only thing that changes it.
+
+Bodies never move on their own: the simulation is stepped only inside the instability test,
+between ``saveState`` and ``restoreState``. The object in the hand hangs under the house node
+(relation ``in``) with its subtree, carried above the robot's base; :attr:`World.holding` names it.
+
+Actions (``step``): ``Walk(place)``; ``Pick(x, y)`` lifts x with its whole subtree; ``Place(x, y)``
+puts it on a surface (``on``) or in an open container (``in``); ``Open(c)``/``Close(c)``. A
+manipulation at another place first walks there (counted in ``StepResult.travel_m``). Invalid
+actions return ``StepResult.error`` and change nothing; motion exceptions come from
+:mod:`~epog_cli.executor.checks`.
+
+Explored nodes: the distinct rooms, receptacles and objects the robot has seen (house and
+ParkingArea mats excluded): everything visible in each room it stood in, from the start on.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+from epog_cli.executor import bodies as B
+from epog_cli.executor import checks
+from epog_cli.executor.config import ExecutorConfig
+from epog_cli.executor.geometry import subtree_boxes
+from epog_cli.executor.observe import counted, observation
+from epog_cli.executor.parking import add_parking
+from epog_cli.planning.primitives import Action, MotionException, Observation, StepResult
+from epog_cli.scene.model import Box, Scene
+from epog_cli.scene.navigation import place_of
+
+
+class World:
+    """The executor's true world (see the module doc). Call :meth:`close` when done."""
+
+    def __init__(self, scene: Scene, nav, *, start_room: str, seed: int = 0,
+                 obstacles: Sequence = (), config: ExecutorConfig = ExecutorConfig()) -> None:
+        if start_room not in nav.rooms:
+            raise ValueError(f"unknown start room {start_room!r}")
+        self.cfg = config
+        self.nav = nav
+        self.seed = seed
+        self.scene = scene.copy()
+        for ob in obstacles:
+            self.scene.add(ob.node, parent=ob.parent, relation=ob.relation)
+        self.parking = add_parking(self.scene, nav, config)
+        self.cid = B.connect(config.gui)
+        self.bodies: dict[str, int] = {}
+        self.node_at: dict[int, str] = {}
+        self.masses: dict[int, float] = {}
+        self.lids: dict[str, int] = {}
+        self._created: dict[str, tuple[float, float]] = {}
+        self._place = start_room
+        self._holding: str | None = None
+        self._travel = 0.0
+        self._path: list[tuple[float, float]] = [nav.point(start_room)]
+        self._explored: set[str] = set()
+        self.floor = B.floor(self.cid)
+        for n in self.scene.nodes():
+            if n.box is not None and n.kind in ("receptacle", "object"):
+                self._add_body(n.id)
+        self.robot = B.robot(self.cid, nav.point(start_room), config.robot_radius_m, config.robot_height_m)
+        self._last_obs = self._perceive()
+
+    # ---- bodies -------------------------------------------------------------------------
+    def _add_body(self, nid: str) -> None:
+        n = self.scene.node(nid)
+        box, cfg = n.box, self.cfg
+        obj = n.kind == "object"
+        mass = max(0.02, min(10.0, cfg.density_kg_m3 * box.size[0] * box.size[1] * max(box.size[2], 0.004))) \
+            if obj else 0.0
+        group = B.OBJECT if obj else B.RECEPTACLE
+        if n.container:
+            body = B.open_box(self.cid, box.center, box.size, cfg.wall_m, mass, group)
+        else:
+            body = B.solid_box(self.cid, box.center, box.size, mass, group)
+        self.bodies[nid], self.node_at[body], self.masses[body] = body, nid, mass
+        self._created[nid] = (box.size[0], box.size[1])
+        if n.container and n.open is False:
+            self.lids[nid] = B.lid(self.cid, box.center, box.size, cfg.wall_m)
+
+    def remove_node(self, nid: str) -> None:
+        """Remove ``nid`` and its subtree from the graph and the simulation (for injection trials)."""
+        import pybullet as p
+        for i in self.scene.subtree(nid):
+            if i in self.lids:
+                p.removeBody(self.lids.pop(i), physicsClientId=self.cid)
+            if i in self.bodies:
+                b = self.bodies.pop(i)
+                self.node_at.pop(b, None)
+                self.masses.pop(b, None)
+                p.removeBody(b, physicsClientId=self.cid)
+        self.scene.remove(nid)
+
+    def add_obstacle(self, ob) -> None:
+        """Add one obstacle (an :class:`~epog_cli.executor.inject.Obstacle`) to graph and simulation."""
+        self.scene.add(ob.node, parent=ob.parent, relation=ob.relation)
+        self._add_body(ob.node.id)
+
+    def quat(self, nid: str, box: Box):
+        """Return the body orientation matching ``box`` (a 90° turn when its x/y extents swapped)."""
+        cx, cy = self._created[nid]
+        sx, sy = box.size[0], box.size[1]
+        swapped = abs(sx - cy) < 1e-9 and abs(sy - cx) < 1e-9 and abs(sx - cx) > 1e-9
+        return B.Q_YAW90 if swapped else B.Q_IDENTITY
+
+    def pose_bodies(self, boxes: dict[str, Box]) -> None:
+        """Move the bodies of the given nodes to the given boxes (graph unchanged)."""
+        for nid, box in boxes.items():
+            if nid in self.bodies:
+                B.set_pose(self.cid, self.bodies[nid], box.center, self.quat(nid, box))
+            if nid in self.lids:
+                t = B.wall_thickness(box.size, self.cfg.wall_m)
+                B.set_pose(self.cid, self.lids[nid], (box.center[0], box.center[1], box.top - t / 2),
+                           self.quat(nid, box))
+
+    def _move_subtree(self, root: str, center, yaw90: bool = False) -> None:
+        boxes = subtree_boxes(self.scene, root, center, yaw90)
+        for nid, box in boxes.items():
+            self.scene.replace_node(_with_box(self.scene.node(nid), box))
+        self.pose_bodies(boxes)
+
+    def _set_group(self, root: str, group: int) -> None:
+        for nid in self.scene.subtree(root):
+            if nid in self.bodies:
+                B.set_group(self.cid, self.bodies[nid], group)
+
+    def _carry(self) -> None:
+        if self._holding is None:
+            return
+        x, y = self.nav.point(self._place)
+        box = self.scene.node(self._holding).box
+        self._move_subtree(self._holding, (x, y, self.cfg.carry_height_m + box.size[2] / 2))
+
+    # ---- public state ---------------------------------------------------------------------
+    @property
+    def robot_place(self) -> str:
+        """Return the robot's current place (a room or receptacle id)."""
+        return self._place
+
+    @property
+    def holding(self) -> str | None:
+        """Return the id of the object in the hand, or None."""
+        return self._holding
+
+    @property
+    def travel_distance_m(self) -> float:
+        """Return the metres walked so far."""
+        return self._travel
+
+    @property
+    def explored_nodes(self) -> int:
+        """Return the number of distinct rooms, receptacles and objects observed so far."""
+        return len(self._explored)
+
+    @property
+    def explored(self) -> frozenset[str]:
+        """Return the ids counted by :attr:`explored_nodes`."""
+        return frozenset(self._explored)
+
+    @property
+    def path(self) -> list[tuple[float, float]]:
+        """Return the (x, y) points the robot walked through, from its start."""
+        return list(self._path)
+
+    def parking_place(self, room: str) -> str:
+        """Return the ParkingArea node id of ``room``."""
+        try:
+            return self.parking[room]
+        except KeyError:
+            raise KeyError(f"unknown room {room!r}") from None
+
+    def room(self) -> str:
+        """Return the room the robot is in."""
+        return self.scene.room_of(self._place)
+
+    def goal_reached(self, task) -> bool:
+        """Return whether ``task``'s goal relations hold in the true scene."""
+        from epog_cli.scene.tasks import goal_satisfied
+        return goal_satisfied(self.scene, task)
+
+    def observe(self) -> Observation:
+        """Return what the robot sees from where it stands (and count it as explored)."""
+        return self._perceive()
+
+    def _perceive(self) -> Observation:
+        obs = observation(self.scene, self._place, self.room(), self._holding)
+        self._explored.update(s.id for s in obs.seen if counted(self.scene, s.id))
+        self._last_obs = obs
+        return obs
+
+    # ---- actions --------------------------------------------------------------------------
+    def action_place(self, action: Action) -> str:
+        """Return the place an action is carried out at (Walk: its argument; others: the place of
+        the node acted on — Place: the target)."""
+        if action.kind == "Walk":
+            return place_of(self.scene, action.obj)
+        node = action.target if action.kind == "Place" else action.obj
+        return place_of(self.scene, node)
+
+    def _walk(self, place: str) -> float:
+        if place == self._place:
+            return 0.0
+        d = self.nav.distance(self._place, place)
+        self._path.extend(self.nav.path(self._place, place)[1:])
+        self._travel += d
+        self._place = place
+        x, y = self.nav.point(place)
+        B.set_pose(self.cid, self.robot, (x, y, self.cfg.robot_height_m / 2))
+        self._carry()
+        return d
+
+    def check(self, action: Action) -> MotionException | None:
+        """Return the motion exception ``action`` would raise, or None; nothing changes.
+
+        ValueError (with the reason as its message) when the action is not valid at all.
+        """
+        err = checks.invalid(self, action)
+        if err:
+            raise ValueError(err)
+        exc, _ = checks.motion(self, action)
+        return exc
+
+    def step(self, action: Action) -> StepResult:
+        """Check ``action`` against geometry; run it if feasible; return the outcome."""
+        err = checks.invalid(self, action)
+        if err:
+            return StepResult(action, None, self._last_obs, 0.0, error=err)
+        travel = self._walk(self.action_place(action))
+        if action.kind == "Walk":
+            return StepResult(action, None, self._perceive(), travel)
+        exc, plan = checks.motion(self, action)
+        if exc is not None:
+            return StepResult(action, exc, self._perceive(), travel, info={"exception": exc.to_dict()})
+        getattr(self, f"_do_{action.kind.lower()}")(action, plan)
+        return StepResult(action, None, self._perceive(), travel, info=dict(plan or {}))
+
+    def _do_pick(self, action: Action, plan) -> None:
+        self.scene.move(action.obj, self.scene.house, "in")
+        self._holding = action.obj
+        self._set_group(action.obj, B.HELD)
+        self._carry()
+
+    def _do_place(self, action: Action, plan) -> None:
+        y = self.scene.node(action.target)
+        self._move_subtree(action.obj, plan["center"], plan["yaw90"])
+        self.scene.move(action.obj, action.target, "in" if y.container else "on")
+        self._set_group(action.obj, B.OBJECT)
+        self._holding = None
+
+    def _do_open(self, action: Action, plan) -> None:
+        import pybullet as p
+        c = action.obj
+        self.scene.replace_node(_with_open(self.scene.node(c), True))
+        if c in self.lids:
+            p.removeBody(self.lids.pop(c), physicsClientId=self.cid)
+
+    def _do_close(self, action: Action, plan) -> None:
+        c = action.obj
+        n = _with_open(self.scene.node(c), False)
+        self.scene.replace_node(n)
+        if n.container and n.box is not None and c not in self.lids:
+            cx, cy = self._created[c]
+            self.lids[c] = B.lid(self.cid, n.box.center, (cx, cy, n.box.size[2]), self.cfg.wall_m)
+            self.pose_bodies({c: n.box})
+
+    # ---- output ----------------------------------------------------------------------------
+    def snapshot_png(self, path, width: int = 480, height: int = 480) -> None:
+        """Write a top-down TinyRenderer image of the world to ``path`` (PNG, atomically)."""
+        from epog_cli.executor.snapshot import render_png
+        render_png(self, path, width, height)
+
+    def close(self) -> None:
+        """Disconnect the physics client (idempotent)."""
+        import pybullet as p
+        if self.cid is not None and self.cid >= 0:
+            try:
+                p.disconnect(physicsClientId=self.cid)
+            finally:
+                self.cid = -1
+
+    def __enter__(self) -> "World":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def _with_box(node, box: Box):
+    from dataclasses import replace
+    return replace(node, box=box)
+
+
+def _with_open(node, is_open: bool):
+    from dataclasses import replace
+    return replace(node, open=is_open)
+
+
+def travel(points: Sequence[tuple[float, float]]) -> float:
+    """Return the length of a polyline (metres)."""
+    return sum(math.dist(a, b) for a, b in zip(points, points[1:]))

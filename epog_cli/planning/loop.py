@@ -1,0 +1,229 @@
+"""The global loop (paper Algorithm 1, DESIGN.md §6): estimate the belief, plan, roll out actions
+one by one, update the belief from each observation, replan when it changed, and hand motion
+exceptions to the local planner.
+
+Every episode terminates: steps, repair requests and replans are budgeted (:class:`EpogConfig`),
+each exclusion shrinks a finite set of places, and the local planner recurses to a fixed depth.
+Failure reasons come from :data:`FAILURE_REASONS`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from epog_cli.planning import local
+from epog_cli.planning.belief import (Belief, PredictionRecord, apply_action, estimate_belief, exclude,
+                                      initial_belief, is_placeholder, needs_estimate, update_belief)
+from epog_cli.planning.edits import UnboundGoal, bind_goal
+from epog_cli.planning.interfaces import Environment, LocationPredictor, RepairPlanner
+from epog_cli.planning.primitives import Action, MotionException, StepResult
+from epog_cli.planning.search import Dist, SearchResult, plan_order
+from epog_cli.scene.model import Scene
+from epog_cli.scene.tasks import Task, goal_satisfied
+
+FAILURE_REASONS = (None, "object_not_found", "repair_failed", "budget_exhausted", "invalid_action",
+                   "planner_failed", "llm_error")
+
+
+@dataclass(frozen=True)
+class EpogConfig:
+    """Planner settings: the ordering search (``exact``/``dfs``/``brute``), its expansion cap,
+    whether to Close containers after use, the local planner's depth, and episode budgets."""
+
+    search: str = "exact"
+    max_expansions: int | None = None
+    close_after: bool = True
+    repair_depth: int = 3
+    max_steps: int = 400
+    max_repairs: int = 20
+    max_replans: int = 60
+    max_invalid: int = 3
+
+
+@dataclass(frozen=True)
+class EpisodeOutcome:
+    """What one episode produced (the fields the episode record is built from)."""
+
+    success: bool
+    failure_reason: str | None
+    actions: tuple[str, ...]
+    exceptions: tuple[dict, ...]
+    replans: int
+    predictions: tuple[dict, ...]
+    planner_time_s: float
+    travel_m: float
+    explored_nodes: int
+    steps: int
+    repairs: int
+
+    def to_dict(self) -> dict:
+        """Return a JSON-ready dict of the outcome."""
+        return {"success": self.success, "failure_reason": self.failure_reason, "actions": list(self.actions),
+                "exceptions": [dict(e) for e in self.exceptions], "replans": self.replans,
+                "predictions": [dict(p) for p in self.predictions], "planner_time_s": self.planner_time_s,
+                "travel_m": self.travel_m, "explored_nodes": self.explored_nodes, "steps": self.steps,
+                "repairs": self.repairs}
+
+
+class Stop(Exception):
+    """Ends an episode with a failure reason."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+@dataclass
+class EpisodeState:
+    """The mutable state of one running episode: the belief and the counters. Implements the
+    local planner's :class:`~epog_cli.planning.local.Driver`."""
+
+    env: Environment
+    task: Task
+    config: EpogConfig
+    belief: Belief
+    actions: list[str] = field(default_factory=list)
+    exceptions: list[dict] = field(default_factory=list)
+    predictions: list[PredictionRecord] = field(default_factory=list)
+    replans: int = 0
+    planner_time: float = 0.0
+    travel: float = 0.0
+    steps: int = 0
+    repairs: int = 0
+    invalid: int = 0
+    pending: tuple[str, ...] = ()
+
+    def execute(self, action: Action) -> StepResult:
+        """Step the environment; on success apply the action to the belief; always fold in the
+        observation (replan reasons accumulate in ``pending``). Raises Stop on budgets."""
+        if self.steps >= self.config.max_steps:
+            raise Stop("budget_exhausted")
+        self.steps += 1
+        res = self.env.step(action)
+        self.travel += float(res.travel_m)
+        if res.ok:
+            self.actions.append(str(action))
+            self.belief = apply_action(self.belief, action)
+        elif res.error is not None:
+            self.invalid += 1
+            if self.invalid > self.config.max_invalid:
+                raise Stop("invalid_action")
+        upd = update_belief(self.belief, res.observation, self.task)
+        self.belief = upd.belief
+        self.pending += upd.reasons
+        return res
+
+    def parking(self) -> str:
+        """Return the parking node of the robot's current room."""
+        room = self.belief.scene.room_of(self.belief.robot_place) or self.belief.robot_place
+        return self.env.parking_place(room)
+
+    def record_exception(self, exc: MotionException) -> int:
+        """Record ``exc`` as unresolved; return its index."""
+        self.exceptions.append({**exc.to_dict(), "resolved": False})
+        return len(self.exceptions) - 1
+
+    def mark_resolved(self, index: int) -> None:
+        """Mark exception ``index`` resolved."""
+        self.exceptions[index]["resolved"] = True
+
+    def count_repair(self) -> None:
+        """Count a repair request; raises Stop when the repair budget is spent."""
+        if self.repairs >= self.config.max_repairs:
+            raise Stop("budget_exhausted")
+        self.repairs += 1
+
+
+def run_epog(env: Environment, knowledge: Scene, task: Task, predictor: LocationPredictor,
+             repairer: RepairPlanner, dist: Dist, config: EpogConfig = EpogConfig()) -> EpisodeOutcome:
+    """Run one EPoG episode in ``env`` from ``knowledge`` (what the robot knows at the start);
+    return its outcome. ``dist(a, b)`` is the travel distance between two places."""
+    obs = env.observe()
+    st = EpisodeState(env, task, config, initial_belief(knowledge, task, obs.place))
+    st.belief = update_belief(st.belief, obs, task).belief
+    reason: str | None = None
+    try:
+        _global_loop(st, predictor, repairer, dist)
+    except Stop as s:
+        reason = s.reason
+    reach = getattr(env, "goal_reached", None)
+    success = bool(reach(task)) if callable(reach) else goal_satisfied(st.belief.scene, task)
+    if reason is None and not success:
+        reason = "planner_failed"
+    if success:
+        reason = None
+    return EpisodeOutcome(success, reason, tuple(st.actions), tuple(st.exceptions), st.replans,
+                          tuple(p.to_dict() for p in st.predictions), st.planner_time, st.travel,
+                          len(st.belief.observed), st.steps, st.repairs)
+
+
+def _global_loop(st: EpisodeState, predictor: LocationPredictor, repairer: RepairPlanner, dist: Dist) -> None:
+    first = True
+    while True:
+        _park_stray(st)
+        plan = _plan(st, predictor, dist)
+        if plan is None:
+            return
+        if not first:
+            st.replans += 1
+            if st.replans > st.config.max_replans:
+                raise Stop("budget_exhausted")
+        first = False
+        _follow(st, plan, repairer)
+
+
+def _park_stray(st: EpisodeState) -> None:
+    """Set down a held node that is no goal object (left in the hand by a repair)."""
+    h = st.belief.holding
+    if h is not None and h not in {n for _, n in st.belief.bound}:
+        res = st.execute(Action("Place", h, st.parking()))
+        if not res.ok:
+            raise Stop("repair_failed" if res.exception else "invalid_action")
+
+
+def _plan(st: EpisodeState, predictor: LocationPredictor, dist: Dist) -> SearchResult | None:
+    """Estimate the belief and return the ordered plan (``None``: the goal holds in the belief)."""
+    st.belief, recs = estimate_belief(st.belief, st.task, predictor)
+    st.predictions += recs
+    if needs_estimate(st.belief):
+        raise Stop("object_not_found")
+    t0 = time.perf_counter()
+    try:
+        goal = bind_goal(st.belief, st.task, dist)
+    except UnboundGoal:
+        raise Stop("object_not_found") from None
+    result = plan_order(st.belief, goal, dist, st.config.search, st.config.close_after, st.config.max_expansions)
+    st.planner_time += time.perf_counter() - t0
+    st.pending = ()
+    if result is None:
+        raise Stop("planner_failed")
+    return result if result.plan else None
+
+
+def _follow(st: EpisodeState, plan: SearchResult, repairer: RepairPlanner) -> None:
+    """Roll out ``plan`` until it ends, the belief changed, or an exception was handled."""
+    for action in plan.plan:
+        if _exclude_unbound(st, action):
+            return
+        res = st.execute(action)
+        if st.pending:
+            return
+        if res.exception is not None:
+            why = local.resolve(st, res.exception, repairer, st.config.repair_depth)
+            if why is not None:
+                raise Stop(why)
+            return
+        if res.error is not None:
+            return
+
+
+def _exclude_unbound(st: EpisodeState, action: Action) -> bool:
+    """If ``action`` names a placeholder the robot has not seen where predicted, exclude that
+    place for its category; return whether the belief changed."""
+    b = st.belief
+    for n in (action.obj, action.target):
+        if action.kind != "Walk" and n is not None and is_placeholder(n) and n in b.scene:
+            st.belief = exclude(b, b.scene.node(n).category, [b.scene.parent(n)])
+            return True
+    return False

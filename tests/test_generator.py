@@ -1,0 +1,218 @@
+"""The house generator: determinism, validity, priors, reachability, and the shipped paper set."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import networkx as nx
+import pytest
+
+from epog_cli.scene import generator as gen
+from epog_cli.scene.assets import assets
+from epog_cli.scene.catalog import load_task
+from epog_cli.scene.io import dumps_scene, loads_scene
+from epog_cli.scene.model import Door
+from epog_cli.scene.tasks import goal_satisfied, passes_filter
+from epog_cli.scene.validate import validate_scene
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER = REPO / "scenes" / "paper"
+ID_RE = re.compile(r"^[A-Za-z]+\|\d+\|\d+$")
+
+
+@pytest.fixture(scope="module")
+def houses():
+    return [gen.generate_house(seed, i) for seed, i in ((0, 0), (1, 3), (7, 2), (42, 5), (9, 9), (3, 1))]
+
+
+# ---------------------------------------------------------------------------- determinism
+def test_same_arguments_give_identical_bytes():
+    a = dumps_scene(gen.generate_house(5, 2))
+    b = dumps_scene(gen.generate_house(5, 2))
+    assert a == b
+    assert dumps_scene(gen.generate_house(6, 2)) != a
+    assert dumps_scene(gen.generate_house(5, 3)) != a
+
+
+def test_determinism_does_not_depend_on_hash_seed():
+    code = ("import hashlib; from epog_cli.scene.generator import generate_house; "
+            "from epog_cli.scene.io import dumps_scene; "
+            "print(hashlib.sha256(dumps_scene(generate_house(3, 4, {'Fork': 'Kitchen'})).encode()).hexdigest())")
+    here = hashlib.sha256(dumps_scene(gen.generate_house(3, 4, {"Fork": "Kitchen"})).encode()).hexdigest()
+    for hs in ("1", "12345"):
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                             env={**os.environ, "PYTHONHASHSEED": hs}, cwd=REPO)
+        assert out.stdout.strip() == here
+
+
+# ---------------------------------------------------------------------------- validity
+def test_houses_pass_the_strict_reader_and_geometry_checks(houses):
+    for h in houses:
+        back = loads_scene(dumps_scene(h), h.id)
+        validate_scene(back, h.id)
+        assert dumps_scene(back) == dumps_scene(h)
+
+
+def test_four_rooms_tiling_a_rectangle(houses):
+    for h in houses:
+        assert sorted(r.category for r in h.rooms()) == sorted(gen.ROOM_TYPES)
+        rects = [_bbox(r.polygon) for r in h.rooms()]
+        area = sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in rects)
+        outer = _bbox([p for r in h.rooms() for p in r.polygon])
+        assert math.isclose(area, (outer[2] - outer[0]) * (outer[3] - outer[1]))
+        for a in range(4):
+            for b in range(a + 1, 4):
+                assert not gen.Rect(*rects[a]).overlaps(gen.Rect(*rects[b]))
+        for r, (x0, y0, x1, y1) in zip(h.rooms(), rects):
+            side = gen.MIN_SIDE[r.category]
+            assert x1 - x0 >= side and y1 - y0 >= side
+
+
+def _bbox(points):
+    xs, ys = [p[0] for p in points], [p[1] for p in points]
+    return (min(xs), min(ys), max(xs), max(ys))
+
+
+def test_doors_connect_all_rooms_on_shared_walls(houses):
+    for h in houses:
+        g = nx.Graph()
+        g.add_nodes_from(r.id for r in h.rooms())
+        rects = {r.id: gen.Rect(*_bbox(r.polygon)) for r in h.rooms()}
+        for d in h.doors:
+            g.add_edge(d.room0, d.room1)
+            seg = gen.shared_segment(rects[d.room0], rects[d.room1])
+            assert seg is not None
+            assert math.isclose(math.dist(d.p0, d.p1), gen.DOOR_WIDTH)
+            for p in (d.p0, d.p1):  # the hole lies on the shared wall
+                assert min(seg[0][0], seg[1][0]) - 1e-9 <= p[0] <= max(seg[0][0], seg[1][0]) + 1e-9
+                assert min(seg[0][1], seg[1][1]) - 1e-9 <= p[1] <= max(seg[0][1], seg[1][1]) + 1e-9
+        assert nx.is_connected(g)
+
+
+def test_walls_cover_every_room_boundary(houses):
+    for h in houses:
+        for r in h.rooms():
+            walls = [w for w in h.walls if w.room == r.id]
+            assert len(walls) == len(r.polygon)
+            assert math.isclose(sum(math.dist(w.p0, w.p1) for w in walls),
+                                sum(math.dist(r.polygon[k], r.polygon[(k + 1) % len(r.polygon)])
+                                    for k in range(len(r.polygon))))
+
+
+def test_furniture_inside_rooms_without_overlap(houses):
+    for h in houses:
+        for r in h.rooms():
+            room = gen.Rect(*_bbox(r.polygon))
+            fps = [gen.Rect(*n.box.footprint()) for n in h.receptacles(r.id)]
+            assert all(fp.inside(room.grow(1e-5)) for fp in fps)
+            assert all(not a.grow(-1e-5).overlaps(b) for i, a in enumerate(fps) for b in fps[i + 1:])
+            assert all(not fp.grow(-1e-5).overlaps(z) for fp in fps for z in gen.keep_out_zones(room, h.doors))
+
+
+def test_ids_flags_and_relations_follow_procthor(houses):
+    db = assets()
+    for h in houses:
+        for n in h.receptacles() + h.objects():
+            assert ID_RE.match(n.id), n.id
+            assert n.id.split("|")[1] == n.room.split("|")[1]
+            a = db[n.asset_id]
+            assert a.object_type == n.category
+            assert n.open is (False if a.openable else None)  # openable things start closed
+            assert n.container == (a.openable and a.receptacle and n.category != "Toilet")
+            rel = h.relation(n.id)
+            if n.kind == "object" and n.category != "Faucet":
+                assert rel == ("in" if h.node(h.parent(n.id)).container else "on")
+
+
+def test_small_objects_follow_receptacle_priors(houses):
+    for h in houses:
+        for o in h.objects():
+            parent = h.node(h.parent(o.id))
+            if o.category == "Faucet" and parent.category == "Sink":
+                continue  # every bathroom sink carries a faucet
+            assert gen.receptacle_prior(parent.category).get(o.category, 0) > 0, (o.id, parent.id)
+            assert gen.room_prior(h.node(o.room).category, o.category) > 0 or o.category not in \
+                gen.load_database("placement-annotations.json")["inKitchens"]
+
+
+def test_large_receptacles_follow_room_priors(houses):
+    for h in houses:
+        for n in h.receptacles():
+            rtype = h.node(n.room).category
+            assert n.category in gen.ANCHORS[rtype] or gen.room_prior(rtype, n.category) > 0, n.id
+
+
+def test_objects_rest_on_or_inside_their_parent(houses):
+    for h in houses:
+        for o in h.objects():
+            p = h.node(h.parent(o.id)).box
+            x0, y0, x1, y1 = p.footprint()
+            ox0, oy0, ox1, oy1 = o.box.footprint()
+            assert x0 - 1e-6 <= ox0 and ox1 <= x1 + 1e-6 and y0 - 1e-6 <= oy0 and oy1 <= y1 + 1e-6
+            if h.relation(o.id) == "on":
+                assert math.isclose(o.box.bottom, p.top, abs_tol=1e-3)
+            else:
+                assert p.bottom <= o.box.bottom and o.box.top <= p.top + 1e-6
+
+
+def test_require_places_categories_in_rooms():
+    need = {"Fork": "Kitchen", "Cloth": "Bedroom", "DiningTable": "LivingRoom", "Laptop": "LivingRoom",
+            "Faucet": "Bathroom"}
+    for idx in range(4):
+        h = gen.generate_house(11, idx, need)
+        for cat, rtype in need.items():
+            assert any(h.node(h.room_of(n.id)).category == rtype for n in h.by_category(cat)), (idx, cat)
+    with pytest.raises(ValueError, match="unknown room type"):
+        gen.generate_house(0, 0, {"Fork": "Garage"})
+
+
+def test_walkable_detects_a_blocked_room():
+    rooms = {"Kitchen": gen.Rect(0, 0, 4, 4), "LivingRoom": gen.Rect(4, 0, 8, 4)}
+    door = (Door("door|1|2", "room|1", "room|2", (4.0, 1.5), (4.0, 2.5)),)
+    assert gen.walkable(rooms, door, [gen.Rect(0, 0, 1, 1)])
+    assert not gen.walkable(rooms, (), [])                             # no door: two regions
+    assert not gen.walkable(rooms, door, [gen.Rect(5, 0, 5.5, 4)])       # a wall of furniture
+    assert not gen.walkable(rooms, door, [gen.Rect(3.5, 1.0, 4.0, 3.0)])  # the door is blocked
+
+
+def test_generated_places_are_mutually_reachable(houses):
+    nav = pytest.importorskip("epog_cli.scene.navigation")
+    for h in houses:
+        nm = nav.build_navmap(h)
+        assert not nm.notes, nm.notes
+        for a in nm.places:
+            for b in nm.places:
+                assert math.isfinite(nm.distance(a, b)), (h.id, a, b)
+
+
+# ---------------------------------------------------------------------------- the paper set
+def test_paper_set_manifest_and_filters():
+    m = json.loads((PAPER / "manifest.json").read_text())
+    assert m["set"] == "paper" and m["command"].startswith("epog scenes generate --paper-set")
+    counts = {}
+    for e in m["scenes"]:
+        path = PAPER / e["file"]
+        assert hashlib.sha256(path.read_bytes()).hexdigest() == e["sha256"]
+        s = loads_scene(path.read_text(), str(path))
+        assert s.id == e["id"] == f"paper/{path.stem}"
+        task = load_task(e["task"])
+        assert passes_filter(s, task) and not goal_satisfied(s, task), e["id"]
+        counts[e["task"]] = counts.get(e["task"], 0) + 1
+    assert counts == {"breakfast": 10, "bedroom_work": 10, "movie_snack": 10, "tea_relax": 10, "bath": 6}
+    assert sorted(p.name for p in PAPER.glob("*.json")) == sorted([e["file"] for e in m["scenes"]] + ["manifest.json"])
+
+
+def test_paper_set_regenerates_byte_for_byte(tmp_path):
+    m = json.loads((PAPER / "manifest.json").read_text())
+    seed = m["generator"]["seed"]
+    assert m["command"] == gen.paper_set_command(seed, "paper", "scenes/paper")
+    gen.build_paper_set(tmp_path, seed)
+    for f in sorted(PAPER.glob("*.json")):
+        assert (tmp_path / f.name).read_bytes() == f.read_bytes(), f.name

@@ -1,0 +1,211 @@
+"""The global loop (Algorithm 1) and the local planner, on the symbolic test world."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from test_planning_world import BREAKFAST, FakeWorld, dist, house
+
+from epog_cli.planning.belief import initial_knowledge
+from epog_cli.planning.interfaces import Prediction, RepairProposal
+from epog_cli.planning.loop import EpogConfig, FAILURE_REASONS, run_epog
+from epog_cli.planning.primitives import Action, MotionException
+from epog_cli.planning.rules import RuleRepairer
+from epog_cli.scene.tasks import GoalRelation, Task
+
+OBJECTS = [("Apple|1", "Fridge|1"), ("Bread|1", "CounterTop|2"), ("Plate|1", "CounterTop|1")]
+
+
+@dataclass
+class ListPredictor:
+    """Answers from a preference list per category: the first not excluded (a wrong guess first)."""
+
+    rooms: dict
+    recs: dict
+    calls: list = field(default_factory=list)
+
+    def predict_room(self, category, rooms, excluded):
+        self.calls.append(("room", category, tuple(sorted(excluded))))
+        for r in self.rooms.get(category, []):
+            if r not in excluded:
+                return Prediction(r, raw=r)
+        return Prediction(None, raw="?", failure="ungrounded")
+
+    def predict_receptacle(self, category, room, receptacles, excluded):
+        self.calls.append(("rec", category, tuple(sorted(excluded))))
+        for r in self.recs.get(category, []):
+            if r not in excluded and r in [o.id for o in receptacles]:
+                return Prediction(r, raw=r)
+        return Prediction(None, raw="?", failure="ungrounded")
+
+
+GOOD = ListPredictor({"Apple": ["Kitchen|1"], "Bread": ["Kitchen|1"], "Plate": ["Kitchen|1"]},
+                     {"Apple": ["Fridge|1"], "Bread": ["CounterTop|2"], "Plate": ["CounterTop|1"]})
+
+
+class NoRepair:
+    def repair(self, exception, context):
+        raise AssertionError("no exception expected")
+
+
+def _run(scene, task=BREAKFAST, predictor=None, repairer=None, script=None, config=EpogConfig(), start="Bedroom|3"):
+    env = FakeWorld(scene, start, script)
+    out = run_epog(env, initial_knowledge(scene), task, predictor or GOOD, repairer or NoRepair(), dist, config)
+    return env, out
+
+
+def test_breakfast_with_good_predictions_succeeds_and_closes_the_fridge():
+    env, out = _run(house(OBJECTS))
+    assert out.success and out.failure_reason is None
+    assert "Open(Fridge|1)" in out.actions and "Close(Fridge|1)" in out.actions
+    assert env.scene.node("Fridge|1").open is False
+    assert env.scene.parent("Apple|1") == "Plate|1" and env.scene.parent("Plate|1") == "DiningTable|1"
+    assert out.actions == tuple(env.log)
+    assert out.exceptions == () and out.failure_reason in FAILURE_REASONS
+
+
+def test_wrong_prediction_is_excluded_then_found():
+    pred = ListPredictor({"Apple": ["LivingRoom|2", "Kitchen|1"], "Bread": ["Kitchen|1"], "Plate": ["Kitchen|1"]},
+                         {"Apple": ["Sofa|1", "CounterTop|1", "Fridge|1"], "Bread": ["CounterTop|2"],
+                          "Plate": ["CounterTop|1"]})
+    env, out = _run(house(OBJECTS), predictor=pred)
+    assert out.success
+    apple = [p for p in out.predictions if p["category"] == "Apple"]
+    assert apple[0]["chosen"] == "LivingRoom|2" and apple[1]["chosen"] == "Sofa|1"
+    # after the living room was searched it was excluded for the apple, and the kitchen was asked next
+    later = [c for c in pred.calls if c[1] == "Apple" and c[0] == "room"][1:]
+    assert later and "LivingRoom|2" in later[0][2]
+    assert out.replans >= 1
+
+
+def test_object_missing_from_house_ends_after_search():
+    scene = house([("Bread|1", "CounterTop|2"), ("Plate|1", "CounterTop|1")])
+    pred = ListPredictor({}, {})  # always ungroundable: deterministic fallback in id order
+    env, out = _run(scene, predictor=pred)
+    assert not out.success and out.failure_reason == "object_not_found"
+    fallbacks = [p for p in out.predictions if p["failure"] == "ungrounded"]
+    assert fallbacks and all(p["answer"] is None for p in fallbacks)
+    # every room was entered (the robot starts in the bedroom) and the fridge opened before giving up
+    walked_rooms = {env.scene.room_of(a[5:-1]) for a in out.actions if a.startswith("Walk(")}
+    assert walked_rooms >= {"Kitchen|1", "LivingRoom|2", "Bathroom|4"}
+    assert "Open(Fridge|1)" in out.actions
+
+
+def _collision_on_table(world, action):
+    """Placing onto the dining table collides with the Vase while the vase stands there."""
+    if action.kind == "Place" and action.target == "DiningTable|1" and world.scene.parent("Vase|1") == "DiningTable|1":
+        return MotionException("collision", action, ("Vase|1",))
+    return None
+
+
+def test_collision_is_repaired_by_the_rule_set():
+    scene = house(OBJECTS + [("Vase|1", "DiningTable|1")])
+    env, out = _run(scene, repairer=RuleRepairer(), script=_collision_on_table)
+    assert out.success
+    assert [e["type"] for e in out.exceptions] == ["collision"] and out.exceptions[0]["resolved"]
+    assert env.scene.parent("Vase|1") == "ParkingArea|LivingRoom|2"
+    i = out.actions.index("Place(Plate|1, ParkingArea|LivingRoom|2)")
+    assert out.actions[i:i + 5] == ("Place(Plate|1, ParkingArea|LivingRoom|2)", "Pick(Vase|1, DiningTable|1)",
+                                    "Place(Vase|1, ParkingArea|LivingRoom|2)", "Pick(Plate|1, ParkingArea|LivingRoom|2)",
+                                    "Place(Plate|1, DiningTable|1)")
+
+
+@dataclass
+class Scripted:
+    """Returns scripted proposals in order, then an empty failure."""
+
+    proposals: list
+    seen: list = field(default_factory=list)
+
+    def repair(self, exception, context):
+        self.seen.append((exception, context))
+        if not self.proposals:
+            return RepairProposal((), failure="no_answer")
+        return self.proposals.pop(0)
+
+
+def test_scripted_repair_list_and_context():
+    scene = house(OBJECTS + [("Vase|1", "DiningTable|1")])
+    fix = RepairProposal((Action("Place", "Plate|1", "Sofa|1"), Action("Pick", "Vase|1", "DiningTable|1"),
+                          Action("Place", "Vase|1", "ParkingArea|LivingRoom|2")))
+    rep = Scripted([fix])
+    env, out = _run(scene, repairer=rep, script=_collision_on_table)
+    assert out.success and out.exceptions[0]["resolved"]
+    exc, ctx = rep.seen[0]
+    assert ctx.holding == "Plate|1" and ctx.parking == "ParkingArea|LivingRoom|2"
+    assert "Vase|1" in {k.id for k in ctx.known}
+    # the repair did not retry: the replanned global plan picked the plate up from the sofa again
+    assert "Pick(Plate|1, Sofa|1)" in out.actions
+
+
+def test_garbage_repair_is_a_classified_failure_within_budget():
+    scene = house(OBJECTS + [("Vase|1", "DiningTable|1")])
+    garbage = RepairProposal((Action("Pick", "Vase|1", "Bed|1"),))
+    env, out = _run(scene, repairer=Scripted([garbage] * 50), script=_collision_on_table)
+    assert not out.success and out.failure_reason == "repair_failed"
+    assert out.repairs == 1 and out.steps < 60
+
+
+def test_llm_error_is_reported_as_such():
+    scene = house(OBJECTS + [("Vase|1", "DiningTable|1")])
+    env, out = _run(scene, repairer=Scripted([RepairProposal((), failure="llm_error: timeout")]),
+                    script=_collision_on_table)
+    assert out.failure_reason == "llm_error" and out.exceptions[0]["resolved"] is False
+
+
+def test_useless_repair_loops_end_on_the_repair_budget():
+    scene = house(OBJECTS + [("Vase|1", "DiningTable|1")])
+    useless = RepairProposal((Action("Open", "Fridge|1"), Action("Close", "Fridge|1")))
+    cfg = EpogConfig(max_repairs=4)
+    env, out = _run(scene, repairer=Scripted([useless] * 100), script=_collision_on_table, config=cfg)
+    assert out.failure_reason == "budget_exhausted" and out.repairs == 4
+
+
+def test_nested_exception_recursion_is_depth_limited():
+    scene = house(OBJECTS + [("Vase|1", "DiningTable|1")])
+
+    def always(world, action):
+        if action.kind == "Place":
+            return MotionException("collision", action, ("Vase|1",))
+        return None
+
+    class Retry:
+        def repair(self, exception, context):
+            return RepairProposal((exception.action,))
+
+    cfg = EpogConfig(repair_depth=2)
+    env, out = _run(scene, repairer=Retry(), script=always, config=cfg)
+    assert out.failure_reason == "repair_failed"
+    assert len(out.exceptions) == 3 and not any(e["resolved"] for e in out.exceptions)
+
+
+def test_oracle_knowledge_needs_no_prediction_and_matches_the_exact_plan_cost():
+    from epog_cli.planning.belief import initial_belief
+    from epog_cli.planning.edits import bind_goal
+    from epog_cli.planning.search import plan_order
+
+    scene = house(OBJECTS, fridge_open=False)
+    env, out = _run(scene, predictor=ListPredictor({}, {}), start="Bedroom|3", config=EpogConfig())
+    env2 = FakeWorld(scene, "Bedroom|3")
+    out2 = run_epog(env2, scene, BREAKFAST, ListPredictor({}, {}), NoRepair(), dist, EpogConfig())
+    assert out2.success and out2.predictions == () and out2.replans == 0
+    b = initial_belief(scene, BREAKFAST, "Bedroom|3")
+    plan = plan_order(b, bind_goal(b, BREAKFAST, dist), dist)
+    assert abs(out2.travel_m - plan.cost) < 1e-9
+    assert out.travel_m >= out2.travel_m - 1e-9  # partial knowledge never beats the oracle here
+
+
+def test_countertop_goal_binds_nearest_instance_and_placeholder_is_checked():
+    tea = Task("tea", "Tea", (GoalRelation("Kettle", "on", "CounterTop"),))
+    pred = ListPredictor({"Kettle": ["Kitchen|1"]}, {"Kettle": ["CounterTop|2"]})
+    # predicted already on a CounterTop: the robot must still go and look (there is no kettle there)
+    scene = house([("Kettle|1", "Sink|1")])
+    env, out = _run(scene, task=tea, predictor=pred)
+    assert out.success and env.scene.parent("Kettle|1").startswith("CounterTop|")
+    assert "Walk(CounterTop|2)" in out.actions or "Walk(Kitchen|1)" in out.actions
+
+
+def test_dfs_search_config_runs_the_same_episode():
+    env, out = _run(house(OBJECTS), config=EpogConfig(search="dfs", max_expansions=1000))
+    env2, out2 = _run(house(OBJECTS))
+    assert out.success and abs(out.travel_m - out2.travel_m) < 1e-9
