@@ -174,12 +174,40 @@ def test_require_places_categories_in_rooms():
 
 
 def test_walkable_detects_a_blocked_room():
-    rooms = {"Kitchen": gen.Rect(0, 0, 4, 4), "LivingRoom": gen.Rect(4, 0, 8, 4)}
+    rooms = {"room|1": gen.Rect(0, 0, 4, 4), "room|2": gen.Rect(4, 0, 8, 4)}
     door = (Door("door|1|2", "room|1", "room|2", (4.0, 1.5), (4.0, 2.5)),)
     assert gen.walkable(rooms, door, [gen.Rect(0, 0, 1, 1)])
-    assert not gen.walkable(rooms, (), [])                             # no door: two regions
-    assert not gen.walkable(rooms, door, [gen.Rect(5, 0, 5.5, 4)])       # a wall of furniture
-    assert not gen.walkable(rooms, door, [gen.Rect(3.5, 1.0, 4.0, 3.0)])  # the door is blocked
+    assert not gen.walkable(rooms, (), [])                                # no door: two regions
+    assert not gen.walkable(rooms, door, [gen.Rect(5, 0, 5.5, 4)])          # a wall of furniture
+    assert not gen.walkable(rooms, door, [gen.Rect(3.5, 1.0, 4.0, 3.0)])    # the door is blocked
+    assert not gen.walkable(rooms, door, [gen.Rect(0, 0, 1, 1), gen.Rect(0, 1.2, 1.6, 2.2),
+                                          gen.Rect(1.2, 0, 2.2, 1.6)])       # first box hemmed in
+    assert not gen.walkable(rooms, door, [gen.Rect(3.5, 3.0, 4.5, 3.5)])    # straddles two rooms
+
+
+def test_bitboard_flood_matches_brute_force():
+    import random as _random
+
+    from epog_cli.scene.floorgrid import flood
+
+    rng = _random.Random(3)
+    for _ in range(200):
+        nx, ny = rng.randint(1, 7), rng.randint(1, 7)
+        stride = nx + 1
+        cells = {(i, j) for i in range(nx) for j in range(ny) if rng.random() < 0.6}
+        if not cells:
+            continue
+        free = sum(1 << (j * stride + i) for i, j in cells)
+        start = min(cells)
+        seen, todo = {start}, [start]
+        while todo:  # brute-force 4-connected BFS
+            i, j = todo.pop()
+            for c in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
+                if c in cells and c not in seen:
+                    seen.add(c)
+                    todo.append(c)
+        want = sum(1 << (j * stride + i) for i, j in seen)
+        assert flood(free, 1 << (start[1] * stride + start[0]), stride) == want
 
 
 def test_generated_places_are_mutually_reachable(houses):
@@ -216,3 +244,19 @@ def test_paper_set_regenerates_byte_for_byte(tmp_path):
     gen.build_paper_set(tmp_path, seed)
     for f in sorted(PAPER.glob("*.json")):
         assert (tmp_path / f.name).read_bytes() == f.read_bytes(), f.name
+
+
+def test_paper_scenes_are_fully_reachable():
+    nav = pytest.importorskip("epog_cli.scene.navigation")
+    # one scene per task here (all 46 were checked when the set was built; see the report)
+    for f in sorted(PAPER.glob("*_00.json")):
+        nm = nav.build_navmap(loads_scene(f.read_text(), str(f)))
+        assert not nm.notes, (f.name, nm.notes)
+        assert all(math.isfinite(nm.distance(nm.places[0], p)) for p in nm.places), f.name
+
+
+def test_objects_of_pickupable_types_are_pickupable(houses):
+    pick = gen.load_database("placement-annotations.json")["isPickupable"]
+    for h in houses:
+        for o in h.objects():
+            assert o.pickupable == bool(pick.get(o.category)) or o.category not in pick, o.id

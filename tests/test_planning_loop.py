@@ -148,9 +148,10 @@ def test_garbage_repair_is_a_classified_failure_within_budget():
 
 def test_llm_error_is_reported_as_such():
     scene = house(OBJECTS + [("Vase|1", "DiningTable|1")])
-    env, out = _run(scene, repairer=Scripted([RepairProposal((), failure="llm_error: timeout")]),
-                    script=_collision_on_table)
-    assert out.failure_reason == "llm_error" and out.exceptions[0]["resolved"] is False
+    for failure, reason in (("call_failed", "llm_error"), ("llm_error: timeout", "llm_error"),
+                            ("ungrounded", "repair_failed")):
+        env, out = _run(scene, repairer=Scripted([RepairProposal((), failure=failure)]), script=_collision_on_table)
+        assert out.failure_reason == reason and out.exceptions[0]["resolved"] is False
 
 
 def test_useless_repair_loops_end_on_the_repair_budget():

@@ -27,7 +27,7 @@ def fake_run_cell(cell) -> dict:
     markers = os.environ.get("EPOG_TEST_MARKERS")
     if markers:
         Path(markers).mkdir(parents=True, exist_ok=True)
-        (Path(markers) / f"{cell.scene}~{cell.task}~{cell.method}~{cell.seed}~{uuid.uuid4().hex}").touch()
+        (Path(markers) / f"{cell.scene.replace('/', '%')}~{cell.task}~{cell.method}~{cell.seed}~{uuid.uuid4().hex}").touch()
     time.sleep(float(os.environ.get("EPOG_TEST_SLEEP_S", "0")))
     h = _h(cell.scene, cell.task, cell.method, cell.seed)
     success = cell.method == "oracle" or h % FAIL_EVERY != 0
@@ -68,3 +68,18 @@ def make_record(cell_id: str = "0123456789abcdef", **fields) -> dict:
     if "method" in fields and "config" not in fields:
         rec["config"] = {**rec["config"], "method": {"name": fields["method"]}}
     return rec
+
+
+def grid_cells(scenes: int = 3, tasks=("breakfast", "tea_relax", "bath"), methods=("llm", "epog", "oracle"),
+               settings: dict | None = None) -> list:
+    """Return a small sweep: ``scenes`` scenes per task × methods, each cell carrying ``settings``."""
+    from epog_cli.bench.cells import Cell
+
+    base = settings if settings is not None else {"executor": {"reach_m": 1.5}, "llm": {"backend": "offline"}}
+    return [Cell(scene=f"test/{t}_{i:02d}", task=t, method=m).with_settings({**base, "method": {"name": m}})
+            for t in tasks for i in range(scenes) for m in methods]
+
+
+def broken_run_cell(cell) -> dict:
+    """Return a record missing its required fields (tests that invalid records are refused)."""
+    return {"success": True}

@@ -249,3 +249,21 @@ def expand(spec: AblationSpec, llm: str = "offline",
         raise UserError(f"ablation={spec.name}", f"selects no cells from scene set {spec.scene_set!r}",
                         "check ablation.tasks / ablation.scenes against `epog scenes list`")
     return cells
+
+
+def cell_from_config(config: Mapping[str, Any]) -> Cell:
+    """Return the cell a composed run config describes (``scene.id``, ``task.name``,
+    ``method.name``, ``llm``, ``seed``), carrying the config as its settings.
+
+    ``epog run`` with the overrides of an ablation cell gets that cell's id, so its record is
+    interchangeable with the sweep's. UserError for an unknown scene (from the catalogue).
+    """
+    from epog_cli.scene.catalog import resolve_scene
+
+    try:
+        scene, task, method = str(config["scene"]["id"]), str(config["task"]["name"]), str(config["method"]["name"])
+    except (KeyError, TypeError):
+        raise UserError("config", "needs scene.id, task.name and method.name", "compose it with load_config") from None
+    file = resolve_scene(scene)
+    return Cell(scene=scene, task=task, method=method, llm=llm_label(config.get("llm")), seed=int(config.get("seed", 0)),
+                scene_file=str(file), scene_sha256=file_sha256(file)).with_settings(config)

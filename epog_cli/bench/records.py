@@ -165,6 +165,7 @@ def read_record(path: str | Path, expected_id: str | None = None) -> Record | No
         return None
 
 
+@functools.lru_cache(maxsize=1)
 def code_version() -> str:
     """Return the epog code version (``epog_cli.__version__`` if set, else the installed version)."""
     import epog_cli

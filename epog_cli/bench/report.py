@@ -12,12 +12,12 @@ from __future__ import annotations
 import io
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Iterable, Sequence
+from typing import TYPE_CHECKING, Iterable, Sequence
 
 from epog_cli.bench.cells import fingerprint, method_fingerprint
-from epog_cli.bench.metrics import (METHOD_TITLES, TASK_TITLES, TOTAL, Episode, Stat, Table, compute_table,
+from epog_cli.bench.metrics import (METHOD_TITLES, TASK_TITLES, Episode, Stat, Table, compute_table,
                                     duplicates)
-from epog_cli.bench.paper import paper_values
+from epog_cli.bench.paper import PAPER_TABLE_II, paper_values
 from epog_cli.bench.records import Record, read_record
 from epog_cli.errors import UserError
 
@@ -176,12 +176,12 @@ def column_title(c: str) -> str:
 
 def table_rows(table: Table, compare_paper: bool, dash: str = DASH) -> list[tuple[str, str, list[str]]]:
     """Return the rows as (method, label, cell texts); with ``compare_paper`` each method row is
-    followed by its paper row (label ``"… (paper)"``, method key ``"<method>/paper"``)."""
+    followed by its paper row if the paper has one (label ``"… (paper)"``, key ``"<method>/paper"``)."""
     rows = []
     for m in table.methods:
         cells = [x for c in table.columns for x in stat_texts(table.stats.get((m, c)), dash)]
         rows.append((m, method_title(m), cells))
-        if compare_paper:
+        if compare_paper and m in PAPER_TABLE_II:
             cells = [x for c in table.columns for x in paper_texts(m, c, table.reference, dash)]
             rows.append((f"{m}/paper", paper_title(m), cells))
     return rows
@@ -280,7 +280,7 @@ def rich_table(table: Table, compare_paper: bool = False, title: str = "Ablation
         for k, metric in enumerate(("%SR", "%EN", "%TD")):
             ours = [stat_texts(table.stats.get((m, c)))[k] for m in table.methods]
             rt.add_row(column_title(c) if k == 0 else "", metric, *ours)
-            if compare_paper:
+            if compare_paper and any(m in PAPER_TABLE_II for m in table.methods):
                 paper = [paper_texts(m, c, table.reference)[k] for m in table.methods]
                 rt.add_row("", "paper", *paper, style="dim")
     return rt

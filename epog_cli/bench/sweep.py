@@ -15,6 +15,7 @@ or config is refused.
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import os
 import time
@@ -84,14 +85,17 @@ def record_path(out_dir: str | Path, cid: str) -> Path:
 def complete_record(raw: Mapping[str, Any], cell: Cell, cid: str, wall_time_s: float) -> dict[str, Any]:
     """Return the episode's record completed by the sweep and validated (RecordError if invalid).
 
-    The cell fixes the identity fields (cell_id, scene, task, method, llm, seed); ``schema``,
-    ``config``, ``versions``, ``git_commit`` and ``wall_time_s`` are filled in when missing.
+    The cell fixes the identity fields (cell_id, scene, task, method, llm, seed) and ``config``
+    (the settings its id hashed, when it carries any); ``schema``, ``versions``, ``git_commit`` and
+    ``wall_time_s`` are filled in when missing.
     """
     rec = dict(raw)
     rec.update(cell_id=cid, scene=cell.scene, task=cell.task, method=cell.method, llm=cell.llm, seed=cell.seed)
+    settings = cell.settings()
+    if settings or "config" not in rec:
+        rec["config"] = settings
     prov = provenance()
     rec.setdefault("schema", SCHEMA)
-    rec.setdefault("config", cell.settings())
     rec.setdefault("versions", prov["versions"])
     rec.setdefault("git_commit", prov["git_commit"])
     rec.setdefault("wall_time_s", wall_time_s)
@@ -159,8 +163,6 @@ def check_compatible(out_dir: str | Path, manifest: Mapping[str, Any]) -> dict[s
             raise UserError(str(out_dir), "holds records but no sweep.json, so they cannot be checked",
                             "choose another --out directory")
         return dict(manifest)
-    import json
-
     try:
         old = json.loads(path.read_text(encoding="utf-8"))
         old_fp, old_methods = old["fingerprint"], dict(old.get("methods", {}))
@@ -228,11 +230,24 @@ def _run_serial(jobs, run_cell, out_dir: str) -> Iterator[_Outcome]:
 def _run_pool(jobs, run_cell, out_dir: str, workers: int, tasks_per_child: int | None) -> Iterator[_Outcome]:
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    ctx = multiprocessing.get_context("spawn")
+    ctx = _pool_context(run_cell)
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, max_tasks_per_child=tasks_per_child) as pool:
         futures = {pool.submit(execute_cell, run_cell, cell, cid, out_dir): cid for cid, cell in jobs}
         for fut in as_completed(futures):
             yield _outcome_of(futures[fut], fut.result)
+
+
+def _pool_context(run_cell: RunCell):
+    """Return the multiprocessing context of the local pool: ``forkserver`` (a clean server
+    process that has imported the sweep code and the episode's module once, so a fresh process
+    per episode is cheap), else ``spawn``."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        module = getattr(getattr(run_cell, "func", run_cell), "__module__", None)
+        preload = ["epog_cli.bench.sweep"] + ([module] if module and module != "__main__" else [])
+        ctx.set_forkserver_preload(preload)
+        return ctx
+    return multiprocessing.get_context("spawn")
 
 
 def _outcome_of(cid: str, result: Callable[[], dict[str, Any]]) -> _Outcome:
@@ -268,12 +283,28 @@ def _run_dask(jobs, run_cell, out_dir: str, workers: int, address: str | None) -
             cluster.close()
 
 
-def _run_submitit(jobs, run_cell, out_dir: str, workers: int, cluster: str,
-                  params: Mapping[str, Any]) -> Iterator[_Outcome]:
+def submitit_executor(out_dir: str | Path, workers: int, cluster: str = "slurm",
+                      params: Mapping[str, Any] | None = None):
+    """Return the submitit executor of a sweep: jobs' folders under ``out_dir/submitit/``, one CPU
+    per episode, at most ``workers`` array tasks at once, the user's ``slurm`` settings applied.
+
+    UserError when ``cluster="slurm"`` and this machine has no SLURM (``srun`` not found).
+    """
+    import shutil
+
     import submitit
 
+    if cluster == "slurm" and shutil.which("srun") is None:
+        raise UserError("launcher=slurm", "SLURM is not available on this machine (no srun on PATH)",
+                        "run `epog ablate` on the cluster's login node, or use launcher=local or dask")
     executor = submitit.AutoExecutor(folder=str(Path(out_dir) / "submitit" / "%j"), cluster=cluster)
-    executor.update_parameters(**slurm_parameters(params, workers, cluster))
+    executor.update_parameters(**slurm_parameters(params or {}, workers, cluster))
+    return executor
+
+
+def _run_submitit(jobs, run_cell, out_dir: str, workers: int, cluster: str,
+                  params: Mapping[str, Any]) -> Iterator[_Outcome]:
+    executor = submitit_executor(out_dir, workers, cluster, params)
     cids = [cid for cid, _ in jobs]
     submitted = executor.map_array(execute_cell, [run_cell] * len(jobs), [c for _, c in jobs], cids,
                                    [out_dir] * len(jobs))
@@ -290,6 +321,8 @@ def slurm_parameters(params: Mapping[str, Any], workers: int, cluster: str = "sl
     if cluster == "slurm":
         out["slurm_array_parallelism"] = max(1, workers)
     for k, v in params.items():
+        if v is None:  # unset in the config: submitit's / the cluster's default
+            continue
         if k in generic:
             out[k] = v
         elif cluster == "slurm":
@@ -319,7 +352,8 @@ def run_sweep(cells: Sequence[Cell], run_cell: RunCell, out_dir: str | Path, lau
 
     ``run_cell(cell) -> record dict`` must be picklable (a module-level function, or a
     ``functools.partial`` of one). ``launcher``: ``local`` (serial when ``workers == 1``, else a
-    spawn process pool, a fresh process per episode unless ``tasks_per_child`` says otherwise),
+    forkserver/spawn process pool, a fresh process per episode unless ``tasks_per_child`` says
+    otherwise),
     ``dask`` (a LocalCluster of ``workers`` processes on 127.0.0.1, or ``dask_address``) or
     ``slurm`` (submitit; ``cluster="debug"``/``"local"`` run the same submission path here).
     UserError: unknown launcher, bad worker count, incompatible or busy directory.
@@ -328,7 +362,11 @@ def run_sweep(cells: Sequence[Cell], run_cell: RunCell, out_dir: str | Path, lau
         raise UserError(f"launcher={launcher}", "is not a launcher", "use launcher=local, dask or slurm")
     if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
         raise UserError(f"workers={workers}", "must be an integer >= 1")
+    if launcher != "local" or workers > 1:
+        _check_picklable(run_cell)
     out_dir = Path(out_dir)
+    if launcher == "slurm":
+        submitit_executor(out_dir, workers, cluster, slurm)  # fails early (UserError) without SLURM
     t0 = time.perf_counter()
     manifest = sweep_manifest(cells, sweep_config)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -358,6 +396,16 @@ def run_sweep(cells: Sequence[Cell], run_cell: RunCell, out_dir: str | Path, lau
                         rerun_corrupt=tuple(plan.corrupt), succeeded=succeeded,
                         failed=len(outcomes) - succeeded, errors=tuple(sorted(errors)),
                         wall_time_s=time.perf_counter() - t0)
+
+
+def _check_picklable(run_cell: RunCell) -> None:
+    import pickle
+
+    try:
+        pickle.dumps(run_cell)
+    except (pickle.PicklingError, AttributeError, TypeError) as e:
+        raise TypeError(f"run_cell {run_cell!r} cannot be sent to worker processes ({e}); "
+                        "use a module-level function or a functools.partial of one") from None
 
 
 def _clear_error(out_dir: Path, cid: str) -> None:

@@ -92,6 +92,13 @@ def is_retryable(exc: BaseException) -> bool:
     return code in _RETRYABLE_STATUS or (code is not None and 500 <= code < 600)
 
 
+def _short(message: str, limit: int = 1000) -> str:
+    """Return a provider message without a trailing traceback or bug-report text, bounded."""
+    for marker in ("\nTraceback (most recent call last)", "\n\nThis looks like a bug in LiteLLM"):
+        message = message.split(marker, 1)[0]
+    return message if len(message) <= limit else message[:limit] + "..."
+
+
 def _is_auth_error(exc: BaseException) -> bool:
     return type(exc).__name__ in {"AuthenticationError", "PermissionDeniedError"} or status_of(exc) in (401, 403)
 
@@ -160,11 +167,11 @@ class LLMClient:
 
     def _replay_miss(self, purpose: str, prompt_version: str, key: str) -> UserError:
         model = self.settings.model
+        recorder = "llm=local" if self.backend.provider == "epog-local" else f"llm=litellm llm.model={model}"
         return UserError(f"llm=replay llm.model={model}",
                          f"no recorded answer for the {purpose} prompt ({prompt_version}, key {key[:12]}) "
                          f"in {self.settings.cache_path}",
-                         f"record it with llm=litellm llm.model={model} llm.cache_path={self.settings.cache_path} "
-                         "(same settings) first")
+                         f"record it with {recorder} llm.cache_path={self.settings.cache_path} (same settings) first")
 
     def _call_with_retries(self, request: Request, purpose: str, prompt_version: str,
                            start: float) -> tuple[RawResponse, int]:
@@ -175,22 +182,23 @@ class LLMClient:
             except UserError:
                 raise
             except Exception as exc:  # provider errors come in many classes; classified below
-                message = scrub(f"{type(exc).__name__}: {exc}", self._secret_names)[:2000]
-                if _is_auth_error(exc):
-                    self._fail(purpose, prompt_version, attempt, start, "auth")
-                    raise UserError(f"llm.model={self.settings.model}",
-                                    f"the provider rejected the credentials ({message[:300]})",
-                                    "check the API key in the environment variable the provider reads"
-                                    + (f" ({self.settings.api_key_env})" if self.settings.api_key_env else "")
-                                    ) from None
-                retry = is_retryable(exc)
-                if not retry or attempt == attempts_allowed:
-                    self._fail(purpose, prompt_version, attempt, start, message[:300])
-                    raise LLMCallError(purpose, attempt, message, retry) from None
-                wait = min(MAX_BACKOFF_S, float(self.settings.backoff_s) * 2 ** (attempt - 1))
-                log.warning("llm %s attempt %d/%d failed (%s); retrying in %.1fs", purpose, attempt,
-                            attempts_allowed, message[:200], wait)
-                self.sleep(wait)
+                message = _short(scrub(f"{type(exc).__name__}: {exc}", self._secret_names))
+                auth, retry = _is_auth_error(exc), is_retryable(exc)
+            # raised outside the except block, so the provider's exception (whose text may hold
+            # a secret) is not even kept as __context__
+            if auth:
+                self._fail(purpose, prompt_version, attempt, start, "auth")
+                raise UserError(f"llm.model={self.settings.model}",
+                                f"the provider rejected the credentials ({message[:300]})",
+                                "check the API key in the environment variable the provider reads"
+                                + (f" ({self.settings.api_key_env})" if self.settings.api_key_env else ""))
+            if not retry or attempt == attempts_allowed:
+                self._fail(purpose, prompt_version, attempt, start, message[:300])
+                raise LLMCallError(purpose, attempt, message, retry)
+            wait = min(MAX_BACKOFF_S, float(self.settings.backoff_s) * 2 ** (attempt - 1))
+            log.warning("llm %s attempt %d/%d failed (%s); retrying in %.1fs", purpose, attempt,
+                        attempts_allowed, message[:200], wait)
+            self.sleep(wait)
         raise AssertionError("unreachable")
 
     def _fail(self, purpose: str, prompt_version: str, attempts: int, start: float, error: str) -> None:

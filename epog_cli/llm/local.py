@@ -10,7 +10,6 @@ timeout); ``max_tokens`` bounds it in any case.
 from __future__ import annotations
 
 import importlib.util
-import os
 import time
 from functools import lru_cache
 from pathlib import Path
@@ -25,6 +24,9 @@ MODEL_NAME = "smollm2-135m-instruct"
 MODEL = f"{PROVIDER}/{MODEL_NAME}"
 N_CTX = 8192
 SEED = 0
+# One thread: a 135M model gains little from more, and llama.cpp's spinning worker threads slow
+# down by an order of magnitude when the cores are shared (measured: 0.9 s vs 13 s per answer).
+N_THREADS = 1
 _ACCEPTED_MODELS = ("", MODEL_NAME, MODEL)
 
 
@@ -57,36 +59,36 @@ def load_model(path: str) -> Any:
     """Return the loaded ``llama_cpp.Llama`` for ``path`` (once per process)."""
     from llama_cpp import Llama  # noqa: PLC0415 - optional, heavy
 
-    return Llama(model_path=path, n_ctx=N_CTX, n_threads=max(1, min(4, os.cpu_count() or 1)), seed=SEED,
+    return Llama(model_path=path, n_ctx=N_CTX, n_threads=N_THREADS, n_threads_batch=N_THREADS, seed=SEED,
                  verbose=False)
 
 
-def generate(llm: Any, messages: list[dict], *, temperature: float, max_tokens: int, schema: dict | None,
-             deadline: float | None) -> tuple[str, int, int, str | None, bool]:
-    """Return (text, prompt tokens, completion tokens, finish reason, deadline hit) of one chat
-    completion, constrained to ``schema`` when given."""
-    hit = [False]
+class DeadlineExceeded(Exception):
+    """Raised from inside generation when an attempt's deadline passes."""
 
-    def past_deadline(_ids: Any, _logits: Any) -> bool:
+
+def generate(llm: Any, messages: list[dict], *, temperature: float, max_tokens: int, schema: dict | None,
+             deadline: float | None) -> tuple[str, int, int, str | None]:
+    """Return (text, prompt tokens, completion tokens, finish reason) of one chat completion,
+    constrained to ``schema`` when given; DeadlineExceeded once ``deadline`` (monotonic) passes."""
+
+    def check_deadline(_ids: Any, scores: Any) -> Any:
         if deadline is not None and time.monotonic() > deadline:
-            hit[0] = True
-            return True
-        return False
+            raise DeadlineExceeded
+        return scores
 
     kwargs: dict[str, Any] = dict(messages=messages, temperature=temperature, max_tokens=max_tokens, seed=SEED)
     if schema is not None:
         kwargs["response_format"] = {"type": "json_object", "schema": schema}
-    try:
-        from llama_cpp import StoppingCriteriaList  # noqa: PLC0415
+    if deadline is not None:
+        from llama_cpp import LogitsProcessorList  # noqa: PLC0415
 
-        kwargs["stopping_criteria"] = StoppingCriteriaList([past_deadline])
-    except ImportError:  # older bindings: max_tokens alone bounds the attempt
-        pass
+        kwargs["logits_processor"] = LogitsProcessorList([check_deadline])
     out = llm.create_chat_completion(**kwargs)
     choice = out["choices"][0]
     usage = out.get("usage") or {}
     return (choice["message"].get("content") or "", int(usage.get("prompt_tokens", 0)),
-            int(usage.get("completion_tokens", 0)), choice.get("finish_reason"), hit[0])
+            int(usage.get("completion_tokens", 0)), choice.get("finish_reason"))
 
 
 @lru_cache(maxsize=1)
@@ -104,14 +106,20 @@ def _handler_class() -> type:
             schema = (fmt.get("json_schema") or {}).get("schema") if isinstance(fmt, dict) else None
             budget = float(timeout) if isinstance(timeout, (int, float)) else None
             start = time.monotonic()
-            text, n_in, n_out, finish, late = generate(
-                load_model(str(check_installed())), list(messages),
-                temperature=float(optional_params.get("temperature", 0.0)),
-                max_tokens=int(optional_params.get("max_tokens", 256)), schema=schema,
-                deadline=start + budget if budget else None)
-            if late:
+            try:
+                text, n_in, n_out, finish = generate(
+                    load_model(str(check_installed())), list(messages),
+                    temperature=float(optional_params.get("temperature", 0.0)),
+                    max_tokens=int(optional_params.get("max_tokens", 256)), schema=schema,
+                    deadline=start + budget if budget else None)
+            except DeadlineExceeded:
                 raise litellm.Timeout(message=f"local model exceeded {budget:.1f}s", model=model,
-                                      llm_provider=PROVIDER)
+                                      llm_provider=PROVIDER) from None
+            except UserError:
+                raise
+            except Exception as err:  # a failure of the model itself is not worth retrying
+                raise litellm.BadRequestError(message=f"local model failed: {type(err).__name__}: {err}",
+                                              model=model, llm_provider=PROVIDER) from None
             model_response.choices[0].message.content = text
             model_response.choices[0].finish_reason = finish or "stop"
             model_response.usage = litellm.Usage(prompt_tokens=n_in, completion_tokens=n_out,

@@ -14,6 +14,7 @@ from typing import Sequence
 
 from epog_cli.llm.backends import needs_generative_model
 from epog_cli.llm.client import LLMCallError, LLMClient
+from epog_cli.llm.local import PROVIDER as LOCAL_PROVIDER
 from epog_cli.llm.parsing import (CALL_FAILED, NEXT_ACTIONS, NO_OPTIONS, REPAIR_ACTIONS, keep_raw,
                                   parse_action_list, parse_choice)
 from epog_cli.llm.priors import rank_receptacles, rank_rooms
@@ -78,20 +79,32 @@ def context_ids(exception: MotionException, context: RepairContext) -> frozenset
     return frozenset(ids)
 
 
-class LLMRepairPlanner:
-    """The local planner's model (paper Fig. 5): exception → corrective actions over known ids."""
+def wants_structured(client: LLMClient) -> bool:
+    """Return whether action lists are asked for as schema-constrained JSON: for the in-process
+    model (also when replaying its recordings), whose small size needs the constraint."""
+    return client.backend.provider == LOCAL_PROVIDER
 
-    def __init__(self, client: LLMClient) -> None:
+
+class LLMRepairPlanner:
+    """The local planner's model (paper Fig. 5): exception → corrective actions over known ids.
+
+    ``structured`` (default: :func:`wants_structured`) asks for JSON constrained to the grammar.
+    """
+
+    def __init__(self, client: LLMClient, structured: bool | None = None) -> None:
         self.client = client
         self.usage = client.usage
+        self.structured = wants_structured(client) if structured is None else structured
 
     def repair(self, exception: MotionException, context: RepairContext) -> RepairProposal:
         """Return the model's corrective actions, or no actions with a classified failure."""
-        done, error = _ask(self.client, render_repair_prompt(exception, context), "repair")
+        ids = context_ids(exception, context)
+        prompt = render_repair_prompt(exception, context, structured_ids=sorted(ids) if self.structured else None)
+        done, error = _ask(self.client, prompt, "repair")
         if done is None:
             self.usage.failures.append(f"repair:{CALL_FAILED}")
             return RepairProposal((), keep_raw(error or ""), CALL_FAILED)
-        got = parse_action_list(done.text, context_ids(exception, context), kinds=REPAIR_ACTIONS,
+        got = parse_action_list(done.text, ids, kinds=REPAIR_ACTIONS,
                                 truncated=done.truncated)
         if got.failure:
             self.usage.failures.append(f"repair:{got.failure}")
@@ -101,19 +114,21 @@ class LLMRepairPlanner:
 class LLMActionPlanner:
     """The LLM-only baselines' planner: scene text and feedback → next actions (Walk allowed)."""
 
-    def __init__(self, client: LLMClient) -> None:
+    def __init__(self, client: LLMClient, structured: bool | None = None) -> None:
         self.client = client
         self.usage = client.usage
+        self.structured = wants_structured(client) if structured is None else structured
 
     def next_actions(self, ctx: NextActionContext) -> RepairProposal:
         """Return the model's next actions over ids in ``ctx``, or none with a classified failure."""
-        done, error = _ask(self.client, render_next_action_prompt(ctx), "next_action")
-        if done is None:
-            self.usage.failures.append(f"next_action:{CALL_FAILED}")
-            return RepairProposal((), keep_raw(error or ""), CALL_FAILED)
         known = {n.id for n in ctx.known} | {n.parent for n in ctx.known if n.parent} | {ctx.robot_place}
         if ctx.holding:
             known.add(ctx.holding)
+        prompt = render_next_action_prompt(ctx, structured_ids=sorted(known) if self.structured else None)
+        done, error = _ask(self.client, prompt, "next_action")
+        if done is None:
+            self.usage.failures.append(f"next_action:{CALL_FAILED}")
+            return RepairProposal((), keep_raw(error or ""), CALL_FAILED)
         got = parse_action_list(done.text, frozenset(known), kinds=NEXT_ACTIONS, truncated=done.truncated)
         if got.failure:
             self.usage.failures.append(f"next_action:{got.failure}")

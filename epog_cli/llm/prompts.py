@@ -8,6 +8,7 @@ The version (the file's stem, e.g. ``repair_v1``) is part of the response-cache 
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
@@ -22,6 +23,9 @@ ROOM_PROMPT = "room_v1"
 RECEPTACLE_PROMPT = "receptacle_v1"
 REPAIR_PROMPT = "repair_v1"
 NEXT_ACTION_PROMPT = "next_action_v1"
+REPAIR_JSON_PROMPT = "repair_json_v1"            # for schema-constrained backends (llm=local)
+NEXT_ACTION_JSON_PROMPT = "next_action_json_v1"
+MAX_SCHEMA_IDS = 200
 MAX_FEEDBACK_LINES = 20
 MAX_LINE_CHARS = 300
 _OMIT = "\x00"  # a placeholder rendered as this drops its whole line
@@ -107,6 +111,21 @@ def choice_schema(key: str, options: Sequence[PlaceOption]) -> dict:
             "required": [key], "additionalProperties": False}
 
 
+def action_list_schema(ids: Sequence[str], kinds: Sequence[str]) -> dict:
+    """Return the JSON schema of ``{"analysis": str, "actions": [action strings]}`` whose items
+    match the action grammar over ``ids`` (a regex alternation over the first MAX_SCHEMA_IDS of
+    them, sorted: a longer context keeps the rest out of constrained answers)."""
+    alt = "(" + "|".join(re.escape(_id(i)) for i in sorted(ids)[:MAX_SCHEMA_IDS]) + ")"
+    two = [k for k in kinds if k in ("Pick", "Place")]
+    one = [k for k in kinds if k not in ("Pick", "Place")]
+    forms = [f"({'|'.join(two)})\\({alt}, {alt}\\)"] if two else []
+    forms += [f"({'|'.join(one)})\\({alt}\\)"] if one else []
+    return {"type": "object", "additionalProperties": False, "required": ["analysis", "actions"],
+            "properties": {"analysis": {"type": "string", "maxLength": 200},
+                           "actions": {"type": "array", "minItems": 1, "maxItems": 8,
+                                       "items": {"type": "string", "pattern": "^(" + "|".join(forms) + ")$"}}}}
+
+
 def render_room_prompt(category: str, rooms: Sequence[PlaceOption], excluded: frozenset[str]) -> Prompt:
     """Return the room question (paper §IV-A prompt 1) over the rooms not in ``excluded``."""
     allowed = [r for r in rooms if r.id not in excluded]
@@ -140,24 +159,33 @@ def _hand(holding: str | None) -> str:
     return f"holding {_id(holding)}" if holding else "empty"
 
 
-def render_repair_prompt(exception: MotionException, context: RepairContext) -> Prompt:
-    """Return the paper's Fig. 5 repair prompt for ``exception`` (free text ending in a list)."""
+def render_repair_prompt(exception: MotionException, context: RepairContext, *,
+                         structured_ids: Sequence[str] | None = None) -> Prompt:
+    """Return the paper's Fig. 5 repair prompt for ``exception`` (free text ending in a list).
+
+    With ``structured_ids`` the answer is asked for as JSON constrained by
+    :func:`action_list_schema` over those ids (for backends that enforce a schema).
+    """
     for i in exception.objects + (exception.action.obj, exception.action.target or exception.action.obj):
         _id(i)
     history = [_line(h) for h in context.history[-MAX_FEEDBACK_LINES:]]
-    t = load_template(REPAIR_PROMPT)
+    t = load_template(REPAIR_PROMPT if structured_ids is None else REPAIR_JSON_PROMPT)
     msgs = _messages(
         t, known=_known_lines(context.known), robot_place=_id(context.robot_place), hand=_hand(context.holding),
         history_line=("Earlier corrective attempts: " + " | ".join(history)) if history else _OMIT,
         failure_action=str(exception.action), exception=exception.sentence(), parking=_id(context.parking))
-    return Prompt(msgs, t.name, None)
+    schema = None if structured_ids is None else action_list_schema(structured_ids, ("Pick", "Place", "Open", "Close"))
+    return Prompt(msgs, t.name, schema)
 
 
-def render_next_action_prompt(ctx: NextActionContext) -> Prompt:
-    """Return the LLM-only baselines' next-actions prompt for ``ctx``."""
+def render_next_action_prompt(ctx: NextActionContext, *, structured_ids: Sequence[str] | None = None) -> Prompt:
+    """Return the LLM-only baselines' next-actions prompt for ``ctx`` (JSON-constrained over
+    ``structured_ids`` when given)."""
     goal = "\n".join(f"- {_id(c)} {rel if rel in ('on', 'in') else 'on'} {_id(p)}" for c, rel, p in ctx.goal)
     feedback = [_line(f) for f in ctx.feedback[-MAX_FEEDBACK_LINES:]]
-    t = load_template(NEXT_ACTION_PROMPT)
+    t = load_template(NEXT_ACTION_PROMPT if structured_ids is None else NEXT_ACTION_JSON_PROMPT)
     msgs = _messages(t, goal=goal or "- (nothing)", scene=_known_lines(ctx.known), robot_place=_id(ctx.robot_place),
                      hand=_hand(ctx.holding), feedback="\n".join(f"- {f}" for f in feedback) or "- (none yet)")
-    return Prompt(msgs, t.name, None)
+    schema = None if structured_ids is None else action_list_schema(
+        structured_ids, ("Walk", "Pick", "Place", "Open", "Close"))
+    return Prompt(msgs, t.name, schema)

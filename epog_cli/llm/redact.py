@@ -12,7 +12,7 @@ import re
 from typing import Iterable, Mapping
 
 REDACTED = "[redacted]"
-_SECRET_NAME_RE = re.compile(r"(KEY|TOKEN|SECRET|PASSWORD|PASSWD|CREDENTIAL|AUTH)", re.IGNORECASE)
+_SECRET_NAME_RE = re.compile(r"(KEY|TOKEN|SECRET|PASSWORD|PASSWD|CREDENTIAL|AUTH(?!OR))", re.IGNORECASE)
 _KEY_SHAPES = (
     re.compile(r"(?i)\bsk-[A-Za-z0-9_\-]{6,}"),               # OpenAI / Anthropic style
     re.compile(r"(?i)\bbearer\s+[A-Za-z0-9_\-.=:/+]{6,}"),  # Authorization headers

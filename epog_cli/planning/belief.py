@@ -74,6 +74,13 @@ class Belief:
         """Return the explicit places excluded for ``category``."""
         return dict(self.excluded).get(category, frozenset())
 
+    def provenance(self, node_id: str) -> str:
+        """Return how the belief knows ``node_id``'s parent edge: ``predicted`` or ``observed``
+        (rooms and receptacles: ``known``)."""
+        if node_id in self.predicted:
+            return "predicted"
+        return "observed" if self.scene.node(node_id).kind == "object" else "known"
+
     def is_found(self, category: str) -> bool:
         """Return whether ``category`` is bound to an observed (real) node."""
         b = self.bound_id(category)
@@ -318,7 +325,8 @@ def update_belief(b: Belief, obs: Observation, task: Task) -> Update:
     reasons: list[str] = []
     scene = b.scene.copy()
     moved = _merge_seen(scene, obs.seen)
-    relevant = {n for _, n in b.bound}
+    relevant = {x for _, n in b.bound if n in b.scene for x in [n, *b.scene.ancestors(n)]
+                if b.scene.node(x).kind == "object"}
     reasons += [f"moved {m}" for m in moved if m in relevant]
     nb = replace(b, scene=scene, robot_place=obs.place, holding=obs.holding,
                  observed=b.observed | {s.id for s in obs.seen},
@@ -351,8 +359,10 @@ def _merge_seen(scene: Scene, seen: Sequence[SeenNode]) -> list[str]:
             progress = True
             if s.id not in scene:
                 pn = scene.node(s.parent)
-                scene.add(Node(id=s.id, category=s.category, kind="object", level=pn.level + 1,
-                               room=scene.room_of(s.parent), pickupable=True, open=s.open), s.parent, s.relation)
+                kind = "receptacle" if pn.kind in ("house", "room") else "object"
+                scene.add(Node(id=s.id, category=s.category, kind=kind, level=pn.level + 1,
+                               room=scene.room_of(s.parent), pickupable=kind == "object", supports=True,
+                               open=s.open), s.parent, s.relation)
                 continue
             node = scene.node(s.id)
             if s.open is not None and node.open != s.open:
@@ -377,14 +387,20 @@ def known_nodes(b: Belief) -> tuple[KnownNode, ...]:
     return tuple(out)
 
 
+def is_place(node: Node) -> bool:
+    """Return whether the robot stands at ``node`` to act there: rooms and receptacles, except
+    parking areas, which are acted on from their room (as ``navigation.place_of`` says)."""
+    return node.kind in PLACE_KINDS and node.category != PARKING_CATEGORY
+
+
 def location(b: Belief, node_id: str) -> str:
-    """Return the place (receptacle or room) holding ``node_id`` now; a held node is where the
-    robot is."""
+    """Return the place (receptacle or room) where ``node_id`` is acted on now; a held node is
+    where the robot is."""
     s = b.scene
     for n in [node_id, *s.ancestors(node_id)]:
         if n == b.holding:
             return b.robot_place
     for n in [node_id, *s.ancestors(node_id)]:
-        if s.node(n).kind in PLACE_KINDS:
+        if is_place(s.node(n)):
             return n
     return b.robot_place

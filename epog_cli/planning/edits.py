@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from epog_cli.planning.belief import Belief, is_placeholder, location, relation_for
+from epog_cli.planning.belief import Belief, is_placeholder, location
 from epog_cli.planning.primitives import Action
 from epog_cli.scene.model import Scene
 from epog_cli.scene.tasks import Task
@@ -143,4 +143,4 @@ def goal_holds(scene: Scene, goal: tuple[GoalEdge, ...], holding: str | None = N
 
 
 __all__ = ["GoalEdge", "UnboundGoal", "bind_goal", "edit_actions", "constraints", "enclosers",
-           "touched", "goal_holds", "relation_for"]
+           "touched", "goal_holds"]

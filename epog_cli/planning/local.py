@@ -42,10 +42,16 @@ class Driver(Protocol):
         ...
 
 
+# proposal failures meaning the model call itself failed (the LLM layer's ``call_failed``)
+CALL_FAILURES = ("call_failed", "llm_error")
+
+
 def classify_failure(proposal: RepairProposal) -> str:
     """Return the episode failure reason for an unusable proposal: ``llm_error`` when the model
-    call itself failed (failure ``llm_error...``), else ``repair_failed``."""
-    return "llm_error" if (proposal.failure or "").startswith("llm_error") else "repair_failed"
+    call itself failed (a failure starting with one of :data:`CALL_FAILURES`), else
+    ``repair_failed`` (unparseable, ungroundable or empty answers)."""
+    f = proposal.failure or ""
+    return "llm_error" if f.startswith(CALL_FAILURES) else "repair_failed"
 
 
 def repair_context(driver: Driver, depth: int) -> RepairContext:

@@ -9,12 +9,14 @@ Failure reasons come from :data:`FAILURE_REASONS`.
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from epog_cli.planning import local
 from epog_cli.planning.belief import (Belief, PredictionRecord, apply_action, estimate_belief, exclude,
-                                      initial_belief, is_placeholder, needs_estimate, update_belief)
+                                      initial_belief, is_placeholder, location, needs_estimate,
+                                      update_belief)
 from epog_cli.planning.edits import UnboundGoal, bind_goal
 from epog_cli.planning.interfaces import Environment, LocationPredictor, RepairPlanner
 from epog_cli.planning.primitives import Action, MotionException, StepResult
@@ -110,7 +112,8 @@ class EpisodeState:
             if self.invalid > self.config.max_invalid:
                 raise Stop("invalid_action")
         upd = update_belief(self.belief, res.observation, self.task)
-        self.belief = upd.belief
+        # the environment is the authority on the hand and the robot's place
+        self.belief = replace(upd.belief, holding=self.env.holding, robot_place=self.env.robot_place)
         self.pending += upd.reasons
         return res
 
@@ -184,10 +187,13 @@ def _park_stray(st: EpisodeState) -> None:
 
 def _plan(st: EpisodeState, predictor: LocationPredictor, dist: Dist) -> SearchResult | None:
     """Estimate the belief and return the ordered plan (``None``: the goal holds in the belief)."""
-    st.belief, recs = estimate_belief(st.belief, st.task, predictor)
-    st.predictions += recs
-    if needs_estimate(st.belief):
-        raise Stop("object_not_found")
+    while True:
+        st.belief, recs = estimate_belief(st.belief, st.task, predictor)
+        st.predictions += recs
+        if needs_estimate(st.belief):
+            raise Stop("object_not_found")
+        if not _exclude_unreachable(st, dist):
+            break
     t0 = time.perf_counter()
     try:
         goal = bind_goal(st.belief, st.task, dist)
@@ -216,6 +222,18 @@ def _follow(st: EpisodeState, plan: SearchResult, repairer: RepairPlanner) -> No
             return
         if res.error is not None:
             return
+
+
+def _exclude_unreachable(st: EpisodeState, dist: Dist) -> bool:
+    """Exclude predicted places the robot cannot walk to; return whether any was excluded."""
+    b, changed = st.belief, False
+    for cat, node in b.bound:
+        if is_placeholder(node) and node in b.scene:
+            there = location(b, node)
+            if there != b.robot_place and math.isinf(float(dist(b.robot_place, there))):
+                b, changed = exclude(b, cat, [b.scene.parent(node)]), True
+    st.belief = b
+    return changed
 
 
 def _exclude_unbound(st: EpisodeState, action: Action) -> bool:

@@ -10,7 +10,7 @@ openable and closed/open, the robot at c's place (a full hand is allowed).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from epog_cli.planning.belief import Belief, PLACE_KINDS, apply_action, location
 from epog_cli.planning.edits import enclosers
@@ -77,4 +77,4 @@ def replay(b: Belief, plan: tuple[Action, ...], dist=None) -> Trace:
     return Trace(b, travel)
 
 
-__all__ = ["InvalidStep", "Trace", "check", "replay", "replace"]
+__all__ = ["InvalidStep", "Trace", "check", "replay"]

@@ -1,21 +1,29 @@
 """ProcTHOR-like house generator (DESIGN.md §3, "Generator") — no Unity, no ai2thor.
 
 A house is four rectangular rooms (Kitchen, LivingRoom, Bedroom, Bathroom) tiling a rectangle on a
-0.25 m grid (a guillotine partition with sampled room areas), with one wall per room-polygon edge
-and ~1 m door holes on shared walls along a spanning tree of the room adjacency (the LivingRoom is
-the hub when it can be). Large receptacles are drawn by ProcTHOR's room priors
-(``placement-annotations.json``: ``inKitchens`` ... 0 = never, 1 = sometimes, 2 = often) with
-real asset boxes (``asset-database.json``), set against walls, kept off door and room-centre zones
-and rejected when they would cut the walkable floor apart. Small objects are drawn per receptacle
-by ProcTHOR's receptacle priors (``receptacles.json``: receptacle type → object type → p), placed
-on the top surface (or inside, for containers) without overlapping; openable containers start
-closed (``open=False``) with their contents ``in`` them.
+0.25 m grid (a guillotine partition; room areas drawn from the range of the shared ProcTHOR
+houses), with one wall per room-polygon edge and 1 m door holes on shared walls along a spanning
+tree of the room adjacency (the LivingRoom is the hub when it can be), plus sometimes one extra
+door. Floor furniture is drawn by ProcTHOR's room priors (``placement-annotations.json``:
+``inKitchens`` ... 0 = never, 1 = sometimes, 2 = often; every Kitchen gets a CounterTop and a
+Fridge, LivingRoom a Sofa, Bedroom a Bed, Bathroom a Toilet and a Sink with a Faucet, as in the
+real houses) with real asset boxes (``asset-database.json``), set against walls, kept off door
+and room-centre zones, and rejected when it would cut the walkable floor apart
+(:mod:`epog_cli.scene.floorgrid`). Small objects are drawn per receptacle by ProcTHOR's
+receptacle priors (``receptacles.json``: receptacle type → object type → p, scaled by
+``DENSITY``), placed on the top surface (or on a shelf inside, for containers) without
+overlapping. Flags follow the importer: ``supports`` = the asset is a receptacle (and the Faucet,
+which the bath task puts things on), ``container`` = it opens and encloses (not the Toilet),
+``open=False`` for everything openable; contents of containers are ``in`` them.
 
-``require`` ({category: room type}) forces categories into rooms, by the same priors: a large
-receptacle is added to that room's furniture; a small object goes on/in a receptacle of that room
-chosen by the receptacle prior (adding a receptacle that the priors allow in the room when none
-present can hold it). This is how the paper set gets every task's objects into the rooms its
-filter names (DESIGN.md §5) without sampling thousands of houses.
+``require`` ({category: room type}) forces categories into rooms, by the same priors: a floor
+receptacle joins that room's furniture; a small object goes on/in a receptacle of that room chosen
+by the receptacle prior (adding a receptacle the room priors allow when none present can hold it),
+with ``TASK_HALO`` of free surface around it so that sampled clutter does not hem it in (motion
+exceptions are the injector's job, DESIGN.md §7).
+``avoid`` ({category: host category}) keeps objects of a category off hosts of another. The paper
+set uses ``require`` = the task's filter placement (DESIGN.md §5) and ``avoid`` = each goal
+child's goal parent, so every scene passes its filter and every goal object has to be moved.
 
 Everything is deterministic: one local ``random.Random`` per (seed, tag, index, attempt), sorted
 iteration, canonical JSON from :func:`epog_cli.scene.io.save_scene`.
@@ -25,35 +33,36 @@ from __future__ import annotations
 
 import hashlib
 import random
-from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import Mapping, Sequence
 
 from epog_cli.scene.assets import Asset, assets_of_type, load_database
+from epog_cli.scene.floorgrid import CELL, ROBOT_CLEARANCE, Rect, room_walkable, walkable
 from epog_cli.scene.model import Box, Door, Node, Scene, Wall
 
 GENERATOR_VERSION = "1"
 ROOM_TYPES = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
-CELL = 0.25                      # floor-plan grid and walkability check resolution (DESIGN.md §4)
 DOOR_WIDTH = 1.0
 DOOR_CLEAR = 1.0                 # free depth kept in front of each door
 CENTRE_CLEAR = 1.0               # free square at each room centre (the robot's start pose)
-ROBOT_CLEARANCE = 0.25           # footprints are inflated by this in the walkability check
 MAX_ATTEMPTS = 60
-AREA = {"Kitchen": (10.0, 18.0), "LivingRoom": (16.0, 30.0), "Bedroom": (10.0, 18.0), "Bathroom": (5.0, 9.0)}
-MIN_SIDE = {"Kitchen": 2.75, "LivingRoom": 3.25, "Bedroom": 2.75, "Bathroom": 2.0}
+# Room areas (m^2) span those of the shared ProcTHOR 4-room houses (../shared/data/procthor-houses).
+AREA = {"Kitchen": (20.0, 40.0), "LivingRoom": (15.0, 35.0), "Bedroom": (24.0, 48.0), "Bathroom": (12.0, 28.0)}
+MIN_SIDE = {"Kitchen": 3.5, "LivingRoom": 3.5, "Bedroom": 3.5, "Bathroom": 2.75}
 ANCHORS = {"Kitchen": ("CounterTop", "Fridge"), "LivingRoom": ("Sofa",), "Bedroom": ("Bed",),
            "Bathroom": ("Toilet", "Sink")}
 PRIOR_KEY = {"Kitchen": "inKitchens", "LivingRoom": "inLivingRooms", "Bedroom": "inBedrooms",
              "Bathroom": "inBathrooms"}
-INCLUDE_P = {1: 0.15, 2: 0.5}    # chance to furnish a room with a category of room prior 1 / 2
-SECOND_P = 0.3                   # chance of a second piece when ``multiplePerRoom``
+INCLUDE_P = {1: 0.3, 2: 0.7}     # chance to furnish a room with a category of room prior 1 / 2
+MORE_P = 0.5                     # chance of each further piece (up to MAX_COPIES) if ``multiplePerRoom``
+MAX_COPIES = 3
 NOT_ENCLOSING = frozenset({"Toilet"})  # its lid opens, but things stand on its tank
 MOUNTED = frozenset({"Faucet"})  # sits on a receptacle and supports things (paper Table I, bath task)
 MAX_OBJECT_P = 0.8
-DENSITY = 1.5                    # receptacle-prior p is scaled by this (capped at MAX_OBJECT_P)
+TASK_HALO = 0.15                 # free surface kept around objects placed for ``require``
+DENSITY = 2.5                    # receptacle-prior p is scaled by this (capped at MAX_OBJECT_P)
 # Layouts: guillotine trees over four slots; "V" splits along x, "H" along y.
 LAYOUTS = (("V", ("H", 0, 1), ("H", 2, 3)), ("V", 0, ("H", 1, ("V", 2, 3))),
            ("H", ("V", 0, 1), ("V", 2, 3)), ("H", 0, ("V", 1, ("H", 2, 3))))
@@ -63,45 +72,6 @@ Point = tuple[float, float]
 
 class GenerationError(RuntimeError):
     """One generation attempt failed (a required piece did not fit); the caller retries."""
-
-
-@dataclass(frozen=True)
-class Rect:
-    """An axis-aligned rectangle in the floor plan (metres)."""
-
-    x0: float
-    y0: float
-    x1: float
-    y1: float
-
-    @property
-    def w(self) -> float:
-        """Return the extent along x."""
-        return self.x1 - self.x0
-
-    @property
-    def h(self) -> float:
-        """Return the extent along y."""
-        return self.y1 - self.y0
-
-    def grow(self, d: float) -> "Rect":
-        """Return the rectangle grown by ``d`` on every side."""
-        return Rect(self.x0 - d, self.y0 - d, self.x1 + d, self.y1 + d)
-
-    def overlaps(self, o: "Rect") -> bool:
-        """Return whether the interiors of ``self`` and ``o`` intersect."""
-        eps = 1e-9
-        return self.x0 < o.x1 - eps and o.x0 < self.x1 - eps and self.y0 < o.y1 - eps and o.y0 < self.y1 - eps
-
-    def inside(self, o: "Rect") -> bool:
-        """Return whether ``self`` lies within ``o``."""
-        eps = 1e-9
-        return self.x0 >= o.x0 - eps and self.y0 >= o.y0 - eps and self.x1 <= o.x1 + eps and self.y1 <= o.y1 + eps
-
-    @property
-    def centre(self) -> Point:
-        """Return the centre point."""
-        return ((self.x0 + self.x1) / 2, (self.y0 + self.y1) / 2)
 
 
 def _snap(v: float) -> float:
@@ -125,11 +95,15 @@ def receptacle_prior(receptacle: str) -> dict[str, float]:
     return {o: float(d["p"]) for o, d in sorted(entry.items())}
 
 
+@lru_cache(maxsize=None)
 def floor_categories() -> tuple[str, ...]:
-    """Return the receptacle types that stand on the floor (not pickupable), sorted."""
+    """Return the furniture types that stand on the floor, sorted: not pickupable, not structure,
+    and either a receptacle of ``receptacles.json`` or allowed in some room type."""
     pa = load_database("placement-annotations.json")
-    return tuple(sorted(k for k in load_database("receptacles.json")
-                        if pa["onFloor"].get(k) and not pa["isPickupable"].get(k)))
+    recs = load_database("receptacles.json")
+    return tuple(sorted(k for k, on in pa["onFloor"].items()
+                        if on and not pa["isPickupable"].get(k) and not pa["isStructure"].get(k)
+                        and (k in recs or any(pa[key].get(k) for key in PRIOR_KEY.values()))))
 
 
 def _multiple_per_room(category: str) -> bool:
@@ -270,125 +244,7 @@ def room_walls(room_id: str, polygon: Sequence[Point]) -> list[Wall]:
     return walls
 
 
-# ------------------------------------------------------------------------------ walkability
-def walkable(rooms: Mapping[str, Rect], doors: Sequence[Door], footprints: Sequence[Rect]) -> bool:
-    """Return whether the free floor (cells not touching a footprint grown by ROBOT_CLEARANCE)
-    is one connected region through the doors, every room has some, and every footprint has a
-    free cell of its own room next to its grown box (an approach cell)."""
-    xs = [r.x0 for r in rooms.values()] + [r.x1 for r in rooms.values()]
-    ys = [r.y0 for r in rooms.values()] + [r.y1 for r in rooms.values()]
-    bx, by = min(xs), min(ys)
-    nx, ny = round((max(xs) - bx) / CELL), round((max(ys) - by) / CELL)
-    order = sorted(rooms)
-    room_at = [[-1] * ny for _ in range(nx)]
-    for k, t in enumerate(order):
-        r = rooms[t]
-        for i in range(round((r.x0 - bx) / CELL), round((r.x1 - bx) / CELL)):
-            for j in range(round((r.y0 - by) / CELL), round((r.y1 - by) / CELL)):
-                room_at[i][j] = k
-    blocked = [[False] * ny for _ in range(nx)]
-    grown = [fp.grow(ROBOT_CLEARANCE) for fp in footprints]
-    for g in grown:
-        for i, j in _cells_touching(g, bx, by, nx, ny):
-            blocked[i][j] = True
-    crossings = _door_crossings(doors, bx, by)
-    free = [(i, j) for i in range(nx) for j in range(ny) if room_at[i][j] >= 0 and not blocked[i][j]]
-    if not free:
-        return False
-    seen = {free[0]}
-    todo = deque([free[0]])
-    while todo:
-        i, j = todo.popleft()
-        for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            a, b = i + di, j + dj
-            if not (0 <= a < nx and 0 <= b < ny) or (a, b) in seen or blocked[a][b] or room_at[a][b] < 0:
-                continue
-            if room_at[a][b] != room_at[i][j] and frozenset(((i, j), (a, b))) not in crossings:
-                continue
-            seen.add((a, b))
-            todo.append((a, b))
-    if len(seen) != len(free) or len({room_at[i][j] for i, j in free}) != len(order):
-        return False
-    for fp, g in zip(footprints, grown):
-        home = next(k for k, t in enumerate(order) if fp.grow(-1e-6).inside(rooms[t].grow(1e-6)))
-        ring = _cells_touching(g.grow(CELL), bx, by, nx, ny)
-        if not any(c in seen and room_at[c[0]][c[1]] == home for c in ring):
-            return False
-    return True
-
-
-def room_walkable(rect: Rect, doors: Sequence[Door], footprints: Sequence[Rect]) -> bool:
-    """Return whether one room stays walkable with ``footprints`` in it: its free cells (not
-    touching a footprint grown by ROBOT_CLEARANCE) form one region that reaches the inside of
-    every door on its boundary and an approach cell of every footprint.
-
-    Checking each room alone suffices: rooms are joined by the door tree, and keep-out zones keep
-    both sides of every door free, so whole-house connectivity (:func:`walkable`) follows."""
-    nx, ny = round(rect.w / CELL), round(rect.h / CELL)
-    blocked = [[False] * ny for _ in range(nx)]
-    grown = [fp.grow(ROBOT_CLEARANCE) for fp in footprints]
-    for g in grown:
-        for i, j in _cells_touching(g, rect.x0, rect.y0, nx, ny):
-            blocked[i][j] = True
-    free = [(i, j) for i in range(nx) for j in range(ny) if not blocked[i][j]]
-    if not free:
-        return False
-    seen = {free[0]}
-    todo = deque([free[0]])
-    while todo:
-        i, j = todo.popleft()
-        for a, b in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
-            if 0 <= a < nx and 0 <= b < ny and not blocked[a][b] and (a, b) not in seen:
-                seen.add((a, b))
-                todo.append((a, b))
-    if len(seen) != len(free):
-        return False
-    for d in doors:
-        inside = [c for c in _cells_touching(_door_strip(d, rect), rect.x0, rect.y0, nx, ny)]
-        if inside and not all(c in seen for c in inside):
-            return False
-    return all(any(c in seen for c in _cells_touching(g.grow(CELL), rect.x0, rect.y0, nx, ny)) for g in grown)
-
-
-def _door_strip(d: Door, rect: Rect) -> Rect:
-    """Return the one-cell strip just inside ``rect`` along door ``d`` (empty if not on ``rect``)."""
-    (x0, y0), (x1, y1) = d.p0, d.p1
-    if abs(x0 - x1) < 1e-9:
-        if abs(x0 - rect.x0) < 1e-9:
-            return Rect(x0, min(y0, y1), x0 + CELL, max(y0, y1))
-        if abs(x0 - rect.x1) < 1e-9:
-            return Rect(x0 - CELL, min(y0, y1), x0, max(y0, y1))
-    else:
-        if abs(y0 - rect.y0) < 1e-9:
-            return Rect(min(x0, x1), y0, max(x0, x1), y0 + CELL)
-        if abs(y0 - rect.y1) < 1e-9:
-            return Rect(min(x0, x1), y0 - CELL, max(x0, x1), y0)
-    return Rect(0.0, 0.0, 0.0, 0.0)
-
-
-def _cells_touching(r: Rect, bx: float, by: float, nx: int, ny: int) -> list[tuple[int, int]]:
-    import math
-
-    i0, i1 = max(0, math.floor((r.x0 - bx) / CELL + 1e-9)), min(nx, math.ceil((r.x1 - bx) / CELL - 1e-9))
-    j0, j1 = max(0, math.floor((r.y0 - by) / CELL + 1e-9)), min(ny, math.ceil((r.y1 - by) / CELL - 1e-9))
-    return [(i, j) for i in range(i0, i1) for j in range(j0, j1)]
-
-
-def _door_crossings(doors: Sequence[Door], bx: float, by: float) -> set[frozenset]:
-    out: set[frozenset] = set()
-    for d in doors:
-        (x0, y0), (x1, y1) = d.p0, d.p1
-        if abs(x0 - x1) < 1e-9:
-            i = round((x0 - bx) / CELL)
-            for j in range(round((min(y0, y1) - by) / CELL), round((max(y0, y1) - by) / CELL)):
-                out.add(frozenset(((i - 1, j), (i, j))))
-        else:
-            j = round((y0 - by) / CELL)
-            for i in range(round((min(x0, x1) - bx) / CELL), round((max(x0, x1) - bx) / CELL)):
-                out.add(frozenset(((i, j - 1), (i, j))))
-    return out
-
-
+# ------------------------------------------------------------------------------ keep-out zones
 def keep_out_zones(rect: Rect, doors: Sequence[Door]) -> list[Rect]:
     """Return the zones of a room no furniture may touch: in front of its doors and its centre."""
     zones = []
@@ -430,7 +286,10 @@ class _Build:
     rooms: dict[str, _Room]          # by room type
     rects: dict[str, Rect]           # by room type
     doors: tuple[Door, ...]
-    footprints: list[Rect]
+    footprints: dict[str, list[Rect]]  # by room id
+    avoid: Mapping[str, str]           # object category -> host category it never starts on
+    roomy: frozenset[str]              # required categories drawn from their largest assets
+    required: set[str] = field(default_factory=set)  # ids of objects placed for ``require``
 
 
 @lru_cache(maxsize=None)
@@ -440,6 +299,9 @@ def _assets_of(category: str) -> tuple[Asset, ...]:
 
 def _asset_choices(category: str, room_type: str) -> list[Asset]:
     found = list(_assets_of(category))
+    if load_database("placement-annotations.json")["isPickupable"].get(category):
+        # some RoboTHOR assets of pickupable types are Static; the task objects must be liftable
+        found = [a for a in found if a.pickupable] or found
     if category == "Faucet":
         prefix = "Bathroom_Faucet" if room_type == "Bathroom" else "Kitchen_Faucet"
         found = [a for a in found if a.asset_id.startswith(prefix)] or found
@@ -466,12 +328,28 @@ def _footprint_on(rect: Rect, side: str, offset: float, w: float, d: float) -> t
     return Rect(rect.x1 - d, rect.y0 + offset, rect.x1, rect.y0 + offset + w), 270.0
 
 
+def _isolated(fp: Rect, side: str, rect: Rect, others: Sequence[Rect]) -> bool:
+    """Return whether ``fp`` (against wall ``side``) keeps a free cell between itself and every
+    other footprint and every other wall. Such a piece is a bump on one wall of a free region
+    whose obstacles all hang on walls, so it cannot cut that region apart or cover another
+    piece's approach cells; the full check (:func:`room_walkable`) is needed only otherwise."""
+    halo = fp.grow(ROBOT_CLEARANCE + 2 * CELL)  # two cells: one free cell survives any grid offset
+    if any(halo.near(o, ROBOT_CLEARANCE) for o in others):
+        return False
+    clear = {"S": halo.x0 > rect.x0 and halo.x1 < rect.x1 and halo.y1 < rect.y1,
+             "N": halo.x0 > rect.x0 and halo.x1 < rect.x1 and halo.y0 > rect.y0,
+             "W": halo.y0 > rect.y0 and halo.y1 < rect.y1 and halo.x1 < rect.x1,
+             "E": halo.y0 > rect.y0 and halo.y1 < rect.y1 and halo.x0 > rect.x0}
+    return clear[side]
+
+
 def place_furniture(b: _Build, room: _Room, category: str, tries: int = 40) -> Node | None:
     """Place one ``category`` piece against a wall of ``room``; return its node or None."""
     choices = _asset_choices(category, room.type)
     if not choices:
         return None
     zones = keep_out_zones(room.rect, b.doors)
+    mine = b.footprints.setdefault(room.id, [])
     for _ in range(tries):
         asset = choices[b.rng.randrange(len(choices))]
         w, h, d = asset.size_xyz
@@ -482,12 +360,11 @@ def place_furniture(b: _Build, room: _Room, category: str, tries: int = 40) -> N
         fp, yaw = _footprint_on(room.rect, side, offset, w, d)
         if not fp.inside(room.rect) or any(fp.overlaps(z) for z in zones):
             continue
-        if any(fp.overlaps(o.grow(0.05)) for o in b.footprints):
+        if any(fp.near(o, 0.05) for o in mine):
             continue
-        mine = [o for o in b.footprints if o.grow(-1e-6).inside(room.rect)]
-        if not room_walkable(room.rect, b.doors, [*mine, fp]):
+        if not _isolated(fp, side, room.rect, mine) and not room_walkable(room.rect, b.doors, [*mine, fp]):
             continue
-        b.footprints.append(fp)
+        mine.append(fp)
         (cx, cy) = fp.centre
         node = Node(id=room.next_id(category), category=category, kind="receptacle", level=2, room=room.id,
                     box=Box((_r(cx), _r(cy), _r(h / 2)), (_r(fp.w), _r(fp.h), _r(h)), yaw),
@@ -508,24 +385,26 @@ def furniture_plan(rng: random.Random, room_type: str, required: Sequence[str]) 
         v = room_prior(room_type, cat)
         if v > 0 and rng.random() < INCLUDE_P.get(v, 0.0):
             plan.append(cat)
-            if _multiple_per_room(cat) and rng.random() < SECOND_P:
+            copies = 1
+            while _multiple_per_room(cat) and copies < MAX_COPIES and rng.random() < MORE_P:
                 plan.append(cat)
+                copies += 1
     return plan
 
 
 # ------------------------------------------------------------------------------ small objects
-def _surface_spot(b: _Build, host: Node, w: float, d: float) -> tuple[float, float] | None:
+def _surface_spot(b: _Build, host: Node, w: float, d: float, halo: float) -> tuple[float, float] | None:
     x0, y0, x1, y1 = host.box.footprint()
     margin = 0.02
     if w > (x1 - x0) - 2 * margin or d > (y1 - y0) - 2 * margin:
         return None
-    taken = [Rect(*b.scene.node(c).box.footprint()) for c in b.scene.children(host.id)
-             if b.scene.node(c).box is not None]
+    taken = [(Rect(*b.scene.node(c).box.footprint()), TASK_HALO if c in b.required else halo)
+             for c in b.scene.children(host.id) if b.scene.node(c).box is not None]
     for _ in range(12):
         cx = b.rng.uniform(x0 + margin + w / 2, x1 - margin - w / 2)
         cy = b.rng.uniform(y0 + margin + d / 2, y1 - margin - d / 2)
         fp = Rect(cx - w / 2, cy - d / 2, cx + w / 2, cy + d / 2)
-        if not any(fp.overlaps(t.grow(0.01)) for t in taken):
+        if not any(fp.near(t, gap) for t, gap in taken):
             return cx, cy
     return None
 
@@ -543,9 +422,20 @@ def _object_z(b: _Build, host: Node, relation: str, height: float) -> float | No
     return floor + height / 2
 
 
-def place_object(b: _Build, host: Node, category: str, room: _Room) -> Node | None:
-    """Put one ``category`` object on (or in) ``host``; return its node or None if it does not fit."""
+def _largest_quarter(choices: list[Asset]) -> list[Asset]:
+    """Return the assets whose footprint is in the top quarter of ``choices`` (at least one)."""
+    ranked = sorted(choices, key=lambda a: (-a.size_xyz[0] * a.size_xyz[2], a.asset_id))
+    return ranked[:max(1, len(ranked) // 4)]
+
+
+def place_object(b: _Build, host: Node, category: str, room: _Room, large: bool = False,
+                 required: bool = False) -> Node | None:
+    """Put one ``category`` object on (or in) ``host`` (``large``: one of the biggest quarter of
+    its assets; ``required``: keep TASK_HALO of free surface around it); return its node or None
+    if it does not fit."""
     choices = _asset_choices(category, room.type)
+    if large:
+        choices = _largest_quarter(choices)
     if not choices:
         return None
     relation = "in" if host.container and category not in MOUNTED else "on"
@@ -554,7 +444,7 @@ def place_object(b: _Build, host: Node, category: str, room: _Room) -> Node | No
         sx, sh, sz = asset.size_xyz
         yaw = 90.0 if b.rng.random() < 0.5 else 0.0
         w, d = (sz, sx) if yaw else (sx, sz)
-        spot = _surface_spot(b, host, w, d)
+        spot = _surface_spot(b, host, w, d, TASK_HALO if required else 0.01)
         z = _object_z(b, host, relation, sh)
         if spot is None or z is None:
             continue
@@ -564,6 +454,8 @@ def place_object(b: _Build, host: Node, category: str, room: _Room) -> Node | No
                     container=is_container(asset), open=False if asset.openable else None,
                     asset_id=asset.asset_id)
         b.scene.add(node, host.id, relation)
+        if required:
+            b.required.add(node.id)
         return node
     return None
 
@@ -586,7 +478,7 @@ def populate(b: _Build, room: _Room, host: Node) -> list[Node]:
     for cat, p in receptacle_prior(host.category).items():
         if len(out) >= budget:
             break
-        if cat in floor or not _room_allows(room.type, cat):
+        if cat in floor or not _room_allows(room.type, cat) or b.avoid.get(cat) == host.category:
             continue
         if not _multiple_per_room(cat) and _in_room(b, room, cat):
             continue
@@ -621,14 +513,15 @@ def _weighted(rng: random.Random, items: Sequence[tuple[float, object]]) -> list
     return out
 
 
-def require_object(b: _Build, room: _Room, category: str, avoid: str | None = None) -> Node:
+def require_object(b: _Build, room: _Room, category: str) -> Node:
     """Place ``category`` in ``room`` on a host chosen by the receptacle prior (adding a host the
-    room priors allow when none can hold it), never on a host of category ``avoid``; return the
-    node or raise GenerationError."""
+    room priors allow when none can hold it), never on a host of category ``b.avoid[category]``;
+    return the node or raise GenerationError."""
+    avoid, large = b.avoid.get(category), category in b.roomy
     hosts = [n for n in b.scene.nodes() if n.room == room.id and n.kind in ("receptacle", "object")
              and n.category != avoid and receptacle_prior(n.category).get(category, 0) > 0]
     for host in _weighted(b.rng, [(receptacle_prior(h.category)[category], h) for h in hosts]):
-        node = place_object(b, host, category, room)  # type: ignore[arg-type]
+        node = place_object(b, host, category, room, large, True)  # type: ignore[arg-type]
         if node is not None:
             return node
     new_hosts = [(receptacle_prior(c).get(category, 0.0), c) for c in floor_categories()
@@ -636,7 +529,7 @@ def require_object(b: _Build, room: _Room, category: str, avoid: str | None = No
     for cat in _weighted(b.rng, new_hosts):
         host = place_furniture(b, room, cat)  # type: ignore[arg-type]
         if host is not None:
-            node = place_object(b, host, category, room)
+            node = place_object(b, host, category, room, large, True)
             if node is not None:
                 return node
     raise GenerationError(f"cannot place required {category} in the {room.type}")
@@ -648,7 +541,7 @@ def _rng(seed: int, index: int, tag: str, attempt: int) -> random.Random:
 
 
 def _build_once(rng: random.Random, scene_id: str, source: dict, require: Mapping[str, str],
-                avoid: Mapping[str, str]) -> Scene:
+                avoid: Mapping[str, str], roomy: frozenset[str]) -> Scene:
     rects = sample_floorplan(rng)
     order = list(ROOM_TYPES)
     rng.shuffle(order)
@@ -663,7 +556,7 @@ def _build_once(rng: random.Random, scene_id: str, source: dict, require: Mappin
         walls.extend(room_walls(ids[t], poly))
         rooms[t] = _Room(ids[t], t, rects[t])
     scene.doors, scene.walls = doors, tuple(walls)
-    b = _Build(scene, rng, rooms, dict(rects), doors, [])
+    b = _Build(scene, rng, rooms, dict(rects), doors, {}, avoid, roomy)
     floor = set(floor_categories())
     for t in sorted(ROOM_TYPES, key=lambda t: ids[t]):
         required = [c for c, rt in sorted(require.items()) if rt == t and c in floor]
@@ -672,14 +565,14 @@ def _build_once(rng: random.Random, scene_id: str, source: dict, require: Mappin
         for cat in plan:
             if place_furniture(b, rooms[t], cat) is None and cat in must and not _in_room(b, rooms[t], cat):
                 raise GenerationError(f"cannot place {cat} in the {t}")
-    if not walkable(b.rects, doors, b.footprints):  # the per-room checks imply it; make sure
+    if not walkable(b.rects, doors, [fp for r in sorted(b.footprints) for fp in b.footprints[r]], ids):  # the per-room checks imply it; make sure
         raise GenerationError("the floor is not one walkable region")
     if "Bathroom" in rooms:  # every ProcTHOR bathroom sink carries a faucet
         for sink in [n for n in scene.receptacles(rooms["Bathroom"].id) if n.category == "Sink"]:
             place_object(b, sink, "Faucet", rooms["Bathroom"])
     for cat, rt in sorted(require.items()):
         if cat not in floor and not _in_room(b, rooms[rt], cat):
-            require_object(b, rooms[rt], cat, avoid.get(cat))
+            require_object(b, rooms[rt], cat)
     for t in sorted(ROOM_TYPES, key=lambda t: ids[t]):
         for host in list(scene.receptacles(rooms[t].id)):
             for small in populate(b, rooms[t], host):
@@ -690,12 +583,14 @@ def _build_once(rng: random.Random, scene_id: str, source: dict, require: Mappin
 
 def generate_house(seed: int, index: int, require: Mapping[str, str] | None = None,
                    scene_id: str | None = None, tag: str = "", max_attempts: int = MAX_ATTEMPTS,
-                   avoid: Mapping[str, str] | None = None) -> Scene:
+                   avoid: Mapping[str, str] | None = None, roomy: Sequence[str] = ()) -> Scene:
     """Return house ``index`` of the stream ``seed`` (and ``tag``), a ProcTHOR-like 4-room scene.
 
     ``require`` maps categories to room types that must hold one (see the module docstring);
-    ``avoid`` maps a required small category to a host category it must not be placed on (the
-    paper set keeps each goal object off its goal parent).
+    ``avoid`` maps a small-object category to a host category no object of it starts on, whether
+    required or drawn from the priors (the paper set keeps each goal object off its goal parent);
+    the required instance of a ``roomy`` category is drawn from the largest quarter of its assets
+    (the paper set's Plate must hold the Apple, Bread and Fork at once).
     Deterministic: the same arguments give the same scene. Raises GenerationError if no attempt
     of ``max_attempts`` succeeds; unknown room types in ``require`` raise ValueError.
     """
@@ -709,8 +604,10 @@ def generate_house(seed: int, index: int, require: Mapping[str, str] | None = No
                   "index": index, "tag": tag, "attempt": attempt, "require": dict(sorted(require.items()))}
         if avoid:
             source["avoid"] = dict(sorted(avoid.items()))
+        if roomy:
+            source["roomy"] = sorted(roomy)
         try:
-            return _build_once(_rng(seed, index, tag, attempt), sid, source, require, avoid)
+            return _build_once(_rng(seed, index, tag, attempt), sid, source, require, avoid, frozenset(roomy))
         except GenerationError:
             continue
     raise GenerationError(f"house {index} (seed {seed}) failed {max_attempts} attempts")
@@ -736,18 +633,21 @@ def unsatisfied_start(scene: Scene, task) -> bool:
 def generate_task_houses(task, count: int, seed: int, set_name: str) -> list[Scene]:
     """Return ``count`` houses that pass ``task``'s filter with every goal relation unsatisfied
     (:func:`unsatisfied_start`), ids ``<set_name>/<task>_00`` ...; house indices 0, 1, ... of the
-    stream (seed, task name) are drawn with ``require=task.placement`` and ``avoid`` = each goal
-    child's goal parent, and the first ``count`` that qualify are kept."""
+    stream (seed, task name) are drawn with ``require=task.placement``, ``avoid`` = each goal
+    child's goal parent and ``roomy`` = goal parents with two or more goal children, and the
+    first ``count`` that qualify are kept."""
     from epog_cli.scene.tasks import passes_filter
 
     avoid = {g.child: g.parent for g in task.goals}
+    per_parent = [g.parent for g in task.goals]
+    roomy = sorted({c for c in per_parent if per_parent.count(c) >= 2})
     out: list[Scene] = []
     index = 0
     while len(out) < count:
         if index > 50 * (count + 1):
             raise GenerationError(f"too few houses pass the {task.name} filter")
         scene = generate_house(seed, index, dict(task.placement), f"{set_name}/{task.name}_{len(out):02d}",
-                               tag=task.name, avoid=avoid)
+                               tag=task.name, avoid=avoid, roomy=roomy)
         index += 1
         if passes_filter(scene, task) and unsatisfied_start(scene, task):
             scene.source["task"] = task.name
@@ -777,9 +677,17 @@ def write_scene_set(scenes: Sequence[Scene], out_dir: Path, set_name: str, comma
 
     from epog_cli.scene.validate import validate_scene
 
+    from epog_cli.errors import UserError
+
     for s in scenes:
         validate_scene(loads_scene(dumps_scene(s), s.id), s.id)
     out_dir = Path(out_dir)
+    names = {f"{s.id.split('/')[-1]}.json" for s in scenes} | {"manifest.json"}
+    stale = sorted(p.name for p in out_dir.glob("*.json") if p.name not in names) if out_dir.is_dir() else []
+    if stale:
+        raise UserError(str(out_dir), f"holds other scene files ({', '.join(stale[:3])}"
+                        f"{', ...' if len(stale) > 3 else ''}) that would join the set",
+                        "use an empty folder, or delete them first")
     entries = []
     for s, task in zip(scenes, tasks):
         name = s.id.split("/")[-1]

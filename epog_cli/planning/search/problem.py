@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
-from epog_cli.planning.belief import Belief, PLACE_KINDS, relation_for
+from epog_cli.planning.belief import Belief, PLACE_KINDS, is_place, relation_for
 from epog_cli.planning.edits import GoalEdge, constraints, edit_actions
 from epog_cli.planning.primitives import Action
 
@@ -148,7 +148,8 @@ def build_problem(b: Belief, goal: tuple[GoalEdge, ...], dist: Dist, close_after
     placed_by = {a.obj: (i, a.target, relation_for(s, a.target)) for i, a in enumerate(acts) if a.kind == "Place"}
     return OrderingProblem(
         actions=acts, preds=tuple(preds), start=b.robot_place, holding=b.holding,
-        parent0=parent0, rel0=rel0, kind={n.id: n.kind for n in nodes},
+        parent0=parent0, rel0=rel0, kind={n.id: n.kind if is_place(n) or n.kind not in PLACE_KINDS else "parking"
+                                          for n in nodes},
         openable_in={n.id: bool(n.openable and n.container) for n in nodes},
         open0={n.id: bool(n.open) for n in nodes if n.openable},
         placed_by=placed_by,

@@ -1,0 +1,105 @@
+"""Ordering search: time and nodes expanded for ``exact`` vs ``dfs`` (uncapped and capped) as
+the number of objects to move grows from 2 to 12.
+
+Instances: a 4-room house with 12 receptacles (two of them closed containers), ``n`` objects all
+to be moved, about a third of them onto another moved object (nested carry, like fruit onto a
+plate that goes to the table); travel distance = Euclidean between random place positions. The
+same seeded instances are given to every search. Uncapped dfs is stopped at ``--dfs-limit``
+expansions (then reported as infeasible). Run: ``.venv/bin/python benchmarks/bench_search.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import random
+import statistics
+import time
+
+from epog_cli.planning.belief import Belief
+from epog_cli.planning.edits import GoalEdge
+from epog_cli.planning.search import build_problem, dfs_search, exact_search
+from epog_cli.scene.model import Node, Scene
+
+
+def instance(rng: random.Random, n: int):
+    """Return (belief, goal, dist) of a random house with ``n`` objects to move."""
+    s = Scene.empty("bench")
+    rooms = [f"Room|{i}" for i in range(4)]
+    for r in rooms:
+        s.add(Node(id=r, category="Room", kind="room", level=1), None)
+    recs = []
+    for i in range(12):
+        room, closed = rooms[i % 4], i in (0, 5)
+        rid = f"{'Fridge' if closed else 'Table'}|{i}"
+        s.add(Node(id=rid, category=rid.split("|")[0], kind="receptacle", level=2, room=room, supports=True,
+                   container=closed, open=False if closed else None), room)
+        recs.append(rid)
+    objs = [f"Obj|{i}" for i in range(n)]
+    for o in objs:
+        p = rng.choice(recs)
+        s.add(Node(id=o, category="Obj", kind="object", level=3, room=s.node(p).room, pickupable=True,
+                   supports=True), p, "in" if s.node(p).container else "on")
+    carriers = objs[: max(1, n // 4)]
+    goal = []
+    for o in objs:
+        if o not in carriers and rng.random() < 0.4:
+            goal.append(GoalEdge(o, "on", rng.choice(carriers)))
+        else:
+            t = rng.choice([r for r in recs if r != s.parent(o) and not s.node(r).container])
+            goal.append(GoalEdge(o, "on", t))
+    pts = {p: (rng.uniform(0, 12), rng.uniform(0, 12)) for p in rooms + recs}
+    return Belief(scene=s, robot_place=rooms[0]), tuple(goal), (lambda a, b: math.dist(pts[a], pts[b]))
+
+
+def timed(fn):
+    t = time.perf_counter()
+    r = fn()
+    return r, time.perf_counter() - t
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--instances", type=int, default=5)
+    ap.add_argument("--max-objects", type=int, default=12)
+    ap.add_argument("--cap", type=int, default=1000, help="expansion cap of the capped dfs")
+    ap.add_argument("--dfs-limit", type=int, default=200_000, help="give up uncapped dfs after this many expansions")
+    args = ap.parse_args()
+    print(f"{'n':>3} {'acts':>5} | {'exact ms':>9} {'exact exp':>10} | {'dfs ms':>9} {'dfs exp':>10} | "
+          f"{'dfs@cap ms':>10} {'dfs@cap exp':>11} {'gap %':>6} {'opt':>4}")
+    dfs_dead = False
+    for n in range(2, args.max_objects + 1):
+        rows = []
+        for k in range(args.instances):
+            b, goal, dist = instance(random.Random(args.seed * 1000 + n * 37 + k), n)
+            p = build_problem(b, goal, dist)
+            ex, t_ex = timed(lambda: exact_search(p))
+            if dfs_dead:
+                full, t_full = None, float("nan")
+            else:
+                full, t_full = timed(lambda: dfs_search(p, max_expansions=args.dfs_limit))
+                if full is not None and not full.optimal:
+                    full = None
+            cap, t_cap = timed(lambda: dfs_search(p, max_expansions=args.cap))
+            rows.append((len(p.actions), t_ex, ex.expanded, t_full, full, t_cap, cap, ex.cost))
+            if full is not None:
+                assert abs(full.cost - ex.cost) < 1e-6, "uncapped dfs must match exact"
+        acts = statistics.mean(r[0] for r in rows)
+        feasible = all(r[4] is not None for r in rows)
+        if not feasible:
+            dfs_dead = True
+        dfs_ms = f"{1000 * statistics.mean(r[3] for r in rows):9.1f}" if feasible else f"{'>limit':>9}"
+        dfs_exp = f"{statistics.mean(r[4].expanded for r in rows):10.0f}" if feasible else f"{'>' + str(args.dfs_limit):>10}"
+        gap = statistics.mean(100 * (r[6].cost - r[7]) / r[7] if r[7] else 0.0 for r in rows)
+        opt = sum(abs(r[6].cost - r[7]) < 1e-6 for r in rows)
+        print(f"{n:>3} {acts:5.1f} | {1000 * statistics.mean(r[1] for r in rows):9.1f} "
+              f"{statistics.mean(r[2] for r in rows):10.0f} | {dfs_ms} {dfs_exp} | "
+              f"{1000 * statistics.mean(r[5] for r in rows):10.1f} {statistics.mean(r[6].expanded for r in rows):11.0f} "
+              f"{gap:6.1f} {opt:>2}/{len(rows)}")
+    print(f"(means over {args.instances} instances per row; dfs@cap = dfs with max_expansions={args.cap}; "
+          f"gap = its travel above the optimum; opt = instances where it was optimal)")
+
+
+if __name__ == "__main__":
+    main()

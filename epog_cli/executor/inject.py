@@ -1,0 +1,251 @@
+"""Exception injection (DESIGN.md §7): real obstacle objects placed near task-relevant objects.
+
+:func:`plan_obstacles` returns, per (scene, task, seed), obstacles meant to raise two motion
+exceptions of distinct types among ``collision``, ``blocked`` and ``unstable`` (``inaccessible``
+comes from the closed containers). Each obstacle is a pickupable ProcTHOR asset at its real size
+(``assets_of_type``; types that are task categories are never used), becomes an object node of
+the true scene (``Box|inj|0``...) and can be moved to a parking place by a repair:
+
+* ``collision`` — on the goal surface: an obstacle covering the top (or interior) of a node of a
+  goal relation's parent category, so the goal child finds no free pose (``Place(child, parent)``).
+* ``blocked`` — in front of a goal child: on the surface it stands on, between it and the robot's
+  approach point, facing the robot with its wider side (``Pick(child, its parent)``).
+* ``unstable`` — on top of a goal child, overhanging its far edge (centre of mass outside its top
+  face, half of the obstacle still on it): lifting the child drops it (``Pick(child, its parent)``).
+
+Every candidate is verified in a probe :class:`~epog_cli.executor.world.World`: it must raise its
+exception type naming itself, and once both are placed each must still do so. Candidates are
+tried in an order shuffled by a generator seeded from sha256(scene id, task name, seed), so the
+same seed gives the same obstacles. When a type has no feasible candidate, the next type is used,
+then a type already used on another action; a scene offering fewer feasible exceptions gets fewer
+obstacles (``Obstacle.purpose`` says which).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import random
+from dataclasses import dataclass
+from typing import Iterator
+
+from epog_cli.executor.config import ExecutorConfig
+from epog_cli.executor.geometry import approach_point, boxes_overlap, in_face, top_face
+from epog_cli.executor.observe import closed_enclosure
+from epog_cli.planning.primitives import Action, MotionException
+from epog_cli.scene.assets import Asset, assets_of_type
+from epog_cli.scene.model import Box, Node, Scene
+from epog_cli.scene.navigation import place_of
+
+OBSTACLE_TYPES = ("Box", "Statue", "Book", "Pot", "TeddyBear", "BasketBall", "Bowl", "Vase")
+TYPES = ("collision", "blocked", "unstable")
+GAP = 0.03  # m between a blocking obstacle and its target
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """An injected object: its node, where it hangs in the graph, and what it is for.
+
+    ``purpose`` is the exception type it is meant to raise and ``action`` the action (as text)
+    that raises it in the untouched scene.
+    """
+
+    node: Node
+    parent: str
+    relation: str = "on"
+    purpose: str = "collision"
+    action: str = ""
+
+
+def injection_seed(scene_id: str, task_name: str, seed: int) -> int:
+    """Return the integer that seeds the obstacle choice for (scene, task, seed)."""
+    h = hashlib.sha256(f"{scene_id}\x1f{task_name}\x1f{seed}".encode()).hexdigest()
+    return int(h[:16], 16)
+
+
+def obstacle_assets(task) -> list[Asset]:
+    """Return the pickupable obstacle assets not of a task category, sorted by asset id."""
+    cats = set(task.categories())
+    out = [a for t in OBSTACLE_TYPES if t not in cats for a in assets_of_type(t) if a.pickupable]
+    return sorted(out, key=lambda a: a.asset_id)
+
+
+def _dims(a: Asset, yaw90: bool) -> tuple[float, float, float]:
+    x, up, z = a.size_xyz  # ProcTHOR (x, y-up, z) → ours (x, y, z-up)
+    return (z, x, up) if yaw90 else (x, z, up)
+
+
+def _node(a: Asset, nid: str, parent: Node, scene: Scene, box: Box) -> Node:
+    return Node(id=nid, category=a.object_type, kind="object", level=parent.level + 1,
+                room=scene.room_of(parent.id), box=box, pickupable=True, asset_id=a.asset_id)
+
+
+def _free(scene: Scene, box: Box, allowed: set[str]) -> bool:
+    """Return whether ``box`` overlaps no node box outside ``allowed``."""
+    for n in scene.nodes():
+        if n.box is not None and n.id not in allowed and n.kind in ("receptacle", "object"):
+            if boxes_overlap(box, n.box, 0.004):
+                return False
+    return True
+
+
+def _goal_pairs(scene: Scene, task) -> list[tuple[str, str]]:
+    out = []
+    for g in task.goals:
+        kids = [n.id for n in scene.by_category(g.child)]
+        for y in scene.by_category(g.parent):
+            if y.box is None or closed_enclosure(scene, y.id) or not (y.supports or y.container):
+                continue
+            for c in kids:
+                if scene.parent(c) != y.id and closed_enclosure(scene, c) is None:
+                    out.append((c, y.id))
+                    break
+    return out
+
+
+def _targets(scene: Scene, task) -> list[str]:
+    out = []
+    for cat in task.movable():
+        for n in scene.by_category(cat):
+            if n.pickupable and n.box is not None and scene.enclosing_container(n.id) is None:
+                out.append(n.id)
+    return out
+
+
+def _collision(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
+    for child, y in _goal_pairs(scene, task):
+        yn = scene.node(y)
+        face = top_face(yn.box, 0.02 if yn.container else 0.0)
+        z0 = yn.box.bottom + 0.02 if yn.container else yn.box.top
+        w, h = face[2] - face[0], face[3] - face[1]
+        fits = []
+        for a in assets:
+            for yaw90 in (False, True):
+                dx, dy, dz = _dims(a, yaw90)
+                if dx >= w - 0.02 and dy >= h - 0.02 and (not yn.container or (dx <= w and dy <= h)):
+                    fits.append((round(dx * dy, 6), a.asset_id, yaw90, a))
+        for _, _, yaw90, a in sorted(fits)[:6]:
+            dx, dy, dz = _dims(a, yaw90)
+            box = Box(((face[0] + face[2]) / 2, (face[1] + face[3]) / 2, z0 + dz / 2 + 0.001), (dx, dy, dz))
+            if _free(scene, box, {y, *scene.ancestors(y)}):
+                yield Obstacle(_node(a, nid, yn, scene, box), y, "in" if yn.container else "on",
+                               "collision", str(Action("Place", child, y)))
+
+
+def _blocked(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
+    for t in _targets(scene, task):
+        tb = scene.node(t).box
+        rec = scene.receptacle_of(t)
+        if rec is None or scene.node(rec).box is None:
+            continue
+        rb = scene.node(rec).box
+        ax, ay = approach_point(nav, place_of(scene, t), tb.center[:2])
+        ux, uy = ax - tb.center[0], ay - tb.center[1]
+        along_x = abs(ux) >= abs(uy)
+        sign = 1.0 if (ux if along_x else uy) >= 0 else -1.0
+        for a in assets:
+            dims = _dims(a, not along_x)  # wide side across the line of sight
+            dx, dy, dz = dims
+            if dz < tb.size[2]:
+                continue
+            if along_x:
+                c = (tb.center[0] + sign * (tb.size[0] / 2 + dx / 2 + GAP), tb.center[1])
+            else:
+                c = (tb.center[0], tb.center[1] + sign * (tb.size[1] / 2 + dy / 2 + GAP))
+            if not in_face(c, top_face(rb, 0.02)):
+                continue
+            box = Box((c[0], c[1], rb.top + dz / 2 + 0.001), dims)
+            if _free(scene, box, {rec, *scene.ancestors(rec)}):
+                yield Obstacle(_node(a, nid, scene.node(rec), scene, box), rec, "on", "blocked",
+                               str(Action("Pick", t, scene.parent(t))))
+
+
+def _unstable(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
+    for t in _targets(scene, task):
+        tn = scene.node(t)
+        tb = tn.box
+        if scene.children(t):
+            continue
+        ax, ay = approach_point(nav, place_of(scene, t), tb.center[:2])
+        ux, uy = tb.center[0] - ax, tb.center[1] - ay  # away from the robot
+        for a in assets:
+            for along_x in ((abs(ux) >= abs(uy)), not (abs(ux) >= abs(uy))):
+                sign = 1.0 if (ux if along_x else uy) >= 0 else -1.0
+                dims = _dims(a, False)
+                dx, dy, dz = dims
+                half = dx / 2 if along_x else dy / 2
+                off = (tb.size[0] if along_x else tb.size[1]) / 2 + half / 2
+                c = (tb.center[0] + sign * off, tb.center[1]) if along_x else (tb.center[0], tb.center[1] + sign * off)
+                box = Box((c[0], c[1], tb.top + dz / 2 + 0.001), dims)
+                if _free(scene, box, {t, *scene.ancestors(t)}):
+                    yield Obstacle(_node(a, nid, tn, scene, box), t, "on", "unstable",
+                                   str(Action("Pick", t, scene.parent(t))))
+                    break
+
+
+_MAKERS = {"collision": _collision, "blocked": _blocked, "unstable": _unstable}
+
+
+def raised(world, ob: Obstacle) -> MotionException | None:
+    """Return the exception the obstacle's action raises in ``world`` (None if none or invalid)."""
+    from epog_cli.executor import checks
+    from epog_cli.planning.primitives import parse_action
+    a = parse_action(ob.action)
+    if a.kind == "Place":
+        c = closed_enclosure(world.scene, a.target)
+        return MotionException("inaccessible", a, (c,)) if c else checks.place_pose(world, a)[1]
+    if checks.invalid(world, a):
+        return None
+    return checks.motion(world, a)[0]
+
+
+def _works(world, ob: Obstacle) -> bool:
+    exc = raised(world, ob)
+    return exc is not None and exc.type == ob.purpose and exc.objects[:1] == (ob.node.id,)
+
+
+def plan_obstacles(scene: Scene, task, seed: int, *, nav=None, config: ExecutorConfig = ExecutorConfig(),
+                   count: int = 2, max_trials: int = 40) -> list[Obstacle]:
+    """Return up to ``count`` verified obstacles for (scene, task, seed) (see the module doc)."""
+    from epog_cli.executor.world import World
+    from epog_cli.scene.navigation import build_navmap
+    nav = nav or build_navmap(scene)
+    rng = random.Random(injection_seed(scene.id, task.name, seed))
+    types = list(TYPES)
+    rng.shuffle(types)
+    assets = obstacle_assets(task)
+    chosen: list[Obstacle] = []
+    world = World(scene, nav, start_room=nav.rooms[0], config=config)
+    try:
+        for second in (False, True):  # distinct types first; then repeat types on other actions
+            for kind in types:
+                if len(chosen) >= count or (not second and any(o.purpose == kind for o in chosen)):
+                    continue
+                ob = _first_working(world, nav, task, assets, kind, chosen, rng, max_trials)
+                if ob is not None:
+                    chosen.append(ob)
+    finally:
+        world.close()
+    return chosen
+
+
+def _first_working(world, nav, task, assets, kind, chosen, rng, max_trials) -> Obstacle | None:
+    k = len(chosen)
+    used = {o.action for o in chosen}
+    shuffled = list(assets)
+    rng.shuffle(shuffled)
+    cands = list(_MAKERS[kind](world.scene, nav, task, shuffled, f"inj|{k}"))
+    rng.shuffle(cands)
+    for ob in cands[:max_trials]:
+        ob = _renamed(ob, f"{ob.node.category}|inj|{k}")
+        if ob.node.id in world.scene or ob.action in used:
+            continue
+        world.add_obstacle(ob)
+        if _works(world, ob) and all(_works(world, o) for o in chosen):
+            return ob
+        world.remove_node(ob.node.id)
+    return None
+
+
+def _renamed(ob: Obstacle, nid: str) -> Obstacle:
+    from dataclasses import replace
+    return replace(ob, node=replace(ob.node, id=nid))

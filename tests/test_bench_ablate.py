@@ -1,0 +1,53 @@
+"""``epog ablate`` end to end on the real config and scene catalogue, with the test episode double."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_sweep_doubles import fake_run_cell  # noqa: E402
+
+from epog_cli.commands.ablate import ablate_command  # noqa: E402
+from epog_cli.errors import UserError  # noqa: E402
+
+NARROW = ["ablation.methods=[epog,oracle]", "ablation.scenes=[paper/breakfast_00,paper/bath_00]"]
+
+
+def test_ablate_runs_resumes_and_refuses_another_config(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    summary = ablate_command(NARROW, out=out, run_cell=fake_run_cell, progress=False)
+    assert (summary.total, summary.ran) == (4, 4) and summary.complete
+    recs = [json.loads(p.read_text()) for p in sorted((out / "records").glob("*.json"))]
+    assert {(r["scene"], r["task"], r["method"]) for r in recs} == {
+        ("paper/breakfast_00", "breakfast", "epog"), ("paper/breakfast_00", "breakfast", "oracle"),
+        ("paper/bath_00", "bath", "epog"), ("paper/bath_00", "bath", "oracle")}
+    r = recs[0]
+    assert r["config"]["scene"]["id"] == r["scene"] and r["config"]["method"]["name"] == r["method"]
+    assert r["config"]["task"]["name"] == r["task"] and "workers" not in r["config"] and r["llm"] == "offline"
+    captured = capsys.readouterr()
+    assert "4 cells" in captured.err and "EPoG (ours)" in captured.out
+    again = ablate_command([*NARROW, "workers=2"], out=out, run_cell=fake_run_cell, progress=False,
+                           show_table=False)
+    assert (again.skipped, again.ran) == (4, 0)
+    with pytest.raises(UserError, match="another config"):
+        ablate_command([*NARROW, "executor.reach_m=2.0"], out=out, run_cell=fake_run_cell, progress=False)
+    with pytest.raises(UserError, match="ablation.methods"):
+        ablate_command([*NARROW, "method=epog"], out=out, run_cell=fake_run_cell, progress=False)
+    with pytest.raises(UserError, match="launcher"):
+        ablate_command([*NARROW, "launcher=ray"], out=tmp_path / "other", run_cell=fake_run_cell, progress=False)
+
+
+def test_a_run_config_names_the_same_cell_as_the_sweep():
+    from epog_cli.bench.cells import cell_from_config, cell_id
+    from epog_cli.commands.ablate import plan_ablation
+    from epog_cli.config import load_config, to_container
+
+    _, cells = plan_ablation(["ablation.methods=[oracle]", "ablation.scenes=[paper/bath_00]"])
+    run_cfg = to_container(load_config("run", ["scene.id=paper/bath_00", "task=bath", "method=oracle", "seed=0"]))
+    cell = cell_from_config(run_cfg)
+    assert len(cells) == 1 and cell_id(cell) == cell_id(cells[0])
+    assert cell_id(cell_from_config({**run_cfg, "seed": 1})) != cell_id(cells[0])
