@@ -310,3 +310,14 @@ def test_planted_key_never_written(tmp_path, monkeypatch, caplog, capsys):
     assert "[redacted]" in written
     assert PLANTED not in written and PLANTED[3:] not in written
     assert PLANTED.replace("sk-", "xk-") not in written
+
+
+def test_settings_from_conf_maps_cache_and_ignores_unknown():
+    from types import SimpleNamespace
+
+    from epog_cli.llm.settings import settings_from
+    s = settings_from(SimpleNamespace(backend="litellm", model="openai/gpt-4o-mini", cache="r/c.sqlite",
+                                      api_base=None, timeout_s=5.0, other=1))
+    assert (s.backend, s.cache_path, s.timeout_s, s.api_base, s.max_retries) == (
+        "litellm", "r/c.sqlite", 5.0, None, 3)
+    assert settings_from({"backend": "local", "max_tokens": 256}).max_tokens == 256

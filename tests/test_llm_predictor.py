@@ -160,8 +160,11 @@ def test_local_not_installed_names_make_target(monkeypatch):
 def test_local_serves_only_smollm2():
     with pytest.raises(UserError, match="serves only SmolLM2"):
         local.LocalBackend(LLMSettings(backend="local", model="openai/gpt-4o"))
-    b = local.LocalBackend(LLMSettings(backend="local"))
-    assert (b.provider, b.model) == ("epog-local", "smollm2-135m-instruct")
+    for spelling in ("", None, "local/smollm2-135m-instruct", "epog-local/smollm2-135m-instruct"):
+        b = local.LocalBackend(LLMSettings(backend="local", model=spelling))
+        assert (b.provider, b.model, b.settings.model) == ("epog-local", "smollm2-135m-instruct", local.MODEL)
+    from epog_cli.llm.backends import ReplayBackend
+    assert ReplayBackend(LLMSettings(backend="replay", model="local/smollm2-135m-instruct")).provider == "epog-local"
 
 
 @pytest.mark.slow
@@ -171,7 +174,7 @@ def test_local_model_real_completion(tmp_path):
     pred = predictor.predict_room("Apple", ROOMS, frozenset({"room|5"}))
     assert pred.failure is None and pred.node in {"room|4", "room|6", "room|7"}   # schema-constrained
     assert usage.calls == 1 and usage.tokens_in > 50 and usage.tokens_out > 0
-    replay = dataclasses.replace(settings, backend="replay", model="epog-local/smollm2-135m-instruct")
+    replay = dataclasses.replace(settings, backend="replay", model="local/smollm2-135m-instruct")
     again, _, usage2 = make_agents(replay)
     assert again.predict_room("Apple", ROOMS, frozenset({"room|5"})).node == pred.node and usage2.calls == 1
 

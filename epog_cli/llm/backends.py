@@ -105,7 +105,8 @@ def model_identity(model: str) -> tuple[str, str]:
                         "set llm.model=<provider/model>, e.g. llm.model=openai/gpt-4o-mini or ollama/llama3")
     if "/" in model:
         provider, name = model.split("/", 1)
-        return provider, name
+        # ``local/...`` (the config's spelling) and ``epog-local/...`` both name the in-process model
+        return ("epog-local" if provider == "local" else provider), name
     litellm = import_litellm()
     try:
         _, provider, _, _ = litellm.get_llm_provider(model=model)

@@ -27,7 +27,7 @@ SEED = 0
 # One thread: a 135M model gains little from more, and llama.cpp's spinning worker threads slow
 # down by an order of magnitude when the cores are shared (measured: 0.9 s vs 13 s per answer).
 N_THREADS = 1
-_ACCEPTED_MODELS = ("", MODEL_NAME, MODEL)
+_ACCEPTED_MODELS = (None, "", MODEL_NAME, MODEL, f"local/{MODEL_NAME}")
 
 
 def _not_installed(what: str) -> UserError:

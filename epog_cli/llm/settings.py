@@ -34,3 +34,17 @@ class LLMSettings:
     cache_path: str | None = None
     api_key_env: str | None = None
     backoff_s: float = 1.0
+
+
+def settings_from(conf: object) -> LLMSettings:
+    """Return LLMSettings from a mapping or an object with the same field names (``cache`` is
+    accepted for ``cache_path``; unknown fields are ignored; ``None`` keeps a field's default)."""
+    get = conf.get if isinstance(conf, dict) else (lambda k, d=None: getattr(conf, k, d))
+    values = {}
+    for name in LLMSettings.__dataclass_fields__:
+        value = get(name, None)
+        if value is None and name == "cache_path":
+            value = get("cache", None)
+        if value is not None:
+            values[name] = value
+    return LLMSettings(**values)

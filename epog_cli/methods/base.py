@@ -22,7 +22,7 @@ class EpisodeContext:
     ``true_scene`` is given to every method but only the oracle may read it (the others start
     from ``knowledge``: house, rooms and receptacles). ``dist(a, b)`` is the travel distance in
     metres between two places; ``agents`` holds the predictor, the repairer and (for LLM-only
-    planners) the next-action client, all counting into ``usage``.
+    planners) ``llm_settings`` to make the next-action client; all count into ``usage``.
     """
 
     env: Environment
@@ -34,7 +34,7 @@ class EpisodeContext:
     repairer: RepairPlanner
     usage: Usage
     method_cfg: Any
-    llm_client: Any = None
+    llm_settings: Any = None
     seed: int = 0
 
 

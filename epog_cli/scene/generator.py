@@ -61,6 +61,7 @@ MAX_COPIES = 3
 NOT_ENCLOSING = frozenset({"Toilet"})  # its lid opens, but things stand on its tank
 MOUNTED = frozenset({"Faucet"})  # sits on a receptacle and supports things (paper Table I, bath task)
 MAX_OBJECT_P = 0.8
+FRONT_SHARE = 0.25               # required objects stand in this share of the top nearest the room
 TASK_HALO = 0.15                 # free surface kept around objects placed for ``require``
 DENSITY = 2.5                    # receptacle-prior p is scaled by this (capped at MAX_OBJECT_P)
 # Layouts: guillotine trees over four slots; "V" splits along x, "H" along y.
@@ -289,6 +290,7 @@ class _Build:
     footprints: dict[str, list[Rect]]  # by room id
     avoid: Mapping[str, str]           # object category -> host category it never starts on
     roomy: frozenset[str]              # required categories drawn from their largest assets
+    snug: frozenset[str]               # required categories drawn from their smaller assets
     required: set[str] = field(default_factory=set)  # ids of objects placed for ``require``
 
 
@@ -393,16 +395,30 @@ def furniture_plan(rng: random.Random, room_type: str, required: Sequence[str]) 
 
 
 # ------------------------------------------------------------------------------ small objects
-def _surface_spot(b: _Build, host: Node, w: float, d: float, halo: float) -> tuple[float, float] | None:
+def _surface_spot(b: _Build, host: Node, w: float, d: float, halo: float,
+                  front: bool = False) -> tuple[float, float] | None:
+    """Return a free (x, y) centre for a w x d footprint on ``host``'s top, ``halo`` clear of the
+    objects already there (TASK_HALO of objects placed for ``require``); ``front``: within the
+    FRONT_SHARE of positions nearest the room, so nothing sampled later stands between the robot
+    and it. None when nothing fits in a dozen tries."""
     x0, y0, x1, y1 = host.box.footprint()
     margin = 0.02
     if w > (x1 - x0) - 2 * margin or d > (y1 - y0) - 2 * margin:
         return None
     taken = [(Rect(*b.scene.node(c).box.footprint()), TASK_HALO if c in b.required else halo)
              for c in b.scene.children(host.id) if b.scene.node(c).box is not None]
+    xr = [x0 + margin + w / 2, x1 - margin - w / 2]
+    yr = [y0 + margin + d / 2, y1 - margin - d / 2]
+    if front and host.kind == "receptacle":  # the quarter of the top nearest the room (yaw: facing)
+        rng_ = xr if host.box.yaw in (90.0, 270.0) else yr
+        span = (rng_[1] - rng_[0]) * FRONT_SHARE
+        if host.box.yaw in (0.0, 90.0):
+            rng_[0] = rng_[1] - span
+        else:
+            rng_[1] = rng_[0] + span
     for _ in range(12):
-        cx = b.rng.uniform(x0 + margin + w / 2, x1 - margin - w / 2)
-        cy = b.rng.uniform(y0 + margin + d / 2, y1 - margin - d / 2)
+        cx = b.rng.uniform(*xr)
+        cy = b.rng.uniform(*yr)
         fp = Rect(cx - w / 2, cy - d / 2, cx + w / 2, cy + d / 2)
         if not any(fp.near(t, gap) for t, gap in taken):
             return cx, cy
@@ -422,20 +438,21 @@ def _object_z(b: _Build, host: Node, relation: str, height: float) -> float | No
     return floor + height / 2
 
 
-def _largest_quarter(choices: list[Asset]) -> list[Asset]:
-    """Return the assets whose footprint is in the top quarter of ``choices`` (at least one)."""
-    ranked = sorted(choices, key=lambda a: (-a.size_xyz[0] * a.size_xyz[2], a.asset_id))
-    return ranked[:max(1, len(ranked) // 4)]
+def _by_footprint(choices: list[Asset], share: float, largest: bool) -> list[Asset]:
+    """Return the ``share`` of ``choices`` with the largest (or smallest) footprints (at least one)."""
+    ranked = sorted(choices, key=lambda a: (a.size_xyz[0] * a.size_xyz[2] * (-1 if largest else 1), a.asset_id))
+    return ranked[:max(1, int(len(ranked) * share))]
 
 
-def place_object(b: _Build, host: Node, category: str, room: _Room, large: bool = False,
-                 required: bool = False) -> Node | None:
-    """Put one ``category`` object on (or in) ``host`` (``large``: one of the biggest quarter of
-    its assets; ``required``: keep TASK_HALO of free surface around it); return its node or None
-    if it does not fit."""
+def place_object(b: _Build, host: Node, category: str, room: _Room, required: bool = False) -> Node | None:
+    """Put one ``category`` object on (or in) ``host``; return its node or None if it does not
+    fit. ``required``: keep TASK_HALO of free surface around it, near the front, and draw the
+    asset from the largest quarter (``b.roomy``) or the smallest half (``b.snug``) of its type."""
     choices = _asset_choices(category, room.type)
-    if large:
-        choices = _largest_quarter(choices)
+    if required and category in b.roomy:
+        choices = _by_footprint(choices, 0.25, largest=True)
+    elif required and category in b.snug:
+        choices = _by_footprint(choices, 0.5, largest=False)
     if not choices:
         return None
     relation = "in" if host.container and category not in MOUNTED else "on"
@@ -444,7 +461,7 @@ def place_object(b: _Build, host: Node, category: str, room: _Room, large: bool 
         sx, sh, sz = asset.size_xyz
         yaw = 90.0 if b.rng.random() < 0.5 else 0.0
         w, d = (sz, sx) if yaw else (sx, sz)
-        spot = _surface_spot(b, host, w, d, TASK_HALO if required else 0.01)
+        spot = _surface_spot(b, host, w, d, TASK_HALO if required else 0.01, front=required)
         z = _object_z(b, host, relation, sh)
         if spot is None or z is None:
             continue
@@ -517,11 +534,11 @@ def require_object(b: _Build, room: _Room, category: str) -> Node:
     """Place ``category`` in ``room`` on a host chosen by the receptacle prior (adding a host the
     room priors allow when none can hold it), never on a host of category ``b.avoid[category]``;
     return the node or raise GenerationError."""
-    avoid, large = b.avoid.get(category), category in b.roomy
+    avoid = b.avoid.get(category)
     hosts = [n for n in b.scene.nodes() if n.room == room.id and n.kind in ("receptacle", "object")
              and n.category != avoid and receptacle_prior(n.category).get(category, 0) > 0]
     for host in _weighted(b.rng, [(receptacle_prior(h.category)[category], h) for h in hosts]):
-        node = place_object(b, host, category, room, large, True)  # type: ignore[arg-type]
+        node = place_object(b, host, category, room, True)  # type: ignore[arg-type]
         if node is not None:
             return node
     new_hosts = [(receptacle_prior(c).get(category, 0.0), c) for c in floor_categories()
@@ -529,7 +546,7 @@ def require_object(b: _Build, room: _Room, category: str) -> Node:
     for cat in _weighted(b.rng, new_hosts):
         host = place_furniture(b, room, cat)  # type: ignore[arg-type]
         if host is not None:
-            node = place_object(b, host, category, room, large, True)
+            node = place_object(b, host, category, room, True)
             if node is not None:
                 return node
     raise GenerationError(f"cannot place required {category} in the {room.type}")
@@ -541,7 +558,7 @@ def _rng(seed: int, index: int, tag: str, attempt: int) -> random.Random:
 
 
 def _build_once(rng: random.Random, scene_id: str, source: dict, require: Mapping[str, str],
-                avoid: Mapping[str, str], roomy: frozenset[str]) -> Scene:
+                avoid: Mapping[str, str], roomy: frozenset[str], snug: frozenset[str]) -> Scene:
     rects = sample_floorplan(rng)
     order = list(ROOM_TYPES)
     rng.shuffle(order)
@@ -556,7 +573,7 @@ def _build_once(rng: random.Random, scene_id: str, source: dict, require: Mappin
         walls.extend(room_walls(ids[t], poly))
         rooms[t] = _Room(ids[t], t, rects[t])
     scene.doors, scene.walls = doors, tuple(walls)
-    b = _Build(scene, rng, rooms, dict(rects), doors, {}, avoid, roomy)
+    b = _Build(scene, rng, rooms, dict(rects), doors, {}, avoid, roomy, snug)
     floor = set(floor_categories())
     for t in sorted(ROOM_TYPES, key=lambda t: ids[t]):
         required = [c for c, rt in sorted(require.items()) if rt == t and c in floor]
@@ -583,14 +600,16 @@ def _build_once(rng: random.Random, scene_id: str, source: dict, require: Mappin
 
 def generate_house(seed: int, index: int, require: Mapping[str, str] | None = None,
                    scene_id: str | None = None, tag: str = "", max_attempts: int = MAX_ATTEMPTS,
-                   avoid: Mapping[str, str] | None = None, roomy: Sequence[str] = ()) -> Scene:
+                   avoid: Mapping[str, str] | None = None, roomy: Sequence[str] = (),
+                   snug: Sequence[str] = ()) -> Scene:
     """Return house ``index`` of the stream ``seed`` (and ``tag``), a ProcTHOR-like 4-room scene.
 
     ``require`` maps categories to room types that must hold one (see the module docstring);
     ``avoid`` maps a small-object category to a host category no object of it starts on, whether
     required or drawn from the priors (the paper set keeps each goal object off its goal parent);
-    the required instance of a ``roomy`` category is drawn from the largest quarter of its assets
-    (the paper set's Plate must hold the Apple, Bread and Fork at once).
+    the required instance of a ``roomy`` category is drawn from the largest quarter of its assets,
+    of a ``snug`` one from the smaller half (the paper set's Plate must hold the Apple, Bread and
+    Fork at once).
     Deterministic: the same arguments give the same scene. Raises GenerationError if no attempt
     of ``max_attempts`` succeeds; unknown room types in ``require`` raise ValueError.
     """
@@ -604,10 +623,11 @@ def generate_house(seed: int, index: int, require: Mapping[str, str] | None = No
                   "index": index, "tag": tag, "attempt": attempt, "require": dict(sorted(require.items()))}
         if avoid:
             source["avoid"] = dict(sorted(avoid.items()))
-        if roomy:
-            source["roomy"] = sorted(roomy)
+        if roomy or snug:
+            source["roomy"], source["snug"] = sorted(roomy), sorted(snug)
         try:
-            return _build_once(_rng(seed, index, tag, attempt), sid, source, require, avoid, frozenset(roomy))
+            return _build_once(_rng(seed, index, tag, attempt), sid, source, require, avoid,
+                               frozenset(roomy), frozenset(snug))
         except GenerationError:
             continue
     raise GenerationError(f"house {index} (seed {seed}) failed {max_attempts} attempts")
@@ -634,20 +654,21 @@ def generate_task_houses(task, count: int, seed: int, set_name: str) -> list[Sce
     """Return ``count`` houses that pass ``task``'s filter with every goal relation unsatisfied
     (:func:`unsatisfied_start`), ids ``<set_name>/<task>_00`` ...; house indices 0, 1, ... of the
     stream (seed, task name) are drawn with ``require=task.placement``, ``avoid`` = each goal
-    child's goal parent and ``roomy`` = goal parents with two or more goal children, and the
-    first ``count`` that qualify are kept."""
+    child's goal parent, ``roomy`` = goal parents with two or more goal children and ``snug`` =
+    those children, and the first ``count`` that qualify are kept."""
     from epog_cli.scene.tasks import passes_filter
 
     avoid = {g.child: g.parent for g in task.goals}
     per_parent = [g.parent for g in task.goals]
     roomy = sorted({c for c in per_parent if per_parent.count(c) >= 2})
+    snug = sorted({g.child for g in task.goals if g.parent in roomy})
     out: list[Scene] = []
     index = 0
     while len(out) < count:
         if index > 50 * (count + 1):
             raise GenerationError(f"too few houses pass the {task.name} filter")
         scene = generate_house(seed, index, dict(task.placement), f"{set_name}/{task.name}_{len(out):02d}",
-                               tag=task.name, avoid=avoid, roomy=roomy)
+                               tag=task.name, avoid=avoid, roomy=roomy, snug=snug)
         index += 1
         if passes_filter(scene, task) and unsatisfied_start(scene, task):
             scene.source["task"] = task.name

@@ -1,0 +1,154 @@
+"""The episode runner: a composed config in, one record out.
+
+This is the one place where configuration becomes objects (DESIGN.md §2): the scene file is
+loaded and checked, the navigation map and the PyBullet world are built fresh, obstacles are
+injected from the seed, the LLM agents are made, the method plays the episode, and the outcome
+becomes a record with the config and provenance. ``run_cell`` is the picklable entry point the
+sweep launchers call.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
+
+from epog_cli.errors import UserError
+
+#: Planner outcomes → the record vocabulary (``bench.records.FAILURE_REASONS``).
+FAILURE_MAP = {
+    "object_not_found": "object_not_found",
+    "repair_failed": "unresolved_exception",
+    "budget_exhausted": "step_limit",
+    "invalid_action": "attempt_limit",
+    "planner_failed": "no_plan",
+    "llm_error": "llm_error",
+    "attempt_limit": "attempt_limit",
+    "goal_not_reached": "goal_not_reached",
+    "llm_unavailable": "llm_unavailable",
+}
+
+
+@dataclass
+class Episode:
+    """Everything built for one episode (kept so callers can plot or inspect it)."""
+
+    scene: Any
+    task: Any
+    nav: Any
+    world: Any
+    obstacles: list
+
+
+def load_true_scene(scene_id: str):
+    """Return the scene named by ``scene_id`` (a catalogue id or a file path), validated."""
+    from epog_cli.scene.catalog import resolve_scene
+    from epog_cli.scene.io import load_scene
+
+    return load_scene(resolve_scene(scene_id))
+
+
+def check_task_fits(scene, task) -> None:
+    """Raise UserError when the scene has no room to start in (other checks are the episode's)."""
+    if not scene.rooms():
+        raise UserError(f"scene.id={scene.id}", "the scene has no rooms", "pick a house scene")
+
+
+def build_episode(cfg: Mapping[str, Any]) -> Episode:
+    """Return a fresh episode (world built, obstacles injected) for the composed config."""
+    from epog_cli.executor.config import ExecutorConfig
+    from epog_cli.executor.inject import plan_obstacles
+    from epog_cli.executor.world import World
+    from epog_cli.scene.navigation import build_navmap
+    from epog_cli.scene.tasks import Task, start_room
+
+    scene = load_true_scene(str(cfg["scene"]["id"]))
+    task = Task.from_mapping(cfg["task"])
+    check_task_fits(scene, task)
+    ex_cfg = ExecutorConfig.from_mapping(cfg.get("executor"))
+    nav = build_navmap(scene)
+    seed = int(cfg.get("seed", 0))
+    obstacles = plan_obstacles(scene, task, seed, nav=nav, config=ex_cfg) if ex_cfg.inject_exceptions else []
+    world = World(scene, nav, start_room=start_room(scene, task), seed=seed, obstacles=obstacles, config=ex_cfg)
+    return Episode(scene, task, nav, world, obstacles)
+
+
+def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = None) -> dict:
+    """Play one episode for the composed config ``cfg``; return its record (a JSON-ready dict).
+
+    ``on_step`` is called with every executor StepResult (for progress displays).
+    Raises UserError for bad input (unknown scene, a method the backend cannot serve, ...).
+    """
+    from epog_cli.bench.cells import llm_label, strip_config
+    from epog_cli.bench.records import SCHEMA, provenance
+    from epog_cli.llm.predictor import make_agents
+    from epog_cli.llm.settings import settings_from
+    from epog_cli.methods import METHODS
+    from epog_cli.methods.base import EpisodeContext
+    from epog_cli.planning.belief import initial_knowledge
+
+    t0 = time.perf_counter()
+    method_cls = METHODS.get(str(cfg["method"]["name"]))
+    settings = settings_from(dict(cfg["llm"]))
+    if getattr(method_cls, "needs_generative_model", False) and settings.backend == "offline":
+        raise UserError(f"method={cfg['method']['name']}",
+                        "needs a generative model, and llm=offline has none",
+                        "run it with llm=local (after `make install-local`) or llm=litellm llm.model=PROVIDER/MODEL")
+    predictor, repairer, usage = make_agents(settings)
+    ep = build_episode(cfg)
+    try:
+        env = _Observed(ep.world, on_step) if on_step else ep.world
+        ctx = EpisodeContext(env=env, knowledge=initial_knowledge(ep.world.scene), true_scene=ep.world.scene,
+                             task=ep.task, dist=ep.nav.distance, predictor=predictor, repairer=repairer,
+                             usage=usage, method_cfg=dict(cfg["method"]), llm_settings=settings,
+                             seed=int(cfg.get("seed", 0)))
+        outcome = method_cls().run(ctx)
+        success = bool(ep.world.goal_reached(ep.task))
+        reason = None if success else FAILURE_MAP.get(outcome.failure_reason or "goal_not_reached", "error")
+        prov = provenance()
+        record = {
+            "schema": SCHEMA,
+            "cell_id": "0" * 16,  # the caller (run command or sweep) fills in the identity
+            "scene": ep.scene.id, "task": ep.task.name, "method": str(cfg["method"]["name"]),
+            "llm": llm_label(cfg.get("llm")), "seed": int(cfg.get("seed", 0)),
+            "success": success, "failure_reason": reason,
+            "explored_nodes": int(ep.world.explored_nodes),
+            "travel_distance_m": round(float(ep.world.travel_distance_m), 6),
+            "actions": list(outcome.actions),
+            "exceptions": [dict(e) for e in outcome.exceptions],
+            "replans": int(outcome.replans),
+            "llm_calls": usage.calls, "tokens_in": usage.tokens_in, "tokens_out": usage.tokens_out,
+            "cost_usd": float(usage.cost_usd),
+            "planner_time_s": round(float(outcome.planner_time_s), 6),
+            "wall_time_s": round(time.perf_counter() - t0, 6),
+            "config": strip_config(cfg),
+            "versions": prov["versions"], "git_commit": prov["git_commit"],
+            "path": [tuple(round(c, 4) for c in p) for p in ep.world.path],
+            "predictions": list(outcome.predictions),
+            "planner_failure": outcome.failure_reason,
+            "injected": [o.purpose for o in ep.obstacles],
+            "llm_failures": list(usage.failures),
+        }
+        return record
+    finally:
+        ep.world.close()
+
+
+class _Observed:
+    """Wraps a World so every step is reported to a callback (progress display)."""
+
+    def __init__(self, world, on_step: Callable[[Any], None]) -> None:
+        self._w, self._cb = world, on_step
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._w, name)
+
+    def step(self, action):
+        res = self._w.step(action)
+        self._cb(res)
+        return res
+
+
+def run_cell(cell) -> dict:
+    """Return the record of sweep cell ``cell`` (its composed settings travel with it)."""
+    return run_episode(cell.settings())

@@ -1,0 +1,107 @@
+"""``epog run``: one episode, a readable summary (or the record as JSON), the record written
+atomically under the results directory."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Iterator
+
+
+@contextmanager
+def stdout_to_stderr() -> Iterator[None]:
+    """Send everything written to file descriptor 1 (C libraries included) to stderr meanwhile.
+
+    pybullet prints its build banner on stdout from C; ``--json`` promises stdout holds exactly
+    one JSON object.
+    """
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        os.dup2(2, 1)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def record_file(out: Path, record: dict) -> Path:
+    """Return where ``record`` is stored under ``out``: ``<scene>/<task>/<method>/<cell_id>.json``."""
+    return out / record["scene"] / record["task"] / record["method"] / f"{record['cell_id']}.json"
+
+
+def run_command(overrides: list[str], *, json_out: bool = False, out: Path | None = None) -> dict:
+    """Compose the run config, play the episode, print and write its record; return the record."""
+    from epog_cli.bench.cells import cell_from_config, cell_id
+    from epog_cli.bench.records import validate_record, write_record
+    from epog_cli.config import load_config, to_container
+
+    cfg = to_container(load_config("run", overrides))
+    out_dir = Path(out) if out is not None else Path(cfg["out"])
+    cell = cell_from_config(cfg)
+    cid = cell_id(cell)
+    with stdout_to_stderr():
+        record = _play(cfg, show_progress=not json_out and sys.stderr.isatty())
+    record["cell_id"] = cid
+    record = validate_record(record).to_dict()
+    path = write_record(record_file(out_dir, record), record)
+    if json_out:
+        sys.stdout.write(json.dumps(record, sort_keys=True) + "\n")
+    else:
+        print_summary(record, path)
+    return record
+
+
+def _play(cfg: dict, show_progress: bool) -> dict:
+    from epog_cli.bench.episode import run_episode
+
+    if not show_progress:
+        return run_episode(cfg)
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    console = Console(stderr=True)
+    budget = int(cfg["method"].get("max_steps") or 300)
+    with Progress(SpinnerColumn(), TextColumn("[bold]{task.description}"), BarColumn(),
+                  TextColumn("{task.completed}/{task.total} steps"), TextColumn("{task.fields[last]}"),
+                  TimeElapsedColumn(), console=console, transient=True) as bar:
+        t = bar.add_task(f"{cfg['method']['name']} on {cfg['scene']['id']}", total=budget, last="")
+
+        def on_step(res: Any) -> None:
+            mark = "ok" if res.ok else (res.exception.type if res.exception else "invalid")
+            bar.update(t, advance=1, last=f"{res.action} [{mark}]")
+
+        return run_episode(cfg, on_step=on_step)
+
+
+def print_summary(record: dict, path: Path) -> None:
+    """Print the episode in words: plan, exceptions and repairs, outcome, EN, TD, LLM calls."""
+    from rich.console import Console
+    from rich.table import Table
+
+    c = Console()
+    ok = "[green]success[/green]" if record["success"] else f"[red]failure[/red] ({record['failure_reason']})"
+    c.print(f"[bold]{record['method']}[/bold] on [bold]{record['scene']}[/bold], task {record['task']}, "
+            f"llm {record['llm']}, seed {record['seed']}: {ok}")
+    plan = Table(title="Actions executed", show_lines=False)
+    plan.add_column("#", justify="right")
+    plan.add_column("action")
+    for i, a in enumerate(record["actions"], 1):
+        plan.add_row(str(i), a)
+    c.print(plan)
+    if record["exceptions"]:
+        ex = Table(title="Motion exceptions")
+        for col in ("type", "failed action", "message", "repaired"):
+            ex.add_column(col)
+        for e in record["exceptions"]:
+            ex.add_row(e["type"], e["action"], str(e.get("message", "")), "yes" if e["resolved"] else "no")
+        c.print(ex)
+    c.print(f"explored nodes (EN) {record['explored_nodes']}   travel distance (TD) "
+            f"{record['travel_distance_m']:.2f} m   replans {record['replans']}   LLM calls {record['llm_calls']} "
+            f"(tokens {record['tokens_in']} in / {record['tokens_out']} out, ${record['cost_usd']:.4f})   "
+            f"planner {record['planner_time_s']:.2f} s   wall {record['wall_time_s']:.2f} s")
+    c.print(f"record: {path}")

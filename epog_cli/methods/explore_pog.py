@@ -1,0 +1,45 @@
+"""Exploration + PoG (paper §V): explore the whole house first (shortest room tour, every container
+opened), then plan on the fully observed graph by edit operations and ordering search, handling
+exceptions by the rule set (DESIGN.md §8)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from epog_cli.methods.base import EpisodeContext
+from epog_cli.methods.common import epog_config
+from epog_cli.methods.exploration import explore_house
+from epog_cli.planning.belief import initial_belief, update_belief
+from epog_cli.planning.loop import EpisodeOutcome, run_epog
+from epog_cli.planning.rules import RuleRepairer
+from epog_cli.scene.tasks import start_room
+
+
+def explored_knowledge(ctx: EpisodeContext):
+    """Explore the house through ``ctx.env``; return (what the robot now knows, the steps taken)."""
+    b = initial_belief(ctx.knowledge, ctx.task, ctx.env.robot_place)
+    b = update_belief(b, ctx.env.observe(), ctx.task).belief
+    steps = explore_house(ctx.env, ctx.knowledge, start_room(ctx.true_scene, ctx.task), ctx.dist)
+    for s in steps:
+        b = update_belief(b, s.observation, ctx.task).belief
+    return b.scene, steps
+
+
+def with_prefix(out: EpisodeOutcome, steps) -> EpisodeOutcome:
+    """Return ``out`` with the exploration ``steps`` prepended to its actions and counters."""
+    done = tuple(str(s.action) for s in steps if s.ok)
+    return replace(out, actions=done + out.actions, steps=out.steps + len(steps),
+                   travel_m=out.travel_m + sum(s.travel_m for s in steps))
+
+
+class ExplorePogMethod:
+    """``method=explore_pog``."""
+
+    needs_generative_model = False
+
+    def run(self, ctx: EpisodeContext) -> EpisodeOutcome:
+        """Return the outcome: the exploration steps followed by the PoG episode."""
+        knowledge, steps = explored_knowledge(ctx)
+        out = run_epog(ctx.env, knowledge, ctx.task, ctx.predictor, RuleRepairer(), ctx.dist,
+                       epog_config(ctx.method_cfg))
+        return with_prefix(out, steps)
