@@ -260,3 +260,22 @@ def test_objects_of_pickupable_types_are_pickupable(houses):
     for h in houses:
         for o in h.objects():
             assert o.pickupable == bool(pick.get(o.category)) or o.category not in pick, o.id
+
+
+def test_task_spec_and_avoid_and_asset_sizes():
+    spec = gen.Spec.for_task(load_task("breakfast"))
+    assert spec.roomy == {"Plate"} and spec.snug == {"Apple", "Bread", "Fork"}
+    assert dict(spec.require)["DiningTable"] == "LivingRoom"
+    assert gen.Spec.for_task(load_task("bath")).roomy == {"Faucet"}
+    assert gen.Spec.for_task(load_task("tea_relax")).roomy == frozenset()
+    plates = sorted(gen._asset_choices("Plate", "Kitchen"), key=lambda a: a.size_xyz[0] * a.size_xyz[2])
+    big = plates[-len(plates) // 4].size_xyz[0] * plates[-len(plates) // 4].size_xyz[2]
+    for idx in range(3):
+        h = gen.generate_house(8, idx, spec=spec, tag="t")
+        kitchen = next(r.id for r in h.rooms() if r.category == "Kitchen")
+        for g in load_task("breakfast").goals:  # avoid holds for every instance, sampled or required
+            assert all(h.node(h.parent(n.id)).category != g.parent for n in h.by_category(g.child))
+        kplates = [n for n in h.by_category("Plate") if h.room_of(n.id) == kitchen]
+        assert any(assets()[n.asset_id].size_xyz[0] * assets()[n.asset_id].size_xyz[2] >= big - 1e-12
+                   for n in kplates)
+        assert h.source["require"] == dict(spec.require) and h.source["roomy"] == ["Plate"]

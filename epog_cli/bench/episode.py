@@ -24,6 +24,7 @@ FAILURE_MAP = {
     "planner_failed": "no_plan",
     "llm_error": "llm_error",
     "attempt_limit": "attempt_limit",
+    "step_limit": "step_limit",
     "goal_not_reached": "goal_not_reached",
     "llm_unavailable": "llm_unavailable",
 }

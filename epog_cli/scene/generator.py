@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import hashlib
 import random
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -285,7 +285,7 @@ class _Build:
     scene: Scene
     rng: random.Random
     rooms: dict[str, _Room]          # by room type
-    rects: dict[str, Rect]           # by room type
+    rects: dict[str, Rect]           # by room id
     doors: tuple[Door, ...]
     footprints: dict[str, list[Rect]]  # by room id
     avoid: Mapping[str, str]           # object category -> host category it never starts on
@@ -557,8 +557,35 @@ def _rng(seed: int, index: int, tag: str, attempt: int) -> random.Random:
     return random.Random(f"epog-generator/{GENERATOR_VERSION}/{seed}/{tag}/{index}/{attempt}")
 
 
-def _build_once(rng: random.Random, scene_id: str, source: dict, require: Mapping[str, str],
-                avoid: Mapping[str, str], roomy: frozenset[str], snug: frozenset[str]) -> Scene:
+@dataclass(frozen=True)
+class Spec:
+    """What a house must hold beyond the priors (see the module docstring): ``require``
+    (category, room type) pairs, ``avoid`` (category, host category) pairs, and the ``roomy`` /
+    ``snug`` categories whose required instance takes a large / small asset."""
+
+    require: tuple[tuple[str, str], ...] = ()
+    avoid: tuple[tuple[str, str], ...] = ()
+    roomy: frozenset[str] = frozenset()
+    snug: frozenset[str] = frozenset()
+
+    @classmethod
+    def for_task(cls, task) -> "Spec":
+        """Return the paper-set spec of a task: its filter placement required, each goal child
+        kept off its goal parent, goal parents with two or more children roomy, those children snug."""
+        parents = [g.parent for g in task.goals]
+        roomy = frozenset(c for c in parents if parents.count(c) >= 2)
+        return cls(require=tuple(sorted(task.placement)),
+                   avoid=tuple(sorted({(g.child, g.parent) for g in task.goals})),
+                   roomy=roomy, snug=frozenset(g.child for g in task.goals if g.parent in roomy))
+
+    def to_dict(self) -> dict:
+        """Return the spec as JSON-ready data (recorded in each scene's ``source``)."""
+        return {"require": dict(self.require), "avoid": dict(self.avoid),
+                "roomy": sorted(self.roomy), "snug": sorted(self.snug)}
+
+
+def _layout(rng: random.Random, scene_id: str, source: dict) -> tuple[Scene, dict[str, _Room], dict[str, str]]:
+    """Return a scene with rooms, walls and doors only, its rooms by type, and room ids by type."""
     rects = sample_floorplan(rng)
     order = list(ROOM_TYPES)
     rng.shuffle(order)
@@ -573,61 +600,71 @@ def _build_once(rng: random.Random, scene_id: str, source: dict, require: Mappin
         walls.extend(room_walls(ids[t], poly))
         rooms[t] = _Room(ids[t], t, rects[t])
     scene.doors, scene.walls = doors, tuple(walls)
-    b = _Build(scene, rng, rooms, dict(rects), doors, {}, avoid, roomy, snug)
+    return scene, rooms, ids
+
+
+def _furnish(b: _Build, require: Mapping[str, str], ids: Mapping[str, str]) -> None:
+    """Place every room's floor furniture (anchors and required pieces must fit)."""
     floor = set(floor_categories())
     for t in sorted(ROOM_TYPES, key=lambda t: ids[t]):
         required = [c for c, rt in sorted(require.items()) if rt == t and c in floor]
-        plan = furniture_plan(rng, t, required)
         must = set(ANCHORS[t]) | set(required)
-        for cat in plan:
-            if place_furniture(b, rooms[t], cat) is None and cat in must and not _in_room(b, rooms[t], cat):
+        for cat in furniture_plan(b.rng, t, required):
+            if place_furniture(b, b.rooms[t], cat) is None and cat in must and not _in_room(b, b.rooms[t], cat):
                 raise GenerationError(f"cannot place {cat} in the {t}")
-    if not walkable(b.rects, doors, [fp for r in sorted(b.footprints) for fp in b.footprints[r]], ids):  # the per-room checks imply it; make sure
+    footprints = [fp for r in sorted(b.footprints) for fp in b.footprints[r]]
+    if not walkable(b.rects, b.doors, footprints):  # implied by the per-room checks; make sure
         raise GenerationError("the floor is not one walkable region")
-    if "Bathroom" in rooms:  # every ProcTHOR bathroom sink carries a faucet
-        for sink in [n for n in scene.receptacles(rooms["Bathroom"].id) if n.category == "Sink"]:
-            place_object(b, sink, "Faucet", rooms["Bathroom"])
+
+
+def _fill(b: _Build, require: Mapping[str, str], ids: Mapping[str, str]) -> None:
+    """Place the bathroom faucets, the required small objects, then the sampled small objects."""
+    bath = b.rooms["Bathroom"]
+    for sink in [n for n in b.scene.receptacles(bath.id) if n.category == "Sink"]:
+        place_object(b, sink, "Faucet", bath)  # every ProcTHOR bathroom sink carries a faucet
+    floor = set(floor_categories())
     for cat, rt in sorted(require.items()):
-        if cat not in floor and not _in_room(b, rooms[rt], cat):
-            require_object(b, rooms[rt], cat)
+        if cat not in floor and not _in_room(b, b.rooms[rt], cat):
+            require_object(b, b.rooms[rt], cat)
     for t in sorted(ROOM_TYPES, key=lambda t: ids[t]):
-        for host in list(scene.receptacles(rooms[t].id)):
-            for small in populate(b, rooms[t], host):
+        for host in list(b.scene.receptacles(b.rooms[t].id)):
+            for small in populate(b, b.rooms[t], host):
                 if receptacle_prior(small.category):
-                    populate(b, rooms[t], small)
+                    populate(b, b.rooms[t], small)
+
+
+def _build_once(rng: random.Random, scene_id: str, source: dict, spec: Spec) -> Scene:
+    scene, rooms, ids = _layout(rng, scene_id, source)
+    b = _Build(scene, rng, rooms, {ids[t]: rooms[t].rect for t in rooms}, scene.doors, {},
+               dict(spec.avoid), spec.roomy, spec.snug)
+    require = dict(spec.require)
+    _furnish(b, require, ids)
+    _fill(b, require, ids)
     return scene
 
 
 def generate_house(seed: int, index: int, require: Mapping[str, str] | None = None,
-                   scene_id: str | None = None, tag: str = "", max_attempts: int = MAX_ATTEMPTS,
-                   avoid: Mapping[str, str] | None = None, roomy: Sequence[str] = (),
-                   snug: Sequence[str] = ()) -> Scene:
+                   scene_id: str | None = None, tag: str = "", spec: Spec | None = None,
+                   max_attempts: int = MAX_ATTEMPTS) -> Scene:
     """Return house ``index`` of the stream ``seed`` (and ``tag``), a ProcTHOR-like 4-room scene.
 
-    ``require`` maps categories to room types that must hold one (see the module docstring);
-    ``avoid`` maps a small-object category to a host category no object of it starts on, whether
-    required or drawn from the priors (the paper set keeps each goal object off its goal parent);
-    the required instance of a ``roomy`` category is drawn from the largest quarter of its assets,
-    of a ``snug`` one from the smaller half (the paper set's Plate must hold the Apple, Bread and
-    Fork at once).
-    Deterministic: the same arguments give the same scene. Raises GenerationError if no attempt
-    of ``max_attempts`` succeeds; unknown room types in ``require`` raise ValueError.
+    ``require`` maps categories to room types that must hold one; ``spec`` says the same and more
+    (see :class:`Spec`; ``require`` is added to it). Deterministic: the same arguments give the
+    same scene. Raises GenerationError if no attempt of ``max_attempts`` succeeds and ValueError
+    for an unknown room type.
     """
-    require, avoid = dict(require or {}), dict(avoid or {})
-    for cat, rt in require.items():
+    spec = spec or Spec()
+    if require:
+        spec = replace(spec, require=tuple(sorted({**dict(spec.require), **dict(require)}.items())))
+    for cat, rt in spec.require:
         if rt not in ROOM_TYPES:
             raise ValueError(f"require: {cat} -> unknown room type {rt!r} (one of {ROOM_TYPES})")
     sid = scene_id or f"procgen/house_{index:04d}"
     for attempt in range(max_attempts):
         source = {"generator": "epog_cli.scene.generator", "version": GENERATOR_VERSION, "seed": seed,
-                  "index": index, "tag": tag, "attempt": attempt, "require": dict(sorted(require.items()))}
-        if avoid:
-            source["avoid"] = dict(sorted(avoid.items()))
-        if roomy or snug:
-            source["roomy"], source["snug"] = sorted(roomy), sorted(snug)
+                  "index": index, "tag": tag, "attempt": attempt, **spec.to_dict()}
         try:
-            return _build_once(_rng(seed, index, tag, attempt), sid, source, require, avoid,
-                               frozenset(roomy), frozenset(snug))
+            return _build_once(_rng(seed, index, tag, attempt), sid, source, spec)
         except GenerationError:
             continue
     raise GenerationError(f"house {index} (seed {seed}) failed {max_attempts} attempts")
@@ -653,22 +690,17 @@ def unsatisfied_start(scene: Scene, task) -> bool:
 def generate_task_houses(task, count: int, seed: int, set_name: str) -> list[Scene]:
     """Return ``count`` houses that pass ``task``'s filter with every goal relation unsatisfied
     (:func:`unsatisfied_start`), ids ``<set_name>/<task>_00`` ...; house indices 0, 1, ... of the
-    stream (seed, task name) are drawn with ``require=task.placement``, ``avoid`` = each goal
-    child's goal parent, ``roomy`` = goal parents with two or more goal children and ``snug`` =
-    those children, and the first ``count`` that qualify are kept."""
+    stream (seed, task name) are drawn with :meth:`Spec.for_task`, and the first ``count`` that
+    qualify are kept."""
     from epog_cli.scene.tasks import passes_filter
 
-    avoid = {g.child: g.parent for g in task.goals}
-    per_parent = [g.parent for g in task.goals]
-    roomy = sorted({c for c in per_parent if per_parent.count(c) >= 2})
-    snug = sorted({g.child for g in task.goals if g.parent in roomy})
+    spec = Spec.for_task(task)
     out: list[Scene] = []
     index = 0
     while len(out) < count:
         if index > 50 * (count + 1):
             raise GenerationError(f"too few houses pass the {task.name} filter")
-        scene = generate_house(seed, index, dict(task.placement), f"{set_name}/{task.name}_{len(out):02d}",
-                               tag=task.name, avoid=avoid, roomy=roomy, snug=snug)
+        scene = generate_house(seed, index, None, f"{set_name}/{task.name}_{len(out):02d}", tag=task.name, spec=spec)
         index += 1
         if passes_filter(scene, task) and unsatisfied_start(scene, task):
             scene.source["task"] = task.name
