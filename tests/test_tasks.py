@@ -189,3 +189,13 @@ def test_start_room_is_first_unnamed_room():
     every = Task("all", "all", (GoalRelation("Apple", "on", "Plate"),),
                  placement=tuple(itertools.product(("Apple",), ("Kitchen", "LivingRoom", "Bedroom", "Bathroom"))))
     assert start_room(s, every) == "room|0"  # all named: the first room
+
+
+def test_goal_relation_kind_must_match():
+    task = Task("t", "t", (GoalRelation("Apple", "in", "Fridge"),))
+    s = house()
+    rec(s, "Fridge|0|0", "Fridge", "room|0")
+    obj(s, "Apple|0|1", "Apple", "Fridge|0|0", "on")  # on top of the fridge, not in it
+    assert not goal_satisfied(s, task)
+    s.move("Apple|0|1", "Fridge|0|0", "in")
+    assert goal_satisfied(s, task)

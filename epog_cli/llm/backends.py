@@ -213,9 +213,9 @@ class ReplayBackend:
         """Raise UserError unless a cache file to replay from exists."""
         path = self.settings.cache_path
         if not path or not os.path.isfile(path):
-            raise UserError(f"llm.cache_path={path}", "llm=replay needs an existing response cache",
+            raise UserError(f"llm.cache={path}", "llm=replay needs an existing response cache",
                             "record one first with llm=litellm (same llm.model and settings), "
-                            "then point llm.cache_path at it")
+                            "then point llm.cache at it")
 
     def call(self, request: Request) -> RawResponse:
         """Raise: a replay never calls a model (the client reports the miss)."""

@@ -115,8 +115,8 @@ class ResponseCache:
                 conn.execute("PRAGMA synchronous=NORMAL")
                 conn.execute(_DDL)
             except sqlite3.DatabaseError as err:
-                raise UserError(f"llm.cache_path={self.path}", f"cannot open the response cache: {err}",
-                                "point llm.cache_path at a writable file, or delete a corrupt one") from None
+                raise UserError(f"llm.cache={self.path}", f"cannot open the response cache: {err}",
+                                "point llm.cache at a writable file, or delete a corrupt one") from None
             self._conn, self._pid = conn, os.getpid()
         return self._conn
 

@@ -88,7 +88,8 @@ class Task:
 
 
 def _holds(scene: Scene, task: Task, binding: Mapping[str, str]) -> bool:
-    return all(scene.parent(binding[g.child]) == binding[g.parent] for g in task.goals)
+    return all(scene.parent(binding[g.child]) == binding[g.parent] and scene.relation(binding[g.child]) == g.relation
+               for g in task.goals)
 
 
 def goal_bindings(scene: Scene, task: Task) -> Iterable[dict[str, str]]:
