@@ -42,7 +42,7 @@ def real_episode(cell: Cell) -> dict:
     """Run the real episode of ``cell`` and add the worker's peak RSS to its record."""
     from epog_cli.bench.episode import run_cell
 
-    rec = dict(run_cell(cell, cell.settings()))
+    rec = dict(run_cell(cell))
     rec["bench_maxrss_kb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return rec
 
@@ -118,8 +118,8 @@ def main() -> None:
         if not has_real:
             print("note: epog_cli.bench.episode.run_cell does not exist yet; measuring the sweep machinery "
                   "with a synthetic episode")
-    runs = [("local serial", "local", 1, {}), ("local pool, fresh process/episode", "local", 2, {}),
-            ("local pool, reused processes", "local", 2, {"tasks_per_child": None})]
+    runs = [("local serial", "local", 1, {}), ("local pool, reused processes", "local", 2, {}),
+            ("local pool, fresh process/episode", "local", 2, {"tasks_per_child": 1})]
     if not args.no_dask:
         runs.append(("dask LocalCluster", "dask", 2, {}))
     print(f"sweep of {len(cells)} cells, {kind}, python {sys.version.split()[0]}")

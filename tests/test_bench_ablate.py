@@ -51,3 +51,11 @@ def test_a_run_config_names_the_same_cell_as_the_sweep():
     cell = cell_from_config(run_cfg)
     assert len(cells) == 1 and cell_id(cell) == cell_id(cells[0])
     assert cell_id(cell_from_config({**run_cfg, "seed": 1})) != cell_id(cells[0])
+
+
+def test_unknown_methods_and_llm_baselines_without_a_model_are_refused(tmp_path):
+    with pytest.raises(UserError, match="did you mean"):
+        ablate_command(["ablation.methods=[epgo]"], out=tmp_path / "a", run_cell=fake_run_cell, progress=False)
+    with pytest.raises(UserError, match="llm=offline has none"):
+        ablate_command(["ablation=paper"], out=tmp_path / "b", run_cell=fake_run_cell, progress=False)
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

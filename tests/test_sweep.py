@@ -144,7 +144,8 @@ def test_serial_and_two_workers_give_byte_identical_csv(tmp_path):
     cells = grid_cells(scenes=2, tasks=("breakfast", "bath"))
     run_sweep(cells, fake_run_cell, tmp_path / "serial", progress=False)
     run_sweep(cells, fake_run_cell, tmp_path / "pool", workers=2, progress=False)
-    assert _records(tmp_path / "serial") == _records(tmp_path / "pool")
+    run_sweep(cells, fake_run_cell, tmp_path / "fresh", workers=2, progress=False, tasks_per_child=1)
+    assert _records(tmp_path / "serial") == _records(tmp_path / "pool") == _records(tmp_path / "fresh")
     csv_serial = render_report(tmp_path / "serial", "csv")
     assert csv_serial == render_report(tmp_path / "pool", "csv") and csv_serial.count("\n") == 1 + 3 * 3
 

@@ -334,7 +334,7 @@ def _dispatch(jobs, run_cell, out_dir: str, launcher: str, workers: int, options
     if launcher == "local":
         if workers <= 1:
             return _run_serial(jobs, run_cell, out_dir)
-        return _run_pool(jobs, run_cell, out_dir, workers, options.get("tasks_per_child", 1))
+        return _run_pool(jobs, run_cell, out_dir, workers, options.get("tasks_per_child"))
     if launcher == "dask":
         return _run_dask(jobs, run_cell, out_dir, workers, options.get("dask_address"))
     return _run_submitit(jobs, run_cell, out_dir, workers, options.get("cluster", "slurm"), options.get("slurm") or {})
@@ -347,13 +347,13 @@ def _note_error(out_dir: Path, out: _Outcome) -> None:
 def run_sweep(cells: Sequence[Cell], run_cell: RunCell, out_dir: str | Path, launcher: str = "local",
               workers: int = 1, progress: bool = True, *, sweep_config: Mapping[str, Any] | None = None,
               dask_address: str | None = None, slurm: Mapping[str, Any] | None = None,
-              cluster: str = "slurm", tasks_per_child: int | None = 1) -> SweepSummary:
+              cluster: str = "slurm", tasks_per_child: int | None = None) -> SweepSummary:
     """Run every cell without a valid record in ``out_dir``; return a :class:`SweepSummary`.
 
     ``run_cell(cell) -> record dict`` must be picklable (a module-level function, or a
     ``functools.partial`` of one). ``launcher``: ``local`` (serial when ``workers == 1``, else a
-    forkserver/spawn process pool, a fresh process per episode unless ``tasks_per_child`` says
-    otherwise),
+    forkserver/spawn process pool whose processes are reused — the episode builds a fresh world
+    each time — or replaced after ``tasks_per_child`` episodes, e.g. 1 for a fresh process each),
     ``dask`` (a LocalCluster of ``workers`` processes on 127.0.0.1, or ``dask_address``) or
     ``slurm`` (submitit; ``cluster="debug"``/``"local"`` run the same submission path here).
     UserError: unknown launcher, bad worker count, incompatible or busy directory.

@@ -3,7 +3,7 @@
 
 Each cell's config is the sweep's config composed with ``method=M task=T`` (once per pair) and
 the cell's ``scene.id`` and ``seed``; the episode runs in a worker as
-``epog_cli.bench.episode.run_cell(cell, cell.settings())``.
+``epog_cli.bench.episode.run_cell(cell)`` (the cell carries its settings).
 """
 
 from __future__ import annotations
@@ -27,7 +27,20 @@ def run_ablation_cell(cell: Cell) -> dict:
     """Run one sweep cell with its own settings and return the episode's record (picklable)."""
     from epog_cli.bench.episode import run_cell
 
-    return run_cell(cell, cell.settings())
+    return run_cell(cell)
+
+
+def check_methods(methods: Sequence[str], llm: Mapping[str, Any] | None) -> None:
+    """Raise UserError for an unknown method, or one that needs a generative model when the
+    configured backend (``llm=offline``) has none — before anything runs."""
+    from epog_cli.methods import METHODS
+
+    backend = str((llm or {}).get("backend") or "offline")
+    needy = [m for m in methods if getattr(METHODS.get(m), "needs_generative_model", False)]
+    if needy and backend == "offline":
+        raise UserError(f"ablation.methods={','.join(needy)}", "need a generative model, and llm=offline has none",
+                        "add llm=local (after `make install-local`) or llm=litellm llm.model=PROVIDER/MODEL, "
+                        "or run ablation=offline")
 
 
 def compose_ablate(overrides: Sequence[str]) -> dict[str, Any]:
@@ -67,6 +80,7 @@ def plan_ablation(overrides: Sequence[str], compose: Compose = compose_ablate) -
     check_overrides(overrides)
     cfg = dict(compose(overrides))
     spec = AblationSpec.from_mapping(cfg.get("ablation") or {})
+    check_methods(spec.methods, cfg.get("llm"))
     cells = expand(spec, llm=llm_label(cfg.get("llm")))
     return cfg, cell_settings(cells, overrides, compose)
 

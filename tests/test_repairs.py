@@ -1,0 +1,56 @@
+"""A repaired exception of every type: the real PyBullet world raises it from geometry, EPoG's
+local planner (offline: the rule set behind the LLM layer's offline backend) repairs it, and the
+failed action then succeeds."""
+
+from __future__ import annotations
+
+import pytest
+
+from epog_cli.llm.predictor import make_agents
+from epog_cli.llm.settings import LLMSettings
+from epog_cli.planning import local
+from epog_cli.planning.belief import initial_belief, initial_knowledge, update_belief
+from epog_cli.planning.loop import EpisodeState, EpogConfig
+from epog_cli.planning.primitives import Action
+from epog_cli.executor.world import World
+from epog_cli.scene.navigation import build_navmap
+
+from test_executor import APPLE, BREAD, BREAKFAST, COUNTER, FRIDGE, PLATE, add_object, two_rooms
+
+
+BOOK_ON_RIM = ((0.97, 3.6, 0.935), (0.25, 0.2, 0.03))  # centre of mass beyond the plate's rim
+
+
+def scenario(kind: str):
+    """Return (scene, actions to do first, the action that must fail) for exception ``kind``."""
+    s = two_rooms()
+    if kind == "inaccessible":
+        return s, [], Action("Pick", APPLE, FRIDGE)
+    if kind == "blocked":
+        add_object(s, "Statue|x|1", COUNTER, (1.5, 3.365, 1.005), (0.27, 0.13, 0.21))
+        return s, [], Action("Pick", BREAD, COUNTER)
+    if kind == "collision":
+        add_object(s, "Box|x|1", PLATE, (0.8, 3.6, 1.08), (0.44, 0.5, 0.32))
+        return s, [Action("Pick", BREAD, COUNTER)], Action("Place", BREAD, PLATE)
+    add_object(s, "Book|x|1", PLATE, *BOOK_ON_RIM)
+    return s, [], Action("Pick", PLATE, COUNTER)
+
+
+@pytest.mark.parametrize("kind", ["inaccessible", "blocked", "collision", "unstable"])
+def test_local_planner_repairs_each_exception_type(kind):
+    scene, before, failing = scenario(kind)
+    _, repairer, _ = make_agents(LLMSettings(backend="offline"))
+    with World(scene, build_navmap(scene), start_room="room|1") as w:
+        b = initial_belief(initial_knowledge(w.scene), BREAKFAST, w.robot_place)
+        st = EpisodeState(w, BREAKFAST, EpogConfig(), update_belief(b, w.observe(), BREAKFAST).belief)
+        for a in before:
+            assert st.execute(a).ok
+        res = st.execute(failing)
+        assert res.exception is not None and res.exception.type == kind
+        assert local.resolve(st, res.exception, repairer, max_depth=3) is None
+        assert st.exceptions == [{**res.exception.to_dict(), "resolved": True}]
+        assert str(failing) in st.actions  # the failed action was retried and ran
+        if failing.kind == "Pick":
+            assert w.holding == failing.obj
+        else:
+            assert w.scene.parent(failing.obj) == failing.target
