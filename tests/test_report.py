@@ -169,3 +169,12 @@ def test_figures_bars_and_paths(tmp_path):
     assert all((tmp_path / "figs" / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for f in files)
     with pytest.raises(UserError, match="--episodes"):
         report_command(d, fmt="csv", figures=tmp_path / "figs", episodes="0000000000000bad")
+
+
+def test_copies_of_one_cell_count_once(tmp_path):
+    d = _write_example(tmp_path / "results" / "ablate")
+    clean = render_report(d, "csv")
+    copy = tmp_path / "results" / "runs" / "paper" / "x.json"
+    copy.parent.mkdir(parents=True)
+    copy.write_text((d / "records" / f"{0:016x}.json").read_text())
+    assert render_report(tmp_path / "results", "csv") == clean

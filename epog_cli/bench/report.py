@@ -56,18 +56,22 @@ def record_files(directory: Path) -> list[Path]:
 
 
 def load_records(directory: str | Path) -> LoadedRecords:
-    """Return the records under ``directory``; UserError if it is missing or holds none."""
+    """Return the records under ``directory`` (one per cell id); UserError if it is missing or holds none."""
     directory = Path(directory)
     if not directory.is_dir():
         raise UserError(str(directory), "is not a directory", "give the folder `epog ablate` wrote (results/ablate/NAME)")
     in_sweep = (directory / "records").is_dir()
-    good, bad = [], []
+    good: dict[str, Record] = {}
+    bad = []
     for p in record_files(directory):
         rec = read_record(p, expected_id=p.stem if in_sweep else None)
-        (good.append(rec) if rec is not None else bad.append(p))
+        if rec is None:
+            bad.append(p)
+        else:  # one cell id is one episode, wherever its copies sit (a sweep and `epog run` share ids)
+            good.setdefault(rec.cell_id, rec)
     if not good:
         raise UserError(str(directory), "holds no valid episode records", "run `epog ablate --out DIR` first")
-    return LoadedRecords(tuple(sorted(good, key=lambda r: r.cell_id)), tuple(bad))
+    return LoadedRecords(tuple(good[k] for k in sorted(good)), tuple(bad))
 
 
 def record_fingerprint(rec: Record) -> str:
