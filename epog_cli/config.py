@@ -114,7 +114,7 @@ class AblateConf(RunConf):
     workers: int = 1
     dask_address: Optional[str] = None
     slurm: dict[str, Any] = field(default_factory=lambda: {"partition": None, "timeout_min": 60})
-    out: str = "results/ablate/${ablation.name}"
+    out: str = "results/ablate/${ablation.name}-${llm.backend}"
 
 
 _registered = False

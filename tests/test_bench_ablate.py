@@ -57,5 +57,16 @@ def test_unknown_methods_and_llm_baselines_without_a_model_are_refused(tmp_path)
     with pytest.raises(UserError, match="did you mean"):
         ablate_command(["ablation.methods=[epgo]"], out=tmp_path / "a", run_cell=fake_run_cell, progress=False)
     with pytest.raises(UserError, match="llm=offline has none"):
-        ablate_command(["ablation=paper"], out=tmp_path / "b", run_cell=fake_run_cell, progress=False)
+        ablate_command(["ablation.methods=[llm,explore_llm]"], out=tmp_path / "b", run_cell=fake_run_cell,
+                       progress=False)
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_paper_ablation_offline_leaves_out_the_llm_baselines_and_says_so(capsys):
+    from epog_cli.commands.ablate import plan_ablation
+
+    _, cells = plan_ablation(["ablation=paper", "llm=offline"])
+    assert {c.method for c in cells} == {"explore_pog", "epog", "oracle"} and len(cells) == 3 * 46
+    assert "leaving out llm, explore_llm" in capsys.readouterr().err
+    _, cells = plan_ablation(["ablation=paper", "llm=local"])
+    assert {c.method for c in cells} == {"llm", "explore_llm", "explore_pog", "epog", "oracle"}

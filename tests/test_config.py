@@ -21,7 +21,7 @@ def test_every_ablation_composes():
     for opt in group_options("ablation"):
         cfg = to_container(load_config("ablate", [f"ablation={opt}"]))
         assert cfg["ablation"]["name"] == opt
-        assert cfg["out"] == f"results/ablate/{opt}"
+        assert cfg["out"] == f"results/ablate/{opt}-offline"
 
 
 def test_task_relations_are_strings_not_yaml_booleans():

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -30,17 +31,21 @@ def run_ablation_cell(cell: Cell) -> dict:
     return run_cell(cell)
 
 
-def check_methods(methods: Sequence[str], llm: Mapping[str, Any] | None) -> None:
-    """Raise UserError for an unknown method, or one that needs a generative model when the
-    configured backend (``llm=offline``) has none — before anything runs."""
+def usable_methods(methods: Sequence[str], llm: Mapping[str, Any] | None) -> tuple[list[str], list[str]]:
+    """Return (methods to run, methods left out): with ``llm=offline`` the methods that need a
+    generative model are left out (the sweep says so). UserError for an unknown method, or when
+    nothing is left to run."""
     from epog_cli.methods import METHODS
 
     backend = str((llm or {}).get("backend") or "offline")
     needy = [m for m in methods if getattr(METHODS.get(m), "needs_generative_model", False)]
-    if needy and backend == "offline":
+    if backend != "offline" or not needy:
+        return list(methods), []
+    kept = [m for m in methods if m not in needy]
+    if not kept:
         raise UserError(f"ablation.methods={','.join(needy)}", "need a generative model, and llm=offline has none",
-                        "add llm=local (after `make install-local`) or llm=litellm llm.model=PROVIDER/MODEL, "
-                        "or run ablation=offline")
+                        "add llm=local (after `make install-local`) or llm=litellm llm.model=PROVIDER/MODEL")
+    return kept, needy
 
 
 def compose_ablate(overrides: Sequence[str]) -> dict[str, Any]:
@@ -80,7 +85,11 @@ def plan_ablation(overrides: Sequence[str], compose: Compose = compose_ablate) -
     check_overrides(overrides)
     cfg = dict(compose(overrides))
     spec = AblationSpec.from_mapping(cfg.get("ablation") or {})
-    check_methods(spec.methods, cfg.get("llm"))
+    kept, dropped = usable_methods(spec.methods, cfg.get("llm"))
+    if dropped:
+        print(f"epog: leaving out {', '.join(dropped)}: they need a generative model and llm=offline has none "
+              "(run with llm=local or llm=litellm llm.model=... for their rows)", file=sys.stderr)
+        spec = replace(spec, methods=tuple(kept))
     cells = expand(spec, llm=llm_label(cfg.get("llm")))
     return cfg, cell_settings(cells, overrides, compose)
 

@@ -13,4 +13,4 @@ seed: 0
 launcher: local
 workers: 1
 dask_address: null
-out: results/ablate/${ablation.name}
+out: results/ablate/${ablation.name}-${llm.backend}
