@@ -63,7 +63,9 @@ def execute(w: World, plan, repair: bool = False) -> tuple[list, list]:
     """Run ``plan``; with ``repair``, clear each blocked/unstable/collision obstacle to the
     parking place (the explore_pog rule) and retry. Return (exceptions, errors)."""
     excs, errors, queue = [], [], [parse_action(a) for a in plan]
-    while queue:
+    for _ in range(100):  # a budget, like the local planner's
+        if not queue:
+            break
         a = queue.pop(0)
         r = w.step(a)
         if r.error:
@@ -81,6 +83,8 @@ def execute(w: World, plan, repair: bool = False) -> tuple[list, list]:
             x = w.holding
             fix = [Action("Place", x, park), *fix, Action("Pick", x, park)]
         queue = fix + [a] + queue
+    else:
+        errors.append("step budget exhausted")
     return excs, errors
 
 

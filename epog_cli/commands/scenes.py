@@ -116,7 +116,8 @@ def generate_cmd(out: Path = typer.Option(..., "--out", help="folder for the sce
                  seed: int = typer.Option(0, "--seed", help="generator seed"),
                  task: Optional[str] = typer.Option(None, "--task", help="only houses passing this task's filter"),
                  paper_set: bool = typer.Option(False, "--paper-set", help="the 46-scene paper set (10/10/10/10/6)"),
-                 set_name: Optional[str] = typer.Option(None, "--set", help="scene-id prefix (default: the --out folder name)")) -> None:
+                 set_name: Optional[str] = typer.Option(None, "--set",
+                                                        help="scene-id prefix (default: the --out folder name)")) -> None:
     """Generate ProcTHOR-like 4-room houses (deterministic in --seed) with a manifest."""
     from epog_cli.scene import generator as gen
 

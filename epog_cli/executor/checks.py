@@ -17,7 +17,8 @@ node id (for ``inaccessible``: the closed container).
 * **collision** — candidate poses for the placed object (with its carried subtree): a
   ``place_grid``² grid of centres over the target's top face shrunk by ``secure_margin_m`` (inside an
   open container: its interior, keeping the footprint inside the walls), at yaw 0° and 90°, within
-  reach of the approach point, tried nearest the robot first. A pose is free when no body of the
+  reach of the approach point, tried farthest from the robot first (a surface fills from the back,
+  so what is put down first does not stand in the way of what comes next). A pose is free when no body of the
   subtree penetrates another body (``getClosestPoints`` deeper than ``penetration_tol_m``), the
   target, its ancestors, the robot and the floor aside. The first free pose that is not blocked
   (rays as above, to the pose) is used. Free poses but all blocked → blocked by the object that
@@ -211,7 +212,7 @@ def _candidates(w, x: str, y: str, approach) -> list[tuple[float, bool, tuple[fl
         for pt in pts:
             d = dist_xy(pt, approach)
             if d <= w.cfg.reach_m:
-                out.append((round(d, 6), yaw90, pt))
+                out.append((-round(d, 6), yaw90, pt))
     return sorted(out)
 
 

@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 from epog_cli.scene.assets import Asset, assets_of_type, load_database
-from epog_cli.scene.floorgrid import CELL, ROBOT_CLEARANCE, Rect, room_walkable, walkable
+from epog_cli.scene.floorgrid import CELL, ROBOT_CLEARANCE, Rect, door_strip, room_walkable, walkable
 from epog_cli.scene.model import Box, Door, Node, Scene, Wall
 
 GENERATOR_VERSION = "1"
@@ -247,20 +247,20 @@ def room_walls(room_id: str, polygon: Sequence[Point]) -> list[Wall]:
 
 # ------------------------------------------------------------------------------ keep-out zones
 def keep_out_zones(rect: Rect, doors: Sequence[Door]) -> list[Rect]:
-    """Return the zones of a room no furniture may touch: in front of its doors and its centre."""
+    """Return the zones of a room no furniture may touch: DOOR_CLEAR deep in front of each of its
+    doors (a cell wider on both sides) and a CENTRE_CLEAR square at its centre."""
     zones = []
     for d in doors:
+        strip = door_strip(d, rect)
+        if strip is None:
+            continue
         (x0, y0), (x1, y1) = d.p0, d.p1
-        if abs(x0 - x1) < 1e-9:
-            if not (rect.x0 - 1e-9 <= x0 <= rect.x1 + 1e-9 and rect.y0 - 1e-9 <= min(y0, y1) and max(y0, y1) <= rect.y1 + 1e-9):
-                continue
-            xi = x0 + DOOR_CLEAR if abs(x0 - rect.x0) < 1e-9 else x0 - DOOR_CLEAR
-            zones.append(Rect(min(x0, xi), min(y0, y1) - CELL, max(x0, xi), max(y0, y1) + CELL))
+        if abs(x0 - x1) < 1e-9:  # a door in a west or east wall
+            xi = x0 + DOOR_CLEAR if strip.x0 >= x0 - 1e-9 else x0 - DOOR_CLEAR
+            zones.append(Rect(min(x0, xi), strip.y0 - CELL, max(x0, xi), strip.y1 + CELL))
         else:
-            if not (rect.y0 - 1e-9 <= y0 <= rect.y1 + 1e-9 and rect.x0 - 1e-9 <= min(x0, x1) and max(x0, x1) <= rect.x1 + 1e-9):
-                continue
-            yi = y0 + DOOR_CLEAR if abs(y0 - rect.y0) < 1e-9 else y0 - DOOR_CLEAR
-            zones.append(Rect(min(x0, x1) - CELL, min(y0, yi), max(x0, x1) + CELL, max(y0, yi)))
+            yi = y0 + DOOR_CLEAR if strip.y0 >= y0 - 1e-9 else y0 - DOOR_CLEAR
+            zones.append(Rect(strip.x0 - CELL, min(y0, yi), strip.x1 + CELL, max(y0, yi)))
     cx, cy = rect.centre
     zones.append(Rect(cx - CENTRE_CLEAR / 2, cy - CENTRE_CLEAR / 2, cx + CENTRE_CLEAR / 2, cy + CENTRE_CLEAR / 2))
     return zones
