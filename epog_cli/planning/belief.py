@@ -22,7 +22,7 @@ Binding rules (documented, deterministic):
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Iterable, Sequence
+from typing import Iterable, Mapping, Sequence
 
 from epog_cli.planning.interfaces import KnownNode, LocationPredictor, PlaceOption, Prediction
 from epog_cli.planning.primitives import Action, Observation, SeenNode
@@ -135,12 +135,16 @@ def goal_parent_category(task: Task, category: str) -> str | None:
     return None
 
 
-def initial_belief(knowledge: Scene, task: Task, robot_place: str) -> Belief:
+def initial_belief(knowledge: Scene, task: Task, robot_place: str,
+                   binding: Mapping[str, str] | None = None) -> Belief:
     """Return the belief before any observation: ``knowledge`` (objects in it count as observed,
-    as for the oracle) with goal categories bound where ``knowledge`` already has them."""
+    as for the oracle) with goal categories bound where ``knowledge`` already has them —
+    to the nodes ``binding`` names ({category: node id}) where given, else by the binding rule."""
     cats = goal_object_categories(knowledge, task)
     observed = frozenset(n.id for n in knowledge.objects())
-    b = Belief(scene=knowledge.copy(), robot_place=robot_place, observed=observed, goal_categories=cats)
+    fixed = tuple(sorted((c, n) for c, n in (binding or {}).items() if c in cats and n in knowledge))
+    b = Belief(scene=knowledge.copy(), robot_place=robot_place, observed=observed, goal_categories=cats,
+               bound=fixed)
     return _bind_observed(b, task, [n.id for n in knowledge.objects()])
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
+from typing import Mapping
 
 from epog_cli.planning import local
 from epog_cli.planning.belief import (Belief, PredictionRecord, apply_action, estimate_belief, exclude,
@@ -139,11 +140,13 @@ class EpisodeState:
 
 
 def run_epog(env: Environment, knowledge: Scene, task: Task, predictor: LocationPredictor,
-             repairer: RepairPlanner, dist: Dist, config: EpogConfig = EpogConfig()) -> EpisodeOutcome:
+             repairer: RepairPlanner, dist: Dist, config: EpogConfig = EpogConfig(),
+             binding: Mapping[str, str] | None = None) -> EpisodeOutcome:
     """Run one EPoG episode in ``env`` from ``knowledge`` (what the robot knows at the start);
-    return its outcome. ``dist(a, b)`` is the travel distance between two places."""
+    return its outcome. ``dist(a, b)`` is the travel distance between two places; ``binding``
+    optionally fixes which known node serves each goal category ({category: node id})."""
     obs = env.observe()
-    st = EpisodeState(env, task, config, initial_belief(knowledge, task, obs.place))
+    st = EpisodeState(env, task, config, initial_belief(knowledge, task, obs.place, binding))
     st.belief = update_belief(st.belief, obs, task).belief
     reason: str | None = None
     try:
