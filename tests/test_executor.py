@@ -233,6 +233,8 @@ def test_lift_that_drops_an_object_fails(scene, nav):
         assert exc is not None and exc.type == "unstable" and exc.objects == ("Book|x|1",)
         assert exc.sentence().endswith("lifting Plate|1|2 would make Book|x|1 fall")
         assert poses(w) == before  # simulated, then restored
+        for b, m in w.masses.items():  # frozen bodies got their mass back
+            assert p.getDynamicsInfo(b, -1, physicsClientId=w.cid)[0] == pytest.approx(m)
         assert w.step(Action("Pick", PLATE, COUNTER)).exception.type == "unstable"
         assert w.holding is None
         # remove the book (to the parking place) and the plate comes up
@@ -337,3 +339,18 @@ def test_reach_limit(scene, nav):
     with world(scene, nav, config=cfg) as w:
         r = w.step(Action("Pick", BREAD, COUNTER))
         assert r.error and "out of reach" in r.error
+
+
+def test_snapshot_png(scene, nav, tmp_path):
+    obs = plan_obstacles(scene, BREAKFAST, 0, nav=nav)
+    with world(scene, nav, obstacles=obs) as w:
+        run(w, [f"Pick({BREAD}, {COUNTER})", "Walk(room|2)"])
+        from epog_cli.executor.snapshot import COLOURS, render
+        img = render(w, 120, 120)
+        assert img.shape == (120, 120, 3)
+        colours = {tuple(int(v) for v in px) for px in img.reshape(-1, 3)}
+        assert any(c[0] > 120 and c[1] < 80 for c in colours)  # the injected obstacles are red
+        assert COLOURS["obstacle"] != COLOURS["object"]
+        w.snapshot_png(tmp_path / "w.png", 64, 48)
+        data = (tmp_path / "w.png").read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and data[16:24] == (64).to_bytes(4, "big") + (48).to_bytes(4, "big")

@@ -91,7 +91,7 @@ def test_show_a_file_path_and_unknown_ids():
 
 # ---------------------------------------------------------------------------- catalog
 def test_resolve_scene_ids_and_env_override(tmp_path, monkeypatch):
-    assert catalog.resolve_scene("paper/bath_05") == REPO / "scenes" / "paper" / "bath_05.json"
+    assert catalog.resolve_scene("paper/bath_05").resolve() == (REPO / "scenes" / "paper" / "bath_05.json").resolve()
     assert "paper" in catalog.scene_sets() and "procgen" in catalog.scene_sets()
     res = run("generate", "--count", "1", "--seed", "3", "--out", str(tmp_path / "mine"))
     assert res.exit_code == 0, res.output

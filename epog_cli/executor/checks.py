@@ -12,7 +12,7 @@ node id (for ``inaccessible``: the closed container).
   aim, clamped to the arm's range) five rays go to the target (centre, ±35 % of its half-width across
   the line of sight, ±35 % of its half-height); the rays see only movable objects (receptacles,
   robot and the hand's load are ignored), and the target's ancestors are hidden. A ray that hits
-  the target's subtree first (or, for Place, nothing before the pose) is clear; when at least
+  the target's subtree first (for Place: the placed subtree at its pose, or nothing) is clear; when at least
   ``ray_majority`` rays hit another object first, the pose is blocked by the object hit most.
 * **collision** — candidate poses for the placed object (with its carried subtree): a
   ``place_grid``² grid of centres over the target's top face shrunk by ``secure_margin_m`` (inside an
@@ -264,7 +264,7 @@ def place_pose(w, a: Action) -> tuple[dict | None, MotionException | None]:
             if hits:
                 spoiled.update(hits)
                 continue
-            exc = blocked(w, a, boxes[x], set(), y)
+            exc = blocked(w, a, boxes[x], set(boxes), y)
             if exc is None:
                 return {"center": (px, py, cz), "yaw90": yaw90}, None
             blockers[exc.objects[0]] += 1

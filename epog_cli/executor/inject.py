@@ -14,7 +14,9 @@ the true scene (``Box|inj|0``...) and can be moved to a parking place by a repai
   face, half of the obstacle still on it): lifting the child drops it (``Pick(child, its parent)``).
 
 Every candidate is verified in a probe :class:`~epog_cli.executor.world.World`: it must raise its
-exception type naming itself, and once both are placed each must still do so. Candidates are
+exception type naming itself, and once both are placed each must still do so; finally the choice
+is checked again in a fresh world built exactly as an episode builds it (a candidate failing there
+is banned and the search rerun). Candidates are
 tried in an order shuffled by a generator seeded from sha256(scene id, task name, seed), so the
 same seed gives the same obstacles. When a type has no feasible candidate, the next type is used,
 then a type already used on another action; a scene offering fewer feasible exceptions gets fewer
@@ -39,6 +41,7 @@ from epog_cli.scene.navigation import place_of
 OBSTACLE_TYPES = ("Box", "Statue", "Book", "Pot", "TeddyBear", "BasketBall", "Bowl", "Vase")
 TYPES = ("collision", "blocked", "unstable")
 GAP = 0.03  # m between a blocking obstacle and its target
+MIN_TOP = 0.04  # m: an instability obstacle needs a top face at least this wide to rest on
 
 
 @dataclass(frozen=True)
@@ -163,7 +166,7 @@ def _unstable(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
     for t in _targets(scene, task):
         tn = scene.node(t)
         tb = tn.box
-        if scene.children(t):
+        if scene.children(t) or min(tb.size[0], tb.size[1]) < MIN_TOP:
             continue
         ax, ay = approach_point(nav, place_of(scene, t), tb.center[:2])
         ux, uy = tb.center[0] - ax, tb.center[1] - ay  # away from the robot
@@ -209,26 +212,41 @@ def plan_obstacles(scene: Scene, task, seed: int, *, nav=None, config: ExecutorC
     from epog_cli.executor.world import World
     from epog_cli.scene.navigation import build_navmap
     nav = nav or build_navmap(scene)
+    banned: set[tuple[str, str, str]] = set()
+    for _ in range(4):
+        chosen = _search(scene, nav, task, seed, config, count, max_trials, banned)
+        with World(scene, nav, start_room=nav.rooms[0], obstacles=chosen, config=config) as fresh:
+            failed = [o for o in chosen if not _works(fresh, o)]
+        if not failed:
+            return chosen
+        banned |= {_key(o) for o in failed}
+    return [o for o in chosen if o not in failed]
+
+
+def _key(ob: Obstacle) -> tuple[str, str, str]:
+    return (ob.purpose, ob.action, ob.node.asset_id or "")
+
+
+def _search(scene, nav, task, seed, config, count, max_trials, banned) -> list[Obstacle]:
+    """Return the obstacles chosen by one seeded search in a probe world."""
+    from epog_cli.executor.world import World
     rng = random.Random(injection_seed(scene.id, task.name, seed))
     types = list(TYPES)
     rng.shuffle(types)
     assets = obstacle_assets(task)
     chosen: list[Obstacle] = []
-    world = World(scene, nav, start_room=nav.rooms[0], config=config)
-    try:
+    with World(scene, nav, start_room=nav.rooms[0], config=config) as world:
         for second in (False, True):  # distinct types first; then repeat types on other actions
             for kind in types:
                 if len(chosen) >= count or (not second and any(o.purpose == kind for o in chosen)):
                     continue
-                ob = _first_working(world, nav, task, assets, kind, chosen, rng, max_trials)
+                ob = _first_working(world, nav, task, assets, kind, chosen, rng, max_trials, banned)
                 if ob is not None:
                     chosen.append(ob)
-    finally:
-        world.close()
     return chosen
 
 
-def _first_working(world, nav, task, assets, kind, chosen, rng, max_trials) -> Obstacle | None:
+def _first_working(world, nav, task, assets, kind, chosen, rng, max_trials, banned) -> Obstacle | None:
     k = len(chosen)
     used = {o.action for o in chosen}
     shuffled = list(assets)
@@ -237,7 +255,7 @@ def _first_working(world, nav, task, assets, kind, chosen, rng, max_trials) -> O
     rng.shuffle(cands)
     for ob in cands[:max_trials]:
         ob = _renamed(ob, f"{ob.node.category}|inj|{k}")
-        if ob.node.id in world.scene or ob.action in used:
+        if ob.node.id in world.scene or ob.action in used or _key(ob) in banned:
             continue
         world.add_obstacle(ob)
         if _works(world, ob) and all(_works(world, o) for o in chosen):

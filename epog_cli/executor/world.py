@@ -22,7 +22,6 @@ ParkingArea mats excluded): everything visible in each room it stood in, from th
 
 from __future__ import annotations
 
-import math
 from typing import Sequence
 
 from epog_cli.executor import bodies as B
@@ -37,7 +36,13 @@ from epog_cli.scene.navigation import place_of
 
 
 class World:
-    """The executor's true world (see the module doc). Call :meth:`close` when done."""
+    """The executor's true world (see the module doc). Call :meth:`close` when done (or use it
+    as a context manager).
+
+    ``nav`` is the :class:`~epog_cli.scene.navigation.NavMap` of ``scene``; ``obstacles`` are
+    :class:`~epog_cli.executor.inject.Obstacle` values added to the true scene; ``seed`` is kept
+    for the record (the world itself draws no random numbers: same inputs, same episode).
+    """
 
     def __init__(self, scene: Scene, nav, *, start_room: str, seed: int = 0,
                  obstacles: Sequence = (), config: ExecutorConfig = ExecutorConfig()) -> None:
@@ -306,8 +311,3 @@ def _with_box(node, box: Box):
 def _with_open(node, is_open: bool):
     from dataclasses import replace
     return replace(node, open=is_open)
-
-
-def travel(points: Sequence[tuple[float, float]]) -> float:
-    """Return the length of a polyline (metres)."""
-    return sum(math.dist(a, b) for a, b in zip(points, points[1:]))

@@ -19,13 +19,13 @@ TASK_DIR = Path(__file__).resolve().parents[1] / "conf" / "task"
 
 
 def scenes_root() -> Path:
-    """Return the folder holding the scene sets: ``$EPOG_SCENES`` or the repo's ``scenes/``."""
+    """Return the folder holding the scene sets: ``$EPOG_SCENES`` or the package's ``scenes/`` (``scenes/`` at the repo top links to it)."""
     env = os.environ.get(ENV_VAR)
     if env:
         return Path(env)
     import epog_cli
 
-    return Path(epog_cli.__file__).resolve().parents[1] / "scenes"
+    return Path(epog_cli.__file__).resolve().parent / "scenes"
 
 
 def scene_sets(root: Path | None = None) -> list[str]:
