@@ -2,39 +2,47 @@
 
 Checks run before an action and leave the world as they found it (bodies they move are put
 back with ``saveState``/``restoreState``). Order: Pick — inaccessible, blocked, unstable;
-Place — inaccessible, collision, blocked; Open/Close — inaccessible. The first that fires is
-returned as ``MotionException(type, action, objects)``, ``objects[0]`` being the offending body's
-node id (for ``inaccessible``: the closed container).
+Place — inaccessible, then the pose search (collision or blocked); Open/Close — inaccessible.
+The first that fires is returned as ``MotionException(type, action, objects)``, ``objects[0]``
+being the offending body's node id (for ``inaccessible``: the closed container).
+
+Validity (:func:`invalid`) comes first: unknown nodes, one hand (Pick needs an empty hand and the
+true parent; Place needs the object in the hand and a target that supports or contains),
+Open/Close only on openable nodes in the other state (a full hand may open and close), and
+reach: a Pick or Place target farther than ``reach_m`` from every approach cell of its place is
+an error.
 
 * **inaccessible** — picking something enclosed by a closed container, or placing into (or onto
   something inside) one; opening/closing a container that sits inside a closed one.
 * **blocked** — from the approach point (``geometry.approach_point``, ``arm_rise_m`` above the
-  aim, clamped to the arm's range) five rays go to the target (centre, ±35 % of its half-width across
-  the line of sight, ±35 % of its half-height); the rays see only movable objects (receptacles,
-  robot and the hand's load are ignored), and the target's ancestors are hidden. A ray that hits
-  the target's subtree first (for Place: the placed subtree at its pose, or nothing) is clear; when at least
-  ``ray_majority`` rays hit another object first, the pose is blocked by the object hit most.
+  aim, clamped to the arm's range) five rays go to the target (centre, ±35 % of its half-width
+  across the line of sight, ±35 % of its half-height); the rays see only movable objects
+  (receptacles, robot and the hand's load are ignored), and the target's ancestors are hidden.
+  A ray that hits the target's subtree first (for Place: the placed subtree at its pose, or
+  nothing) is clear; when at least ``ray_majority`` rays hit another object first, the target
+  (pose) is blocked by the object hit most.
 * **collision** — candidate poses for the placed object (with its carried subtree): a
-  ``place_grid``² grid of centres over the target's top face shrunk by ``secure_margin_m`` (inside an
-  open container: its interior, keeping the footprint inside the walls), at yaw 0° and 90°, within
-  reach of the approach point, tried farthest from the robot first (a surface fills from the back,
-  so what is put down first does not stand in the way of what comes next). A pose is free when no body of the
-  subtree penetrates another body (``getClosestPoints`` deeper than ``penetration_tol_m``), the
-  target, its ancestors, the robot and the floor aside. The first free pose that is not blocked
-  (rays as above, to the pose) is used. Free poses but all blocked → blocked by the object that
-  blocked most of them; no free pose → collision with the body that spoiled most candidates (the
-  target itself when nothing fits at all).
+  ``place_grid``² grid of centres over the target's top face shrunk by ``secure_margin_m``
+  (inside an open container: its interior, keeping the footprint inside the walls), at yaw 0°
+  and 90°, within reach of the approach point, tried farthest from the robot first (a surface
+  fills from the back, so what is put down first does not stand in the way of what comes next).
+  A pose is free when no body of the subtree penetrates another body (``getClosestPoints``
+  deeper than ``penetration_tol_m``), the target, its ancestors, the robot and the floor aside.
+  The first free pose that is not blocked (rays as above, to the pose) is used. Free poses but
+  all blocked → blocked by the object that blocked most of them; no free pose → collision with
+  the body that spoiled most candidates (the target itself when nothing fits at all).
 * **unstable** — which resting things are *securely held*: lifting x carries x and, recursively,
-  every graph child that is ``in`` its parent or whose centre of mass (box centre) lies inside its
-  parent's top face shrunk by ``secure_margin_m``. Not securely held: the other children (with
-  their subtrees) and any object outside x's subtree whose underside touches (within 1 cm) the top
-  of a carried body over an overlapping area. If there are such things, the lift is simulated:
-  save state; freeze every other dynamic body; raise the carried bodies kinematically by
-  ``lift_height_m`` over ``lift_steps`` steps, then hold for ``settle_steps`` (240 Hz, gravity on);
-  a not-held thing that moved more than ``fall_threshold_m`` relative to x or tilted more than
-  ``fall_tilt_deg`` has fallen; restore state. Anything fallen → unstable, naming the top-most
-  not-held thing whose subtree moved most. So a fruit well inside a plate is carried with it, and
-  a book overhanging the edge of the object under it drops and makes the Pick fail.
+  every graph child that is ``in`` its parent or whose centre of mass (box centre) lies inside
+  its parent's top face shrunk by ``secure_margin_m``. Not securely held: the other children
+  (with their subtrees) and any object outside x's subtree whose underside touches (within 1 cm)
+  the top of a carried body over an overlapping area. If there are such things, the lift is
+  simulated: save state; freeze every other dynamic body; raise the carried bodies kinematically
+  by ``lift_height_m`` over ``lift_steps`` steps, then hold for ``settle_steps`` (240 Hz, gravity
+  on); a not-held thing that moved more than ``fall_threshold_m`` relative to x or tilted more
+  than ``fall_tilt_deg`` has fallen; restore state. Anything fallen → unstable, naming the
+  top-most not-held thing whose subtree moved most. So a fruit well inside a plate is carried
+  with it, and a book overhanging the edge of the object under it drops and makes the Pick fail;
+  a thing near the rim but still supported is simulated and stays (no exception).
 """
 
 from __future__ import annotations

@@ -1,9 +1,11 @@
 """What the robot perceives (paper §IV RollOut, DESIGN.md §5). Pure functions over the true scene.
 
-Rule: standing in a room, the robot sees the room, every receptacle of the room and every object
+Rule: standing in a room (after any Walk that ends there, an implicit walk before a manipulation,
+or at the start), the robot sees the room, every receptacle of the room and every object
 in the room except those inside a closed container (at any depth: an apple on a plate inside a
 closed fridge is hidden). Opening a container makes its contents visible. The object in the hand
 hangs under the house node (see ``world``), so it is in no room and is reported as ``holding``.
+Rooms merely passed through on the way are not observed.
 """
 
 from __future__ import annotations

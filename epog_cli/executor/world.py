@@ -11,10 +11,14 @@ between ``saveState`` and ``restoreState``. The object in the hand hangs under t
 (relation ``in``) with its subtree, carried above the robot's base; :attr:`World.holding` names it.
 
 Actions (``step``): ``Walk(place)``; ``Pick(x, y)`` lifts x with its whole subtree; ``Place(x, y)``
-puts it on a surface (``on``) or in an open container (``in``); ``Open(c)``/``Close(c)``. A
-manipulation at another place first walks there (counted in ``StepResult.travel_m``). Invalid
-actions return ``StepResult.error`` and change nothing; motion exceptions come from
-:mod:`~epog_cli.executor.checks`.
+puts it on a surface (``on``) or in an open container (``in``) at the pose the collision search
+chose (``StepResult.info``); ``Open(c)``/``Close(c)`` (allowed with a full hand, so a held object
+can be put into a closed fridge after opening it; the lid body is removed / restored). A
+manipulation at another place first walks there (counted in ``StepResult.travel_m``; the walk
+stands even when the action then raises a motion exception). Invalid actions return
+``StepResult.error`` and change nothing; motion exceptions come from
+:mod:`~epog_cli.executor.checks`. :meth:`World.check` runs the same checks without acting (an
+invalid action raises ValueError there).
 
 Explored nodes: the distinct rooms, receptacles and objects the robot has seen (house and
 ParkingArea mats excluded): everything visible in each room it stood in, from the start on.
