@@ -20,7 +20,7 @@ FAILURE_MAP = {
     "object_not_found": "object_not_found",
     "repair_failed": "unresolved_exception",
     "budget_exhausted": "step_limit",
-    "invalid_action": "attempt_limit",
+    "invalid_action": "invalid_action",
     "planner_failed": "no_plan",
     "llm_error": "llm_error",
     "attempt_limit": "attempt_limit",

@@ -38,6 +38,7 @@ FAILURE_REASONS = (
     "llm_error",  # the model could not be reached / answered unusably past the retries
     "llm_unavailable",  # the configured backend cannot serve this method (e.g. offline + llm)
     "timeout",  # the episode's wall-clock budget ran out
+    "invalid_action",  # the planner kept issuing actions the executor rejects as invalid
     "error",  # an internal error; the message is kept in the record's ``error`` field
 )
 

@@ -22,17 +22,13 @@ def shortest_room_tour(start: str, rooms: Sequence[str], dist: Dist) -> list[str
     Exact over all permutations up to 8 rooms, nearest-neighbour beyond; ties keep id order.
     """
     rest = sorted(r for r in rooms if r != start)
-    if len(rest) <= 8:
-        def length(order: tuple[str, ...]) -> float:
-            return sum(dist(a, b) for a, b in zip((start,) + order, order))
-        return list(min(itertools.permutations(rest), key=length)) if rest else []
-    tour, here = [], start
-    while rest:
-        nxt = min(rest, key=lambda r: (dist(here, r), r))
-        tour.append(nxt)
-        rest.remove(nxt)
-        here = nxt
-    return tour
+    if len(rest) > 8:
+        return nearest_first(start, rest, dist)
+
+    def length(order: tuple[str, ...]) -> float:
+        return sum(dist(a, b) for a, b in zip((start,) + order, order))
+
+    return list(min(itertools.permutations(rest), key=length)) if rest else []
 
 
 def nearest_first(start: str, places: Sequence[str], dist: Dist) -> list[str]:
