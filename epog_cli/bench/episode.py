@@ -80,8 +80,6 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
     ``on_step`` is called with every executor StepResult (for progress displays).
     Raises UserError for bad input (unknown scene, a method the backend cannot serve, ...).
     """
-    from epog_cli.bench.cells import llm_label, strip_config
-    from epog_cli.bench.records import SCHEMA, provenance
     from epog_cli.llm.predictor import make_agents
     from epog_cli.llm.settings import settings_from
     from epog_cli.methods import METHODS
@@ -104,35 +102,43 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
                              usage=usage, method_cfg=dict(cfg["method"]), llm_settings=settings,
                              seed=int(cfg.get("seed", 0)))
         outcome = method_cls().run(ctx)
-        success = bool(ep.world.goal_reached(ep.task))
-        reason = None if success else FAILURE_MAP.get(outcome.failure_reason or "goal_not_reached", "error")
-        prov = provenance()
-        record = {
-            "schema": SCHEMA,
-            "cell_id": "0" * 16,  # the caller (run command or sweep) fills in the identity
-            "scene": ep.scene.id, "task": ep.task.name, "method": str(cfg["method"]["name"]),
-            "llm": llm_label(cfg.get("llm")), "seed": int(cfg.get("seed", 0)),
-            "success": success, "failure_reason": reason,
-            "explored_nodes": int(ep.world.explored_nodes),
-            "travel_distance_m": round(float(ep.world.travel_distance_m), 6),
-            "actions": list(outcome.actions),
-            "exceptions": [dict(e) for e in outcome.exceptions],
-            "replans": int(outcome.replans),
-            "llm_calls": usage.calls, "tokens_in": usage.tokens_in, "tokens_out": usage.tokens_out,
-            "cost_usd": float(usage.cost_usd),
-            "planner_time_s": round(float(outcome.planner_time_s), 6),
-            "wall_time_s": round(time.perf_counter() - t0, 6),
-            "config": strip_config(cfg),
-            "versions": prov["versions"], "git_commit": prov["git_commit"],
-            "path": [tuple(round(c, 4) for c in p) for p in ep.world.path],
-            "predictions": list(outcome.predictions),
-            "planner_failure": outcome.failure_reason,
-            "injected": [o.purpose for o in ep.obstacles],
-            "llm_failures": list(usage.failures),
-        }
-        return record
+        return build_record(cfg, ep, outcome, usage, time.perf_counter() - t0)
     finally:
         ep.world.close()
+
+
+def build_record(cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, wall_s: float) -> dict:
+    """Return the episode's record (DESIGN.md §9 fields, plus path, predictions and what was
+    injected); success is read from the true world, never from the planner's belief."""
+    from epog_cli.bench.cells import llm_label, strip_config
+    from epog_cli.bench.records import SCHEMA, provenance
+
+    success = bool(ep.world.goal_reached(ep.task))
+    reason = None if success else FAILURE_MAP.get(outcome.failure_reason or "goal_not_reached", "error")
+    prov = provenance()
+    return {
+        "schema": SCHEMA,
+        "cell_id": "0" * 16,  # the caller (run command or sweep) fills in the identity
+        "scene": ep.scene.id, "task": ep.task.name, "method": str(cfg["method"]["name"]),
+        "llm": llm_label(cfg.get("llm")), "seed": int(cfg.get("seed", 0)),
+        "success": success, "failure_reason": reason,
+        "explored_nodes": int(ep.world.explored_nodes),
+        "travel_distance_m": round(float(ep.world.travel_distance_m), 6),
+        "actions": list(outcome.actions),
+        "exceptions": [dict(e) for e in outcome.exceptions],
+        "replans": int(outcome.replans),
+        "llm_calls": usage.calls, "tokens_in": usage.tokens_in, "tokens_out": usage.tokens_out,
+        "cost_usd": float(usage.cost_usd),
+        "planner_time_s": round(float(outcome.planner_time_s), 6),
+        "wall_time_s": round(wall_s, 6),
+        "config": strip_config(cfg),
+        "versions": prov["versions"], "git_commit": prov["git_commit"],
+        "path": [tuple(round(c, 4) for c in p) for p in ep.world.path],
+        "predictions": list(outcome.predictions),
+        "planner_failure": outcome.failure_reason,
+        "injected": [o.purpose for o in ep.obstacles],
+        "llm_failures": list(usage.failures),
+    }
 
 
 class _Observed:

@@ -118,62 +118,57 @@ class _Reader:
         return tuple(out)
 
 
-def scene_from_dict(data: Any, file: str = "<scene>") -> Scene:
-    """Return the scene described by ``data``; raise SceneFormatError on any invalid field."""
-    rd = _Reader(file)
-    if not isinstance(data, dict):
-        rd.fail(None, None, "expected a JSON object at top level")
-    if data.get("format") != FORMAT:
-        rd.fail(None, "format", f"expected {FORMAT!r}, got {data.get('format')!r}",
-                "ProcTHOR house files are imported with `epog scenes import`")
-    scene_id = rd.get(data, "id", str, None)
-    if not is_safe_id(scene_id.replace("/", "-")):
-        rd.fail(None, "id", f"unsafe scene id {scene_id!r}")
-    g = nx.DiGraph()
-    for i, nd in enumerate(rd.get(data, "nodes", list, None)):
-        nid = rd.get(nd, "id", str, f"#{i}")
-        if not is_safe_id(nid):
-            rd.fail(nid, "id", "label outside the safe character set [A-Za-z0-9_|.-]")
-        if nid in g:
-            rd.fail(nid, "id", "duplicate node id")
-        cat = rd.get(nd, "category", str, nid)
-        if not is_safe_category(cat):
-            rd.fail(nid, "category", f"label {cat!r} outside the safe character set [A-Za-z0-9]")
-        kind = rd.get(nd, "kind", str, nid)
-        if kind not in LEVEL:
-            rd.fail(nid, "kind", f"unknown kind {kind!r}", f"one of {sorted(LEVEL)}")
-        level = rd.get(nd, "level", int, nid)
-        if level < 0 or (kind != "object" and level != LEVEL[kind]) or (kind == "object" and level < 3):
-            rd.fail(nid, "level", f"level {level} does not fit kind {kind!r}")
-        room = rd.get(nd, "room", str, nid, optional=True)
-        box = None
-        bd = rd.get(nd, "box", dict, nid, optional=True)
-        if bd is not None:
-            size = rd.vec(bd.get("size"), 3, nid, "box.size")
-            if min(size) <= 0:
-                rd.fail(nid, "box.size", "sizes must be positive")
-            box = Box(rd.vec(bd.get("center"), 3, nid, "box.center"), size,
-                      float(rd.get(bd, "yaw", float, nid, optional=True) or 0.0))
-        elif kind in ("receptacle", "object"):
+def _read_box(rd: _Reader, nd: dict, nid: str, kind: str) -> Box | None:
+    bd = rd.get(nd, "box", dict, nid, optional=True)
+    if bd is None:
+        if kind in ("receptacle", "object"):
             rd.fail(nid, "box", "receptacles and objects need a box")
-        poly = rd.get(nd, "polygon", list, nid, optional=True)
-        polygon = None
-        if poly is not None:
-            polygon = tuple(rd.vec(p, 2, nid, "polygon") for p in poly)
-            if len(polygon) < 3:
-                rd.fail(nid, "polygon", "a floor polygon needs at least 3 vertices")
-        elif kind == "room":
+        return None
+    size = rd.vec(bd.get("size"), 3, nid, "box.size")
+    if min(size) <= 0:
+        rd.fail(nid, "box.size", "sizes must be positive")
+    return Box(rd.vec(bd.get("center"), 3, nid, "box.center"), size,  # type: ignore[arg-type]
+               float(rd.get(bd, "yaw", float, nid, optional=True) or 0.0))
+
+
+def _read_polygon(rd: _Reader, nd: dict, nid: str, kind: str):
+    poly = rd.get(nd, "polygon", list, nid, optional=True)
+    if poly is None:
+        if kind == "room":
             rd.fail(nid, "polygon", "rooms need a floor polygon")
-        is_open = rd.get(nd, "open", bool, nid, optional=True)
-        asset = rd.get(nd, "asset_id", str, nid, optional=True)
-        if asset is not None and not is_safe_id(asset):
-            rd.fail(nid, "asset_id", "label outside the safe character set")
-        node = Node(id=nid, category=cat, kind=kind, level=level, room=room, box=box,
-                    pickupable=bool(rd.get(nd, "pickupable", bool, nid, optional=True)),
-                    supports=bool(rd.get(nd, "supports", bool, nid, optional=True)),
-                    container=bool(rd.get(nd, "container", bool, nid, optional=True)),
-                    open=is_open, asset_id=asset, polygon=polygon)  # type: ignore[arg-type]
-        g.add_node(nid, node=node)
+        return None
+    polygon = tuple(rd.vec(p, 2, nid, "polygon") for p in poly)
+    if len(polygon) < 3:
+        rd.fail(nid, "polygon", "a floor polygon needs at least 3 vertices")
+    return polygon
+
+
+def _read_node(rd: _Reader, nd: Any, i: int) -> Node:
+    """Return one node of the ``nodes`` list, every field checked."""
+    nid = rd.get(nd, "id", str, f"#{i}")
+    if not is_safe_id(nid):
+        rd.fail(nid, "id", "label outside the safe character set [A-Za-z0-9_|.-]")
+    cat = rd.get(nd, "category", str, nid)
+    if not is_safe_category(cat):
+        rd.fail(nid, "category", f"label {cat!r} outside the safe character set [A-Za-z0-9]")
+    kind = rd.get(nd, "kind", str, nid)
+    if kind not in LEVEL:
+        rd.fail(nid, "kind", f"unknown kind {kind!r}", f"one of {sorted(LEVEL)}")
+    level = rd.get(nd, "level", int, nid)
+    if level < 0 or (kind != "object" and level != LEVEL[kind]) or (kind == "object" and level < 3):
+        rd.fail(nid, "level", f"level {level} does not fit kind {kind!r}")
+    asset = rd.get(nd, "asset_id", str, nid, optional=True)
+    if asset is not None and not is_safe_id(asset):
+        rd.fail(nid, "asset_id", "label outside the safe character set")
+    flag = lambda name: bool(rd.get(nd, name, bool, nid, optional=True))  # noqa: E731
+    return Node(id=nid, category=cat, kind=kind, level=level, room=rd.get(nd, "room", str, nid, optional=True),
+                box=_read_box(rd, nd, nid, kind), pickupable=flag("pickupable"), supports=flag("supports"),
+                container=flag("container"), open=rd.get(nd, "open", bool, nid, optional=True), asset_id=asset,
+                polygon=_read_polygon(rd, nd, nid, kind))  # type: ignore[arg-type]
+
+
+def _read_links(rd: _Reader, data: dict, g: nx.DiGraph) -> None:
+    """Add the ``links`` to ``g``, checking ends, relation and the single-parent rule."""
     for i, ld in enumerate(rd.get(data, "links", list, None)):
         src = rd.get(ld, "source", str, f"link #{i}")
         dst = rd.get(ld, "target", str, f"link #{i}")
@@ -186,6 +181,10 @@ def scene_from_dict(data: Any, file: str = "<scene>") -> Scene:
         if g.in_degree(dst) > 0:
             rd.fail(dst, "links", "node has two parents; a scene graph is a tree")
         g.add_edge(src, dst, relation=rel)
+
+
+def _check_tree(rd: _Reader, g: nx.DiGraph) -> set[str]:
+    """Check ``g`` is a tree rooted at the house with consistent levels and rooms; return room ids."""
     roots = [n for n, d in g.in_degree() if d == 0]
     if len(roots) != 1 or g.nodes[roots[0]]["node"].kind != "house":
         rd.fail(roots[0] if roots else None, "links", "the graph must be a tree rooted at one house node")
@@ -202,6 +201,10 @@ def scene_from_dict(data: Any, file: str = "<scene>") -> Scene:
         node = g.nodes[n]["node"]
         if node.kind in ("receptacle", "object") and node.room not in room_ids:
             rd.fail(n, "room", f"names no room of this scene: {node.room!r}")
+    return room_ids
+
+
+def _read_doors(rd: _Reader, data: dict, room_ids: set[str]) -> tuple[Door, ...]:
     doors = []
     for i, dd in enumerate(rd.get(data, "doors", list, None, optional=True) or []):
         did = rd.get(dd, "id", str, f"door #{i}")
@@ -210,12 +213,39 @@ def scene_from_dict(data: Any, file: str = "<scene>") -> Scene:
             if r not in room_ids:
                 rd.fail(did, fld, f"names no room of this scene: {r!r}")
         doors.append(Door(did, r0, r1, rd.vec(dd.get("p0"), 2, did, "p0"), rd.vec(dd.get("p1"), 2, did, "p1")))  # type: ignore[arg-type]
+    return tuple(doors)
+
+
+def _read_walls(rd: _Reader, data: dict) -> tuple[Wall, ...]:
     walls = []
     for i, wd in enumerate(rd.get(data, "walls", list, None, optional=True) or []):
         wid = rd.get(wd, "id", str, f"wall #{i}")
         walls.append(Wall(wid, rd.get(wd, "room", str, wid), rd.vec(wd.get("p0"), 2, wid, "p0"), rd.vec(wd.get("p1"), 2, wid, "p1")))  # type: ignore[arg-type]
+    return tuple(walls)
+
+
+def scene_from_dict(data: Any, file: str = "<scene>") -> Scene:
+    """Return the scene described by ``data``; raise SceneFormatError on any invalid field."""
+    rd = _Reader(file)
+    if not isinstance(data, dict):
+        rd.fail(None, None, "expected a JSON object at top level")
+    if data.get("format") != FORMAT:
+        rd.fail(None, "format", f"expected {FORMAT!r}, got {data.get('format')!r}",
+                "ProcTHOR house files are imported with `epog scenes import`")
+    scene_id = rd.get(data, "id", str, None)
+    if not is_safe_id(scene_id.replace("/", "-")):
+        rd.fail(None, "id", f"unsafe scene id {scene_id!r}")
+    g = nx.DiGraph()
+    for i, nd in enumerate(rd.get(data, "nodes", list, None)):
+        node = _read_node(rd, nd, i)
+        if node.id in g:
+            rd.fail(node.id, "id", "duplicate node id")
+        g.add_node(node.id, node=node)
+    _read_links(rd, data, g)
+    room_ids = _check_tree(rd, g)
     source = rd.get(data, "source", dict, None, optional=True) or {}
-    return Scene(id=scene_id, graph=g, doors=tuple(doors), walls=tuple(walls), source=source)
+    return Scene(id=scene_id, graph=g, doors=_read_doors(rd, data, room_ids), walls=_read_walls(rd, data),
+                 source=source)
 
 
 def loads_scene(text: str, file: str = "<scene>") -> Scene:
