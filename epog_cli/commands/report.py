@@ -80,7 +80,7 @@ def report_command(directory: str | Path, fmt: str = "rich", compare_paper: bool
     if fmt not in FORMATS:
         raise UserError(f"--format {fmt}", "is not a report format", f"use one of: {', '.join(FORMATS)}")
     if total not in ("scenes", "tasks"):
-        raise UserError(f"total={total}", "is not a Total mode", "use scenes (DESIGN.md) or tasks (the paper's)")
+        raise UserError(f"--total {total}", "is not a Total mode", "use scenes (DESIGN.md) or tasks (the paper's)")
     groups = load_groups(directory, allow_mixed)
     text = None
     if fmt == "rich":
