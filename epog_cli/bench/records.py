@@ -167,12 +167,32 @@ def read_record(path: str | Path, expected_id: str | None = None) -> Record | No
 
 
 @functools.lru_cache(maxsize=1)
+@functools.lru_cache(maxsize=1)
 def code_version() -> str:
-    """Return the epog code version (``epog_cli.__version__`` if set, else the installed version)."""
+    """Return the epog code version: the release (``epog_cli.__version__``, else the installed
+    version) plus ``+src.<12 hex>``, a digest of the package's code, configs and prompts — so a
+    record made by other code never passes as this code's (scene files are hashed per cell)."""
     import epog_cli
 
     v = getattr(epog_cli, "__version__", None)
-    return str(v) if v else _dist_version("epog")
+    return f"{v or _dist_version('epog')}+src.{source_digest()}"
+
+
+def source_digest() -> str:
+    """Return 12 hex digits of the sha256 over the package's .py, .yaml and prompt .txt files."""
+    import hashlib
+
+    import epog_cli
+
+    root = Path(epog_cli.__file__).resolve().parent
+    h = hashlib.sha256()
+    files = sorted(p for ext in ("*.py", "*.yaml", "*.txt") for p in root.rglob(ext)
+                   if "__pycache__" not in p.parts and "scenes" not in p.relative_to(root).parts)
+    for f in files:
+        h.update(f.relative_to(root).as_posix().encode())
+        h.update(b"\0")
+        h.update(f.read_bytes())
+    return h.hexdigest()[:12]
 
 
 def _dist_version(name: str) -> str:
