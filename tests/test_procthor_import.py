@@ -113,7 +113,7 @@ def test_openable_nodes_start_closed_and_containers_are_openable(scenes):
                 continue
             a = db[n.asset_id]
             assert n.open is (False if a.openable else None)
-            assert n.pickupable == a.pickupable and n.supports == a.receptacle
+            assert n.pickupable == a.pickupable and n.supports == a.supports
             if n.container:
                 assert a.openable and a.receptacle and n.open is False
                 containers.add(n.category)
@@ -334,3 +334,14 @@ def test_validate_scene_rejects_broken_geometry(scenes):
     wrong_in.move("Book|4|0", "Dresser|4|0", "in")  # a dresser is no container
     with pytest.raises(SceneFormatError, match="not a container"):
         validate_scene(wrong_in, "in.json")
+
+
+def test_faucets_support_things_so_the_bath_task_is_feasible(shared_houses):
+    """ProcTHOR does not mark the Faucet a receptacle; the bath task sets soap and cloth on it."""
+    from epog_cli.scene.procthor import house_to_scene
+
+    faucets = []
+    for path in shared_houses:
+        scene = house_to_scene(json.loads(path.read_text()), f"t/{path.stem}", str(path))
+        faucets += scene.by_category("Faucet")
+    assert faucets and all(f.supports for f in faucets)

@@ -33,6 +33,11 @@ def load_database(name: str) -> dict:
     return json.loads(database_path(name).read_text(encoding="utf-8"))
 
 
+#: Object types the benchmark's tasks put things on although ProcTHOR's database does not mark
+#: them ``Receptacle``: the bath task (paper Table I) sets soap and cloth on the Faucet.
+EXTRA_SUPPORT_TYPES = frozenset({"Faucet"})
+
+
 @dataclass(frozen=True)
 class Asset:
     """One ProcTHOR asset: id, object type, bounding-box size (x, y-up, z as ProcTHOR gives it)
@@ -53,6 +58,11 @@ class Asset:
     def receptacle(self) -> bool:
         """Return whether other objects can be put on or in it (``Receptacle``)."""
         return "Receptacle" in self.secondary
+
+    @property
+    def supports(self) -> bool:
+        """Return whether things can be set on it: a receptacle, or one of EXTRA_SUPPORT_TYPES."""
+        return self.receptacle or self.object_type in EXTRA_SUPPORT_TYPES
 
     @property
     def openable(self) -> bool:

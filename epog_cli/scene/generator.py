@@ -467,7 +467,7 @@ def place_object(b: _Build, host: Node, category: str, room: _Room, required: bo
             continue
         node = Node(id=room.next_id(category), category=category, kind="object", level=host.level + 1,
                     room=room.id, box=Box((_r(spot[0]), _r(spot[1]), _r(z)), (_r(w), _r(d), _r(sh)), yaw),
-                    pickupable=asset.pickupable, supports=asset.receptacle or category in MOUNTED,
+                    pickupable=asset.pickupable, supports=asset.supports,
                     container=is_container(asset), open=False if asset.openable else None,
                     asset_id=asset.asset_id)
         b.scene.add(node, host.id, relation)

@@ -106,7 +106,7 @@ def object_node(obj: dict, level: int, room: str) -> Node:
     return Node(
         id=obj["id"], category=asset.object_type, kind="receptacle" if level == 2 else "object",
         level=level, room=room, box=object_box(obj, asset), pickupable=asset.pickupable,
-        supports=asset.receptacle, container=is_container(asset),
+        supports=asset.supports, container=is_container(asset),
         open=False if asset.openable else None, asset_id=asset.asset_id)
 
 
