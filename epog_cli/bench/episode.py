@@ -136,6 +136,7 @@ def build_record(cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, 
         "path": [tuple(round(c, 4) for c in p) for p in ep.world.path],
         "predictions": list(outcome.predictions),
         "planner_failure": outcome.failure_reason,
+        "invalid_actions": list(getattr(outcome, "invalid", ())),
         "injected": [o.purpose for o in ep.obstacles],
         "llm_failures": list(usage.failures),
     }

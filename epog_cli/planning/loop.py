@@ -59,6 +59,7 @@ class EpisodeOutcome:
     explored_nodes: int
     steps: int
     repairs: int
+    invalid: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
         """Return a JSON-ready dict of the outcome."""
@@ -66,7 +67,7 @@ class EpisodeOutcome:
                 "exceptions": [dict(e) for e in self.exceptions], "replans": self.replans,
                 "predictions": [dict(p) for p in self.predictions], "planner_time_s": self.planner_time_s,
                 "travel_m": self.travel_m, "explored_nodes": self.explored_nodes, "steps": self.steps,
-                "repairs": self.repairs}
+                "repairs": self.repairs, "invalid": list(self.invalid)}
 
 
 class Stop(Exception):
@@ -95,6 +96,7 @@ class EpisodeState:
     steps: int = 0
     repairs: int = 0
     invalid: int = 0
+    errors: list[str] = field(default_factory=list)
     pending: tuple[str, ...] = ()
 
     def execute(self, action: Action) -> StepResult:
@@ -110,6 +112,7 @@ class EpisodeState:
             self.belief = apply_action(self.belief, action)
         elif res.error is not None:
             self.invalid += 1
+            self.errors.append(f"{action}: {res.error}")
             if self.invalid > self.config.max_invalid:
                 raise Stop("invalid_action")
         upd = update_belief(self.belief, res.observation, self.task)
@@ -161,7 +164,7 @@ def run_epog(env: Environment, knowledge: Scene, task: Task, predictor: Location
         reason = None
     return EpisodeOutcome(success, reason, tuple(st.actions), tuple(st.exceptions), st.replans,
                           tuple(p.to_dict() for p in st.predictions), st.planner_time, st.travel,
-                          len(st.belief.observed), st.steps, st.repairs)
+                          len(st.belief.observed), st.steps, st.repairs, tuple(st.errors))
 
 
 def _global_loop(st: EpisodeState, predictor: LocationPredictor, repairer: RepairPlanner, dist: Dist) -> None:
