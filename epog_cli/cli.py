@@ -42,11 +42,12 @@ def run(
     overrides: Optional[List[str]] = typer.Argument(None, help="Hydra overrides: scene.id=ID task=NAME method=NAME llm=NAME seed=N ..."),
     json_out: bool = typer.Option(False, "--json", help="Print exactly one JSON object: the record."),
     out: Optional[Path] = typer.Option(None, "--out", help="Results directory (default: results/runs)."),
+    snapshot: Optional[Path] = typer.Option(None, "--snapshot", help="Write a top-down PNG of the final PyBullet world and the path walked."),
 ) -> None:
     """Run one episode through the PyBullet executor and print its summary (or record)."""
     from epog_cli.commands.run import run_command
 
-    run_command(list(overrides or []), json_out=json_out, out=out)
+    run_command(list(overrides or []), json_out=json_out, out=out, snapshot=snapshot)
 
 
 @app.command(context_settings=_EXTRA)

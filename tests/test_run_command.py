@@ -113,3 +113,12 @@ def test_replay_without_a_recording_is_a_clear_error(tmp_path):
              "--out", str(tmp_path / "out"), cwd=tmp_path)
     assert p.returncode == 2 and "llm=replay" in p.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_snapshot_writes_a_png_of_the_final_world(tmp_path):
+    png = tmp_path / "world.png"
+    rec = run_episode(to_container(load_config("run", ["scene.id=paper/bath_00", "task=bath", "method=oracle"])),
+                      snapshot=str(png))
+    assert rec["success"]
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 1000

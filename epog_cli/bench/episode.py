@@ -74,10 +74,12 @@ def build_episode(cfg: Mapping[str, Any]) -> Episode:
     return Episode(scene, task, nav, world, obstacles)
 
 
-def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = None) -> dict:
+def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = None,
+                snapshot: str | None = None) -> dict:
     """Play one episode for the composed config ``cfg``; return its record (a JSON-ready dict).
 
-    ``on_step`` is called with every executor StepResult (for progress displays).
+    ``on_step`` is called with every executor StepResult (for progress displays); ``snapshot``
+    names a PNG to receive a top-down picture of the final world with the walked path.
     Raises UserError for bad input (unknown scene, a method the backend cannot serve, ...).
     """
     from epog_cli.llm.predictor import make_agents
@@ -102,6 +104,8 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
                              usage=usage, method_cfg=dict(cfg["method"]), llm_settings=settings,
                              seed=int(cfg.get("seed", 0)))
         outcome = method_cls().run(ctx)
+        if snapshot:
+            ep.world.snapshot_png(snapshot)
         return build_record(cfg, ep, outcome, usage, time.perf_counter() - t0)
     finally:
         ep.world.close()

@@ -34,7 +34,8 @@ def record_file(out: Path, record: dict) -> Path:
     return out / record["scene"] / record["task"] / record["method"] / f"{record['cell_id']}.json"
 
 
-def run_command(overrides: list[str], *, json_out: bool = False, out: Path | None = None) -> dict:
+def run_command(overrides: list[str], *, json_out: bool = False, out: Path | None = None,
+                snapshot: Path | None = None) -> dict:
     """Compose the run config, play the episode, print and write its record; return the record."""
     from epog_cli.bench.cells import cell_from_config, cell_id
     from epog_cli.bench.records import validate_record, write_record
@@ -45,7 +46,8 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
     cell = cell_from_config(cfg)
     cid = cell_id(cell)
     with stdout_to_stderr():
-        record = _play(cfg, show_progress=not json_out and sys.stderr.isatty())
+        record = _play(cfg, show_progress=not json_out and sys.stderr.isatty(),
+                       snapshot=str(snapshot) if snapshot else None)
     record["cell_id"] = cid
     record = validate_record(record).to_dict()
     path = write_record(record_file(out_dir, record), record)
@@ -56,11 +58,11 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
     return record
 
 
-def _play(cfg: dict, show_progress: bool) -> dict:
+def _play(cfg: dict, show_progress: bool, snapshot: str | None) -> dict:
     from epog_cli.bench.episode import run_episode
 
     if not show_progress:
-        return run_episode(cfg)
+        return run_episode(cfg, snapshot=snapshot)
     from rich.console import Console
     from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
@@ -75,7 +77,7 @@ def _play(cfg: dict, show_progress: bool) -> dict:
             mark = "ok" if res.ok else (res.exception.type if res.exception else "invalid")
             bar.update(t, advance=1, last=f"{res.action} [{mark}]")
 
-        return run_episode(cfg, on_step=on_step)
+        return run_episode(cfg, on_step=on_step, snapshot=snapshot)
 
 
 def print_summary(record: dict, path: Path) -> None:
