@@ -151,12 +151,12 @@ def test_cache_shared_between_processes(tmp_path):
     path = str(tmp_path / "shared.sqlite")
     ResponseCache(path).put("k0", CachedAnswer("first", 1, 1, 0.0), provider="p", model="m", purpose="room",
                             prompt_version="v")
-    ctx = mp.get_context("fork")
+    ctx = mp.get_context("spawn")  # not fork: earlier tests leave threads (litellm) a fork could deadlock on
     procs = [ctx.Process(target=_writer, args=(path, s)) for s in (0, 20, 40)]
     for p in procs:
         p.start()
     for p in procs:
-        p.join(30)
+        p.join(120)
     assert [p.exitcode for p in procs] == [0, 0, 0]
     cache = ResponseCache(path)
     assert len(cache) == 80      # overlapping key ranges 0-39, 20-59, 40-79

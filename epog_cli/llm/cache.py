@@ -92,6 +92,21 @@ CREATE TABLE IF NOT EXISTS responses (
 """
 
 
+def _set_up(conn: sqlite3.Connection, attempts: int = 50) -> None:
+    """Switch ``conn`` to WAL and create the table, retrying while another process holds the lock
+    (switching the journal mode can report "database is locked" without waiting)."""
+    for i in range(attempts):
+        try:
+            conn.execute("PRAGMA journal_mode=WAL")
+            conn.execute("PRAGMA synchronous=NORMAL")
+            conn.execute(_DDL)
+            return
+        except sqlite3.OperationalError as err:
+            if "locked" not in str(err) and "busy" not in str(err) or i == attempts - 1:
+                raise
+            time.sleep(0.05 * (i + 1))
+
+
 class ResponseCache:
     """A SQLite-backed map from cache key to :class:`CachedAnswer`, safe across processes.
 
@@ -111,9 +126,7 @@ class ResponseCache:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
                 conn = sqlite3.connect(str(self.path), timeout=30.0, isolation_level=None,
                                        check_same_thread=False)
-                conn.execute("PRAGMA journal_mode=WAL")
-                conn.execute("PRAGMA synchronous=NORMAL")
-                conn.execute(_DDL)
+                _set_up(conn)
             except sqlite3.DatabaseError as err:
                 raise UserError(f"llm.cache={self.path}", f"cannot open the response cache: {err}",
                                 "point llm.cache at a writable file, or delete a corrupt one") from None
