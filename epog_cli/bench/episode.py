@@ -15,19 +15,21 @@ from typing import Any, Callable, Mapping
 
 from epog_cli.errors import UserError
 
-#: Planner outcomes → the record vocabulary (``bench.records.FAILURE_REASONS``).
-FAILURE_MAP = {
-    "object_not_found": "object_not_found",
+#: The global planner's own failure names → the record vocabulary (``bench.records.FAILURE_REASONS``);
+#: reasons already in that vocabulary (the LLM planners') pass through unchanged.
+PLANNER_FAILURES = {
     "repair_failed": "unresolved_exception",
     "budget_exhausted": "step_limit",
-    "invalid_action": "invalid_action",
     "planner_failed": "no_plan",
-    "llm_error": "llm_error",
-    "attempt_limit": "attempt_limit",
-    "step_limit": "step_limit",
-    "goal_not_reached": "goal_not_reached",
-    "llm_unavailable": "llm_unavailable",
 }
+
+
+def record_reason(reason: str | None) -> str:
+    """Return the record's failure reason for a method's (``None``: the goal was not reached)."""
+    from epog_cli.bench.records import FAILURE_REASONS
+
+    reason = PLANNER_FAILURES.get(reason or "goal_not_reached", reason or "goal_not_reached")
+    return reason if reason in FAILURE_REASONS else "error"
 
 
 @dataclass
@@ -49,7 +51,7 @@ def load_true_scene(scene_id: str):
     return load_scene(resolve_scene(scene_id))
 
 
-def check_task_fits(scene, task) -> None:
+def check_has_rooms(scene) -> None:
     """Raise UserError when the scene has no room to start in (other checks are the episode's)."""
     if not scene.rooms():
         raise UserError(f"scene.id={scene.id}", "the scene has no rooms", "pick a house scene")
@@ -65,7 +67,7 @@ def build_episode(cfg: Mapping[str, Any]) -> Episode:
 
     scene = load_true_scene(str(cfg["scene"]["id"]))
     task = Task.from_mapping(cfg["task"])
-    check_task_fits(scene, task)
+    check_has_rooms(scene)
     ex_cfg = ExecutorConfig.from_mapping(cfg.get("executor"))
     nav = build_navmap(scene)
     seed = int(cfg.get("seed", 0))
@@ -118,7 +120,7 @@ def build_record(cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, 
     from epog_cli.bench.records import SCHEMA, provenance
 
     success = bool(ep.world.goal_reached(ep.task))
-    reason = None if success else FAILURE_MAP.get(outcome.failure_reason or "goal_not_reached", "error")
+    reason = None if success else record_reason(outcome.failure_reason)
     prov = provenance()
     return {
         "schema": SCHEMA,

@@ -38,7 +38,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Mapping, Sequence
 
-from epog_cli.scene.assets import Asset, assets_of_type, load_database
+from epog_cli.scene.assets import EXTRA_SUPPORT_TYPES, Asset, assets_of_type, load_database
 from epog_cli.scene.floorgrid import CELL, ROBOT_CLEARANCE, Rect, door_strip, room_walkable, walkable
 from epog_cli.scene.model import Box, Door, Node, Scene, Wall
 
@@ -59,7 +59,7 @@ INCLUDE_P = {1: 0.3, 2: 0.7}     # chance to furnish a room with a category of r
 MORE_P = 0.5                     # chance of each further piece (up to MAX_COPIES) if ``multiplePerRoom``
 MAX_COPIES = 3
 NOT_ENCLOSING = frozenset({"Toilet"})  # its lid opens, but things stand on its tank
-MOUNTED = frozenset({"Faucet"})  # sits on a receptacle and supports things (paper Table I, bath task)
+MOUNTED = EXTRA_SUPPORT_TYPES  # sit on a receptacle and support things (paper Table I, bath task)
 MAX_OBJECT_P = 0.8
 FRONT_SHARE = 0.25               # required objects stand in this share of the top nearest the room
 TASK_HALO = 0.15                 # free surface kept around objects placed for ``require``
@@ -254,7 +254,7 @@ def keep_out_zones(rect: Rect, doors: Sequence[Door]) -> list[Rect]:
         strip = door_strip(d, rect)
         if strip is None:
             continue
-        (x0, y0), (x1, y1) = d.p0, d.p1
+        (x0, y0), (x1, _) = d.p0, d.p1
         if abs(x0 - x1) < 1e-9:  # a door in a west or east wall
             xi = x0 + DOOR_CLEAR if strip.x0 >= x0 - 1e-9 else x0 - DOOR_CLEAR
             zones.append(Rect(min(x0, xi), strip.y0 - CELL, max(x0, xi), strip.y1 + CELL))

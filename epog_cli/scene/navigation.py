@@ -542,7 +542,6 @@ def _rect_dist(pt: Point, box) -> float:
 
 def _reachable_in_room(grid: _Grid, index: int, anchor: Cell) -> list[Cell]:
     """Return the free cells of room ``index`` connected to ``anchor``."""
-    cols = grid.shape[1]
     lab = grid.comp[_flat(anchor, grid.shape)]
     if lab < 0:
         return []

@@ -93,10 +93,12 @@ def _holds(scene: Scene, task: Task, binding: Mapping[str, str]) -> bool:
 
 
 def goal_bindings(scene: Scene, task: Task) -> Iterable[dict[str, str]]:
-    """Yield every assignment {category: node id} of distinct nodes under which all goals hold."""
+    """Yield every assignment {category: node id} of distinct nodes under which all goals hold.
+
+    Brute force over all combinations: the reference :func:`goal_bindings_fast` is tested against.
+    """
     cats = task.categories()
     pools = [[n.id for n in scene.by_category(c)] for c in cats]
-    # Prune: a child's binding fixes its parent, so enumerate children through their parents.
     for combo in itertools.product(*pools):
         if len(set(combo)) != len(combo):
             continue
