@@ -20,27 +20,9 @@ from typing import Any, Literal, Mapping
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from epog_cli.atomic import dumps_canonical, write_text_atomic
+from epog_cli.vocabulary import EXCEPTION_TYPES, FAILURE_REASONS, NOT_RESULTS, RECORD_SCHEMA  # noqa: F401
 
-SCHEMA = "epog-record/1"
-
-EXCEPTION_TYPES = ("inaccessible", "blocked", "collision", "unstable")
-
-#: The fixed vocabulary of ``failure_reason`` (``None`` when the episode succeeded).
-FAILURE_REASONS = (
-    "object_not_found",  # a task category is nowhere in the house (after covering it)
-    "unresolved_exception",  # a motion exception the local planner / rules could not repair
-    "repair_budget",  # the episode's repair budget or recursion depth ran out
-    "replan_budget",  # the global planner's replan budget ran out
-    "attempt_limit",  # the LLM planner used up its failed attempts (20 in the paper)
-    "step_limit",  # the episode's action budget ran out
-    "no_plan",  # the ordering search found no valid order
-    "goal_not_reached",  # the method stopped but the goal relations do not hold
-    "llm_error",  # the model could not be reached / answered unusably past the retries
-    "llm_unavailable",  # the configured backend cannot serve this method (e.g. offline + llm)
-    "timeout",  # the episode's wall-clock budget ran out
-    "invalid_action",  # the planner kept issuing actions the executor rejects as invalid
-    "error",  # an internal error; the message is kept in the record's ``error`` field
-)
+SCHEMA = RECORD_SCHEMA
 
 #: Packages whose versions every record carries.
 PROVENANCE_PACKAGES = ("epog", "pybullet", "litellm", "networkx", "numpy")

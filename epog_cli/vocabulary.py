@@ -1,0 +1,51 @@
+"""The benchmark's fixed vocabulary, defined once: tasks, room types, methods, exception types,
+record failure reasons and the record schema (DESIGN.md §5, §7, §8, §9).
+
+Every module that needs one of these names imports it from here; scripts that read records rely
+on the strings, so they never change meaning. Pure data: no imports beyond the standard library.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+
+#: The paper's five tasks (Table I), in the table's column order.
+TASKS: tuple[str, ...] = ("breakfast", "bedroom_work", "movie_snack", "tea_relax", "bath")
+
+#: The four room types of the paper's houses (the released protocol's filter names each once).
+ROOM_TYPES: tuple[str, ...] = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
+
+#: The built-in methods (DESIGN.md §8); plug-ins add more through the methods registry.
+METHODS: tuple[str, ...] = ("epog", "epog_dfs", "llm", "explore_llm", "explore_pog", "oracle")
+
+#: The category of the floor areas the executor adds for parking moved objects.
+PARKING_CATEGORY = "ParkingArea"
+
+#: The four motion exceptions (paper Fig. 4), as records name them.
+EXCEPTION_TYPES: tuple[str, ...] = ("inaccessible", "blocked", "collision", "unstable")
+
+#: The record format version.
+RECORD_SCHEMA = "epog-record/1"
+
+#: ``failure_reason`` of a record (``None`` when the episode succeeded) → what it means.
+FAILURE_REASONS = MappingProxyType({
+    "object_not_found": "a task category is not in the house (furniture: known at once; small objects: "
+                        "after covering the house); the record's missing_categories names them",
+    "unresolved_exception": "a motion exception that the local planner could not repair",
+    "repair_budget": "the episode's repair budget ran out",
+    "replan_budget": "the global planner's replan budget ran out",
+    "attempt_limit": "the LLM planner used up its failed attempts (20 in the paper)",
+    "step_limit": "the episode's action budget ran out",
+    "no_plan": "the ordering search found no valid order",
+    "goal_not_reached": "the method stopped but the goal relations do not hold",
+    "invalid_action": "the planner kept issuing actions the executor rejects as invalid",
+    "llm_unavailable": "the configured backend cannot serve this method (e.g. llm=offline with method=llm)",
+    "llm_error": "the model could not be reached or answered unusably past the retries (not a result)",
+    "timeout": "the episode's wall-clock bound ran out (not a result)",
+    "interrupted": "the sweep was interrupted while the episode ran (not a result)",
+    "error": "an internal error; the message is kept in the record's error field",
+})
+
+#: Reasons that say nothing about the planner: a resumed sweep runs these cells again and
+#: ``ablate`` exits non-zero when cells end this way (DESIGN.md §9).
+NOT_RESULTS: frozenset[str] = frozenset({"llm_error", "timeout", "interrupted"})
