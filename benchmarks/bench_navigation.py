@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 from epog_cli.scene import navigation as nav
+from epog_cli.scene.nav_grid import build_grid
 from epog_cli.scene.procthor import house_to_scene
 
 HOUSES = Path(__file__).resolve().parents[2] / "shared" / "data" / "procthor-houses"
@@ -31,9 +32,9 @@ def bench_one(scene, cell: float, repeat: int) -> dict:
     t_grid, t_table = [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        built = nav._build_grid(scene, cell)
+        built = build_grid(scene, cell)
         t1 = time.perf_counter()
-        nm = nav._navmap_on(scene, *built)
+        nm = nav.navmap_on_grid(scene, *built)
         t2 = time.perf_counter()
         t_grid.append((t1 - t0) * 1e3)
         t_table.append((t2 - t1) * 1e3)

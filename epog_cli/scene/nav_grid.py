@@ -1,0 +1,123 @@
+"""The navigation grid's geometry (DESIGN.md §4): frame, cell centres, rooms and footprints.
+
+:func:`build_grid` rasterises a scene's floor polygons into square cells, blocks the cells that
+receptacle footprints overlap (ParkingAreas excepted) and links the free cells by the moves
+:mod:`.nav_moves` allows; :class:`Grid` holds the result. See :mod:`.navigation` for the rules.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from epog_cli.scene.model import Scene
+from epog_cli.scene.nav_moves import adjacency, centers
+from epog_cli.scene.nav_paths import components
+
+PARKING = "ParkingArea"
+
+Cell = tuple[int, int]
+Point = tuple[float, float]
+
+
+@dataclass(frozen=True, eq=False)
+class Grid:
+    """A scene's grid: frame, free and room arrays, move lists per flat cell, component labels."""
+
+    cell: float
+    origin: Point
+    shape: tuple[int, int]
+    free: np.ndarray
+    room_grid: np.ndarray
+    adj: list[list[tuple[int, float]]]
+    comp: np.ndarray  # component label per flat cell, -1 for blocked cells
+
+
+def build_grid(scene: Scene, cell: float):
+    """Return (rooms, receptacles, footprint cells by id, :class:`Grid`) of ``scene``."""
+    if not cell > 0:
+        raise ValueError(f"cell size must be positive, got {cell!r}")
+    rooms = [n for n in scene.rooms() if n.polygon]
+    if not rooms:
+        raise ValueError(f"scene {scene.id!r} has no room with a floor polygon")
+    origin, shape = _grid_frame([n.polygon for n in rooms], cell)
+    room_grid = _room_grid([n.polygon for n in rooms], origin, shape, cell)
+    recs = scene.receptacles()
+    free = room_grid >= 0
+    foot_cells: dict[str, list[Cell]] = {}
+    for rec in recs:
+        foot_cells[rec.id] = _footprint_cells(rec.box, origin, shape, cell)
+        if rec.category != PARKING:
+            for r, c in foot_cells[rec.id]:
+                free[r, c] = False
+    adj = adjacency(free, room_grid, origin, cell, scene.walls, scene.doors, [n.id for n in rooms])
+    return rooms, recs, foot_cells, Grid(cell, origin, shape, free, room_grid, adj, components(adj))
+
+
+def _grid_frame(polygons: list, cell: float) -> tuple[Point, tuple[int, int]]:
+    """Return (origin, (rows, cols)) of a grid covering every polygon."""
+    pts = np.array([p for poly in polygons for p in poly], dtype=float)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    cols = max(1, int(math.ceil((hi[0] - lo[0]) / cell - 1e-9)))
+    rows = max(1, int(math.ceil((hi[1] - lo[1]) / cell - 1e-9)))
+    return (float(lo[0]), float(lo[1])), (rows, cols)
+
+
+def _points_in_polygon(x: np.ndarray, y: np.ndarray, poly) -> np.ndarray:
+    """Return a bool array: which points (x, y) lie inside ``poly`` (even-odd ray casting)."""
+    inside = np.zeros(x.shape, dtype=bool)
+    n = len(poly)
+    for i in range(n):
+        (x0, y0), (x1, y1) = poly[i], poly[(i + 1) % n]
+        if y0 == y1:
+            continue
+        straddle = (y0 > y) != (y1 > y)
+        xcross = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+        inside ^= straddle & (x < xcross)
+    return inside
+
+
+def _room_grid(polygons: list, origin: Point, shape: tuple[int, int], cell: float) -> np.ndarray:
+    """Return the room index of every cell (first room whose polygon holds its centre), else -1."""
+    x, y = centers(origin, shape, cell)
+    grid = np.full(shape, -1, dtype=np.int32)
+    for i, poly in enumerate(polygons):
+        grid[(grid < 0) & _points_in_polygon(x, y, poly)] = i
+    return grid
+
+
+def polygon_centroid(poly) -> Point:
+    """Return the area centroid of a simple polygon (vertex mean if it is degenerate)."""
+    p = np.asarray(poly, dtype=float)
+    q = np.roll(p, -1, axis=0)
+    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+    area = cross.sum() / 2
+    if abs(area) < 1e-12:
+        m = p.mean(axis=0)
+        return (float(m[0]), float(m[1]))
+    cx = ((p[:, 0] + q[:, 0]) * cross).sum() / (6 * area)
+    cy = ((p[:, 1] + q[:, 1]) * cross).sum() / (6 * area)
+    return (float(cx), float(cy))
+
+
+def _footprint_cells(box, origin: Point, shape: tuple[int, int], cell: float) -> list[Cell]:
+    """Return the grid cells a box footprint overlaps (at least the cell of its centre, if any)."""
+    if box is None:
+        return []
+    rows, cols = shape
+    xmin, ymin, xmax, ymax = box.footprint()
+    c0 = max(0, int(math.floor((xmin - origin[0]) / cell + 1e-9)))
+    c1 = min(cols - 1, int(math.ceil((xmax - origin[0]) / cell - 1e-9)) - 1)
+    r0 = max(0, int(math.floor((ymin - origin[1]) / cell + 1e-9)))
+    r1 = min(rows - 1, int(math.ceil((ymax - origin[1]) / cell - 1e-9)) - 1)
+    out = [(r, c) for r in range(r0, r1 + 1) for c in range(c0, c1 + 1)]
+    if not out:
+        r = int(math.floor((box.center[1] - origin[1]) / cell))
+        c = int(math.floor((box.center[0] - origin[0]) / cell))
+        if 0 <= r < rows and 0 <= c < cols:
+            out = [(r, c)]
+    return out
+
+
