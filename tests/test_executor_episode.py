@@ -105,7 +105,11 @@ def test_injected_exceptions_break_and_repairs_fix_procthor_plan(house_11):
     for seed in range(3):
         obs = plan_obstacles(scene, task, seed, nav=nav)
         assert len(obs) == 2
-        ids = {o.node.id: o.purpose for o in obs}
+        # obstacles at nodes the plan acts on (the house holds three pickupable remotes: an
+        # obstacle at another one is not met by this plan)
+        touched = {x for a in map(parse_action, HOUSE_11_PLAN) for x in (a.obj, a.target)}
+        ids = {o.node.id: o.purpose for o in obs if o.parent in touched}
+        assert ids
         with World(scene, nav, start_room=start_room(scene, task), obstacles=obs) as w:
             excs, errors = execute(w, HOUSE_11_PLAN)
             assert not errors and len(excs) == 1 and not w.goal_reached(task)

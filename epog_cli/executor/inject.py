@@ -68,7 +68,7 @@ def injection_seed(scene_id: str, task_name: str, seed: int) -> int:
 def obstacle_assets(task) -> list[Asset]:
     """Return the pickupable obstacle assets not of a task category, sorted by asset id."""
     cats = set(task.categories())
-    out = [a for t in OBSTACLE_TYPES if t not in cats for a in assets_of_type(t) if a.pickupable]
+    out = [a for t in OBSTACLE_TYPES if t not in cats for a in assets_of_type(t) if a.marked_pickup]
     return sorted(out, key=lambda a: a.asset_id)
 
 

@@ -36,6 +36,8 @@ def load_database(name: str) -> dict:
 #: Object types the benchmark's tasks put things on although ProcTHOR's database does not mark
 #: them ``Receptacle``: the bath task (paper Table I) sets soap and cloth on the Faucet.
 EXTRA_SUPPORT_TYPES = frozenset({"Faucet"})
+#: Asset ids of the RoboTHOR assets, which the database marks Static or Moveable whatever they are.
+ROBOTHOR_PREFIX = "RoboTHOR_"
 
 
 @dataclass(frozen=True)
@@ -50,9 +52,21 @@ class Asset:
     secondary: tuple[str, ...]
 
     @property
-    def pickupable(self) -> bool:
-        """Return whether the asset can be picked up (ProcTHOR ``CanPickup``)."""
+    def ithor(self) -> bool:
+        """Return whether the asset is an iTHOR one (not a ``RoboTHOR_*`` asset)."""
+        return not self.asset_id.startswith(ROBOTHOR_PREFIX)
+
+    @property
+    def marked_pickup(self) -> bool:
+        """Return the database's own mark (``primaryProperty == "CanPickup"``); every
+        ``RoboTHOR_*`` asset lacks it, forks and laptops included."""
         return self.primary == "CanPickup"
+
+    @property
+    def pickupable(self) -> bool:
+        """Return whether an object of this asset can be picked up: its object type is
+        pickupable among the iTHOR assets (:func:`pickupable_types`), whatever the asset's mark."""
+        return self.object_type in pickupable_types()
 
     @property
     def receptacle(self) -> bool:
@@ -88,3 +102,11 @@ def assets() -> dict[str, Asset]:
 def assets_of_type(object_type: str) -> list[Asset]:
     """Return the assets of one object type, sorted by asset id."""
     return sorted((a for a in assets().values() if a.object_type == object_type), key=lambda a: a.asset_id)
+
+
+@lru_cache(maxsize=None)
+def pickupable_types() -> frozenset[str]:
+    """Return the object types that can be picked up: those with an iTHOR asset marked
+    ``CanPickup`` (Fork, RemoteControl, Laptop, Pencil, Plate, ...). ``RoboTHOR_*`` assets do not
+    count: the database marks all of them Static or Moveable, a fork as much as a sofa."""
+    return frozenset(a.object_type for a in assets().values() if a.ithor and a.marked_pickup)

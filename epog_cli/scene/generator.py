@@ -302,8 +302,8 @@ def _assets_of(category: str) -> tuple[Asset, ...]:
 def _asset_choices(category: str, room_type: str) -> list[Asset]:
     found = list(_assets_of(category))
     if load_database("placement-annotations.json")["isPickupable"].get(category):
-        # some RoboTHOR assets of pickupable types are Static; the task objects must be liftable
-        found = [a for a in found if a.pickupable] or found
+        # draw the iTHOR assets the database marks CanPickup (as the shipped sets were built)
+        found = [a for a in found if a.marked_pickup] or found
     if category == "Faucet":
         prefix = "Bathroom_Faucet" if room_type == "Bathroom" else "Kitchen_Faucet"
         found = [a for a in found if a.asset_id.startswith(prefix)] or found
