@@ -1,0 +1,119 @@
+"""Which tasks a house supports (DESIGN.md §3 "Feasibility", §5). Pure: no I/O.
+
+A task is *feasible* in a scene when every goal child category (what must be moved) has an
+instance that is pickupable (the node's ``pickupable`` flag, set by the importer from what the
+object is) and reachable, and every goal parent category (where things go) has a reachable
+instance. *Reachable* means the node's place (:func:`~epog_cli.scene.navigation.place_of`: its
+receptacle, or its room) is a finite walk from the task's start room
+(:func:`~epog_cli.scene.tasks.start_room`) on the navigation map. Objects inside closed containers
+count: a plan opens them.
+
+A category that fails is reported under the first reason that applies, in this order:
+``missing`` (no node of the category in the scene), ``not_pickupable`` (a goal child whose every
+instance cannot be picked up), ``unreachable`` (no usable instance reachable).
+
+*Filter* is the released protocol's strict scene filter (:func:`~epog_cli.scene.tasks.passes_filter`):
+it chooses the benchmark set, while feasibility says whether a task can succeed at all.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+from epog_cli.scene.model import Node, Scene
+from epog_cli.scene.tasks import Task, passes_filter, start_room
+
+
+@dataclass(frozen=True)
+class Feasibility:
+    """Why a task can or cannot succeed in one scene (categories in the task's first-mention order).
+
+    ``missing``: goal categories with no node in the scene; ``not_pickupable``: goal children
+    present, none pickupable; ``unreachable``: present (and pickupable where it must be moved) but
+    no such instance reachable from ``start``, the task's start room.
+    """
+
+    task: str
+    start: str
+    missing: tuple[str, ...] = ()
+    not_pickupable: tuple[str, ...] = ()
+    unreachable: tuple[str, ...] = ()
+
+    @property
+    def feasible(self) -> bool:
+        """Return whether every goal category is usable."""
+        return not (self.missing or self.not_pickupable or self.unreachable)
+
+    def to_dict(self) -> dict:
+        """Return a JSON-ready dict (task, start, feasible and the three category lists)."""
+        return {"task": self.task, "start": self.start, "feasible": self.feasible,
+                "missing": list(self.missing), "not_pickupable": list(self.not_pickupable),
+                "unreachable": list(self.unreachable)}
+
+
+def missing_categories(scene: Scene, task: Task) -> tuple[str, ...]:
+    """Return the task's goal categories (children and parents) with no node in ``scene``, in the
+    task's first-mention order. Needs no navigation map (cheap: the oracle's and the planner's
+    early answer for ``object_not_found``)."""
+    present = {n.category for n in scene.nodes()}
+    return tuple(c for c in task.categories() if c not in present)
+
+
+def _reachable_from(scene: Scene, navmap, start: str):
+    """Return a predicate: is a node's place a finite walk from place ``start`` on ``navmap``."""
+    from epog_cli.scene.navigation import place_of
+
+    def ok(node: Node) -> bool:
+        try:
+            return math.isfinite(navmap.distance(start, place_of(scene, node.id)))
+        except (KeyError, ValueError):
+            return False
+
+    return ok
+
+
+def task_feasibility(scene: Scene, task: Task, navmap=None) -> Feasibility:
+    """Return the :class:`Feasibility` of ``task`` in ``scene``. ``navmap`` is the scene's
+    :class:`~epog_cli.scene.navigation.NavMap` (built here when omitted; pass it to reuse one)."""
+    start = start_room(scene, task)
+    missing = set(missing_categories(scene, task))
+    if navmap is None:
+        from epog_cli.scene.navigation import build_navmap
+
+        navmap = build_navmap(scene)
+    reachable = _reachable_from(scene, navmap, start)
+    children = set(task.movable())
+    not_pick: list[str] = []
+    unreach: list[str] = []
+    for cat in task.categories():
+        if cat in missing:
+            continue
+        nodes = scene.by_category(cat)
+        if cat in children:
+            nodes = [n for n in nodes if n.pickupable]
+            if not nodes:
+                not_pick.append(cat)
+                continue
+        if not any(reachable(n) for n in nodes):
+            unreach.append(cat)
+    return Feasibility(task=task.name, start=start,
+                       missing=tuple(c for c in task.categories() if c in missing),
+                       not_pickupable=tuple(not_pick), unreachable=tuple(unreach))
+
+
+def feasible_tasks(scene: Scene, tasks: Iterable[Task], navmap=None) -> list[str]:
+    """Return the names of ``tasks`` feasible in ``scene`` (input order); the navigation map is
+    built once for all of them when ``navmap`` is omitted."""
+    tasks = list(tasks)
+    if navmap is None and tasks:
+        from epog_cli.scene.navigation import build_navmap
+
+        navmap = build_navmap(scene)
+    return [t.name for t in tasks if task_feasibility(scene, t, navmap).feasible]
+
+
+def filter_tasks(scene: Scene, tasks: Sequence[Task]) -> list[str]:
+    """Return the names of ``tasks`` whose released-protocol filter ``scene`` passes (input order)."""
+    return [t.name for t in tasks if passes_filter(scene, t)]
