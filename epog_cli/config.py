@@ -75,6 +75,11 @@ class LLMConf:
     timeout_s: float = 60.0
     max_retries: int = 3
     cache: Optional[str] = "results/llm-cache.sqlite"
+    model_path: Optional[str] = None   # llm=local: any instruct GGUF file (None: the shipped SmolLM2)
+    n_ctx: int = 8192                  # llm=local: context size in tokens
+    # llm=local: CPU threads. One by default: llama.cpp's spinning worker threads slow down by an
+    # order of magnitude when the cores are shared (measured: 0.9 s vs 13 s per SmolLM2 answer).
+    n_threads: int = 1
 
 
 @dataclass

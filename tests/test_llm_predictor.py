@@ -157,14 +157,19 @@ def test_local_not_installed_names_make_target(monkeypatch):
         make_agents(LLMSettings(backend="local"))
 
 
-def test_local_serves_only_smollm2():
-    with pytest.raises(UserError, match="serves only SmolLM2"):
+def test_local_runs_a_model_file_and_the_shipped_one_by_default(tmp_path, monkeypatch):
+    from gguf_files import write_gguf
+
+    shipped = write_gguf(tmp_path / "smollm2.gguf", name="SmolLM2 135M Instruct")
+    monkeypatch.setattr(local, "find_gguf", lambda: shipped)
+    with pytest.raises(UserError, match="runs a model file, not a model name"):
         local.LocalBackend(LLMSettings(backend="local", model="openai/gpt-4o"))
     for spelling in ("", None, "local/smollm2-135m-instruct", "epog-local/smollm2-135m-instruct"):
         b = local.LocalBackend(LLMSettings(backend="local", model=spelling))
-        assert (b.provider, b.model, b.settings.model) == ("epog-local", "smollm2-135m-instruct", local.MODEL)
+        assert (b.provider, b.model.split("@")[0]) == ("epog-local", "smollm2-135m-instruct")
     from epog_cli.llm.backends import ReplayBackend
-    assert ReplayBackend(LLMSettings(backend="replay", model="local/smollm2-135m-instruct")).provider == "epog-local"
+    replay = ReplayBackend(LLMSettings(backend="replay", model="local/smollm2-135m-instruct"))
+    assert (replay.provider, replay.model) == (b.provider, b.model)
 
 
 @pytest.mark.slow

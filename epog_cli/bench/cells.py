@@ -136,8 +136,23 @@ def _strip_secrets(obj: Any) -> Any:
 
 
 def strip_config(config: Mapping[str, Any]) -> dict[str, Any]:
-    """Return ``config`` without run-time keys (workers, launcher, out, ablation...) and secrets."""
-    return _strip_secrets({k: v for k, v in config.items() if k not in RUNTIME_KEYS})
+    """Return ``config`` without run-time keys (workers, launcher, out, ablation...) and secrets,
+    a local model named by its file's content rather than its path (see :func:`_model_by_content`)."""
+    return _model_by_content(_strip_secrets({k: v for k, v in config.items() if k not in RUNTIME_KEYS}))
+
+
+def _model_by_content(config: dict[str, Any]) -> dict[str, Any]:
+    """Return ``config`` with ``llm.model_path`` replaced by the file's sha256 (``llm.model_sha256``),
+    so a moved copy of a model file keeps its cells and a changed file never resumes as valid."""
+    llm = config.get("llm")
+    if not isinstance(llm, Mapping) or "model_path" not in llm:
+        return config
+    from epog_cli.llm.local import model_sha256  # noqa: PLC0415 - only for llm groups with a model file
+
+    rest = {k: v for k, v in llm.items() if k != "model_path"}
+    if str(llm.get("backend")) in ("local", "replay") and (llm.get("model_path") or llm.get("backend") == "local"):
+        rest["model_sha256"] = model_sha256(llm.get("model_path"))
+    return {**config, "llm": rest}
 
 
 def short_hash(obj: Any, length: int = ID_LENGTH) -> str:
@@ -198,6 +213,10 @@ def llm_label(llm_config: Mapping[str, Any] | None) -> str:
         return "offline"
     backend = str(llm_config.get("backend") or "offline")
     model = llm_config.get("model")
+    if backend == "local" or (backend == "replay" and llm_config.get("model_path")):
+        from epog_cli.llm.local import model_label  # noqa: PLC0415
+
+        model = model_label(llm_config.get("model_path"))
     return f"{backend}:{model}" if model else backend
 
 

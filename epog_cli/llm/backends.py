@@ -207,7 +207,13 @@ class ReplayBackend:
 
     def __init__(self, settings: LLMSettings) -> None:
         self.settings = settings
-        self.provider, self.model = model_identity(settings.model)
+        if settings.model_path or (settings.model or "").startswith(("local/", "epog-local/")):
+            from epog_cli.llm.local import PROVIDER, resolve_model  # noqa: PLC0415
+
+            # a local model is known by its file's content: a moved copy replays, a changed one never
+            self.provider, self.model = PROVIDER, resolve_model(settings.model_path).identity
+        else:
+            self.provider, self.model = model_identity(settings.model)
 
     def check(self) -> None:
         """Raise UserError unless a cache file to replay from exists."""

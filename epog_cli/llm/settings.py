@@ -21,7 +21,8 @@ class LLMSettings:
     (only for rate limits, 5xx and timeouts), spaced ``backoff_s * 2**i`` seconds;
     ``cache_path``: the SQLite response cache (``None``: no cache; ``replay`` needs one);
     ``api_key_env``: the name of the environment variable holding the key (``None``: the
-    provider's usual variable, e.g. ``OPENAI_API_KEY``).
+    provider's usual variable, e.g. ``OPENAI_API_KEY``); ``model_path``, ``n_ctx``, ``n_threads``:
+    ``llm=local``'s GGUF file (``None``: the shipped SmolLM2), context size and CPU threads.
     """
 
     backend: str = "offline"
@@ -34,6 +35,9 @@ class LLMSettings:
     cache_path: str | None = None
     api_key_env: str | None = None
     backoff_s: float = 1.0
+    model_path: str | None = None
+    n_ctx: int = 8192
+    n_threads: int = 1
 
 
 def settings_from(conf: object) -> LLMSettings:

@@ -1,4 +1,5 @@
-# SmolLM2-135M-Instruct in-process (llama-cpp-python via a litellm custom provider). `make install-local`.
+# An instruct GGUF model in-process (llama-cpp-python via a litellm custom provider).
+# Default: the SmolLM2-135M-Instruct file of `make install-local`; any other: llm.model_path=FILE.gguf.
 backend: local
-model: local/smollm2-135m-instruct
+model: null
 max_tokens: 256
