@@ -103,6 +103,10 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
     from epog_cli.bench.sweep import run_sweep
 
     cfg, cells = plan_ablation(overrides, compose)
+    if cells:
+        from epog_cli.commands.run import print_model_line
+
+        print_model_line(cfg.get("llm"))
     out_dir = Path(out) if out is not None else Path(str(cfg.get("out") or "results/ablate"))
     workers = cfg.get("workers", 1)
     summary = run_sweep(cells, run_cell, out_dir, launcher=str(cfg.get("launcher", "local")),

@@ -43,6 +43,7 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
 
     cfg = to_container(load_config("run", overrides))
     out_dir = Path(out) if out is not None else Path(cfg["out"])
+    print_model_line(cfg.get("llm"))
     cell = cell_from_config(cfg)
     cid = cell_id(cell)
     with stdout_to_stderr():
@@ -56,6 +57,14 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
     else:
         print_summary(record, path)
     return record
+
+
+def print_model_line(llm_conf: Any) -> None:
+    """Print (stderr) which model answers, after checking it can; UserError when it cannot."""
+    from epog_cli.llm.describe import describe_model
+    from epog_cli.llm.settings import settings_from
+
+    print(f"epog: model: {describe_model(settings_from(dict(llm_conf or {})))}", file=sys.stderr)
 
 
 def _play(cfg: dict, show_progress: bool, snapshot: str | None) -> dict:

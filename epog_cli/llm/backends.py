@@ -9,10 +9,12 @@ to :class:`epog_cli.llm.client.LLMClient`.
 
 from __future__ import annotations
 
+import ipaddress
 import logging
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
+from urllib.parse import urlsplit
 
 from epog_cli.errors import UserError
 from epog_cli.llm.settings import LLMSettings
@@ -116,6 +118,32 @@ def model_identity(model: str) -> tuple[str, str]:
     return str(provider), model
 
 
+#: Providers that serve models you run yourself (a server on your machine or cluster): no key,
+#: no price. ``openai/NAME`` with an ``api_base`` on this machine or a private network (llama.cpp's
+#: server, LM Studio, a vLLM behind the OpenAI route) counts too: see :func:`is_self_hosted`.
+SELF_HOSTED_PROVIDERS = frozenset({"ollama", "ollama_chat", "hosted_vllm", "llamafile", "lm_studio", "epog-local"})
+#: The placeholder key sent to a self-hosted OpenAI-compatible server when none is set (the OpenAI
+#: client refuses to send a request without one; such servers ignore it). Not a secret.
+NO_KEY = "no-key"
+
+
+def is_self_hosted(provider: str, api_base: str | None) -> bool:
+    """Return whether the model is served by a server the user runs: a self-hosted provider, or
+    an ``api_base`` whose host is this machine (``localhost``, loopback) or a private address."""
+    if provider in SELF_HOSTED_PROVIDERS:
+        return True
+    if not api_base:
+        return False
+    host = urlsplit(api_base if "//" in api_base else f"//{api_base}").hostname or ""
+    if host == "localhost" or host.endswith(".localhost"):
+        return True
+    try:
+        ip = ipaddress.ip_address(host)
+    except ValueError:
+        return False
+    return ip.is_loopback or ip.is_private
+
+
 def _missing_secret_vars(settings: LLMSettings) -> list[str]:
     """Return the names of environment variables the provider needs for a key and lacks."""
     if settings.api_key_env:
@@ -160,10 +188,14 @@ class LiteLLMBackend:
     def __post_init__(self) -> None:
         self.provider, self.model_name = model_identity(self.settings.model)
         self.model = self.model_name
+        self.self_hosted = is_self_hosted(self.provider, self.settings.api_base)
         self._schema_ok: bool | None = None
 
     def check(self) -> None:
-        """Raise UserError naming the missing key variable (before any call)."""
+        """Raise UserError naming the missing key variable (before any call); a self-hosted
+        server needs no key unless ``api_key_env`` names one."""
+        if self.self_hosted and not self.settings.api_key_env:
+            return
         missing = _missing_secret_vars(self.settings)
         if missing:
             names = " and ".join(missing)
@@ -193,11 +225,15 @@ class LiteLLMBackend:
         return kwargs
 
     def call(self, request: Request) -> RawResponse:
-        """Return one attempt's answer from ``litellm.completion``."""
+        """Return one attempt's answer from ``litellm.completion`` (cost 0 from a self-hosted
+        server: nobody bills it, whatever price litellm knows for the model's name)."""
         kwargs = self.completion_kwargs(request)
         if self.settings.api_key_env:
             kwargs["api_key"] = os.environ.get(self.settings.api_key_env, "")
-        return raw_from_litellm(import_litellm().completion(**kwargs))
+        elif self.self_hosted and self.provider == "openai" and not os.environ.get("OPENAI_API_KEY"):
+            kwargs["api_key"] = NO_KEY
+        raw = raw_from_litellm(import_litellm().completion(**kwargs))
+        return replace(raw, cost_usd=0.0) if self.self_hosted else raw
 
 
 class ReplayBackend:
