@@ -51,7 +51,7 @@ def real_cells(n: int, methods: list[str]) -> list[Cell]:
     """Return the first ``n`` cells of the paper ablation restricted to ``methods``."""
     from epog_cli.commands.ablate import plan_ablation
 
-    _, cells = plan_ablation([f"ablation.methods=[{','.join(methods)}]"])
+    _, cells = plan_ablation([f"ablation.methods=[{','.join(methods)}]", "ablation.seeds=[0]"])
     return cells[:n]
 
 

@@ -14,7 +14,7 @@ from test_sweep_doubles import fake_run_cell  # noqa: E402
 from epog_cli.commands.ablate import ablate_command  # noqa: E402
 from epog_cli.errors import UserError  # noqa: E402
 
-NARROW = ["ablation.methods=[epog,oracle]", "ablation.scenes=[paper/breakfast_00,paper/bath_00]"]
+NARROW = ["ablation.methods=[epog,oracle]", "ablation.scenes=[paper/breakfast_00,paper/bath_00]", "ablation.seeds=[0]"]
 
 
 def test_ablate_runs_resumes_and_refuses_another_config(tmp_path, capsys):
@@ -46,7 +46,7 @@ def test_a_run_config_names_the_same_cell_as_the_sweep():
     from epog_cli.commands.ablate import plan_ablation
     from epog_cli.config import load_config, to_container
 
-    _, cells = plan_ablation(["ablation.methods=[oracle]", "ablation.scenes=[paper/bath_00]"])
+    _, cells = plan_ablation(["ablation.methods=[oracle]", "ablation.scenes=[paper/bath_00]", "ablation.seeds=[0]"])
     run_cfg = to_container(load_config("run", ["scene.id=paper/bath_00", "task=bath", "method=oracle", "seed=0"]))
     cell = cell_from_config(run_cfg)
     assert len(cells) == 1 and cell_id(cell) == cell_id(cells[0])
@@ -66,7 +66,7 @@ def test_paper_ablation_offline_leaves_out_the_llm_baselines_and_says_so(capsys)
     from epog_cli.commands.ablate import plan_ablation
 
     _, cells = plan_ablation(["ablation=paper", "llm=offline"])
-    assert {c.method for c in cells} == {"explore_pog", "epog", "oracle"} and len(cells) == 3 * 46
+    assert {c.method for c in cells} == {"explore_pog", "epog", "oracle"} and len(cells) == 3 * 46 * 3
     assert "leaving out llm, explore_llm" in capsys.readouterr().err
     _, cells = plan_ablation(["ablation=paper", "llm=local"])
     assert {c.method for c in cells} == {"llm", "explore_llm", "explore_pog", "epog", "oracle"}

@@ -171,3 +171,88 @@ def compute_table(episodes: Iterable[Episode], reference: str = REFERENCE, total
         else:
             stats[(m, TOTAL)] = _task_mean_total(per_task, mine, m != reference)
     return Table(reference, methods, tasks + (TOTAL,), stats, total)
+
+
+# ------------------------------------------------------------------------ intervals and tests
+@dataclass(frozen=True)
+class Spread:
+    """A table cell group's 95% bootstrap intervals over scenes (``(lo, hi)`` or ``None``) and, for
+    a non-reference method, the paired sign-flip p-values of its difference to the reference over
+    the same scenes (%SR: per-scene success rate difference; EN/TD: per-scene relative value ≠ 0)."""
+
+    sr: tuple[float, float] | None
+    en: tuple[float, float] | None
+    td: tuple[float, float] | None
+    p_sr: float | None = None
+    p_en: float | None = None
+    p_td: float | None = None
+
+
+def _clusters(values: Iterable[tuple[tuple[str, str], float]]) -> list[list[list[float]]]:
+    """Return values keyed by (task, scene) as strata (one per task, sorted) of clusters (scenes)."""
+    by: dict[str, dict[str, list[float]]] = {}
+    for (task, scene), v in values:
+        by.setdefault(task, {}).setdefault(scene, []).append(v)
+    return [[by[t][s] for s in sorted(by[t])] for t in sorted(by)]
+
+
+def _scene_means(strata: Sequence[Sequence[Sequence[float]]]) -> list[float]:
+    return [fmean(c) for st in strata for c in st if c]
+
+
+def _paired_sr_diffs(mine: Sequence[Episode], ref_all: Mapping[tuple[str, str, int], Episode]) -> list[float]:
+    """Return per scene (task, scene) the success-rate difference mine − reference over the seeds
+    both ran."""
+    by: dict[tuple[str, str], list[float]] = {}
+    for e in mine:
+        r = ref_all.get(e.key)
+        if r is not None:
+            by.setdefault((e.task, e.scene), []).append(float(e.success) - float(r.success))
+    return [fmean(v) for _, v in sorted(by.items())]
+
+
+def cell_spread(eps: Sequence[Episode], method: str, reference: str, ref_all: Mapping, ref_ok: Mapping,
+                by_task_mean: bool = False, level: float = 0.95, resamples: int = 2000, seed: int = 0) -> Spread:
+    """Return the :class:`Spread` of one method's episodes ``eps`` in one column. ``ref_all`` /
+    ``ref_ok`` map pairing keys to the reference's episodes (all / successful); ``by_task_mean``
+    makes EN/TD the mean of task means (the ``total="tasks"`` Total)."""
+    from epog_cli.bench.intervals import bootstrap_interval, mean_of_strata, pooled_mean, sign_flip_test
+
+    def ci(strata, stat=pooled_mean):
+        return bootstrap_interval(strata, level, resamples, seed, stat)
+
+    sr = _clusters(((e.task, e.scene), 100.0 * e.success) for e in eps)
+    if method == reference:
+        ok = [e for e in eps if e.success]
+        en = _clusters(((e.task, e.scene), float(e.explored_nodes)) for e in ok)
+        td = _clusters(((e.task, e.scene), float(e.travel_distance_m)) for e in ok)
+    else:
+        pairs = [(e, ref_ok[e.key]) for e in eps if e.success and e.key in ref_ok]
+        en = _clusters(((e.task, e.scene), v) for e, r in pairs
+                       if (v := _relative(float(e.explored_nodes), float(r.explored_nodes))) is not None)
+        td = _clusters(((e.task, e.scene), v) for e, r in pairs
+                       if (v := _relative(float(e.travel_distance_m), float(r.travel_distance_m))) is not None)
+    stat = mean_of_strata if by_task_mean else pooled_mean
+    out = Spread(ci(sr), ci(en, stat), ci(td, stat))
+    if method == reference:
+        return out
+    return Spread(out.sr, out.en, out.td, sign_flip_test(_paired_sr_diffs(eps, ref_all), seed=seed),
+                  sign_flip_test(_scene_means(en), seed=seed), sign_flip_test(_scene_means(td), seed=seed))
+
+
+def compute_spreads(episodes: Iterable[Episode], table: Table, level: float = 0.95, resamples: int = 2000,
+                    seed: int = 0) -> dict[tuple[str, str], Spread]:
+    """Return the :class:`Spread` of every (method, column) of ``table`` computed from the same
+    ``episodes`` (clusters = scenes, strata = tasks; see :mod:`epog_cli.bench.intervals`)."""
+    eps = list(episodes)
+    ref_all = {e.key: e for e in eps if e.method == table.reference}
+    ref_ok = {k: e for k, e in ref_all.items() if e.success}
+    out: dict[tuple[str, str], Spread] = {}
+    for m in table.methods:
+        mine = [e for e in eps if e.method == m]
+        for c in table.columns:
+            col = mine if c == TOTAL else [e for e in mine if e.task == c]
+            out[(m, c)] = cell_spread(col, m, table.reference, ref_all, ref_ok,
+                                      by_task_mean=(c == TOTAL and table.total_mode == "tasks"),
+                                      level=level, resamples=resamples, seed=seed)
+    return out

@@ -12,11 +12,11 @@ from __future__ import annotations
 import io
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Iterable, Sequence
+from typing import TYPE_CHECKING, Iterable, Mapping, Sequence
 
 from epog_cli.bench.cells import fingerprint, method_fingerprint
-from epog_cli.bench.metrics import (METHOD_TITLES, TASK_TITLES, Episode, Stat, Table, compute_table,
-                                    duplicates)
+from epog_cli.bench.metrics import (METHOD_TITLES, TASK_TITLES, Episode, Spread, Stat, Table, compute_spreads,
+                                    compute_table, duplicates)
 from epog_cli.bench.paper import PAPER_TABLE_II, paper_values
 from epog_cli.bench.records import Record, read_record
 from epog_cli.errors import UserError
@@ -178,12 +178,14 @@ def column_title(c: str) -> str:
     return TASK_TITLES.get(c, c)
 
 
-def table_rows(table: Table, compare_paper: bool, dash: str = DASH) -> list[tuple[str, str, list[str]]]:
+def table_rows(table: Table, compare_paper: bool, dash: str = DASH,
+               spreads: Mapping[tuple[str, str], Spread] | None = None) -> list[tuple[str, str, list[str]]]:
     """Return the rows as (method, label, cell texts); with ``compare_paper`` each method row is
-    followed by its paper row if the paper has one (label ``"… (paper)"``, key ``"<method>/paper"``)."""
+    followed by its paper row if the paper has one (label ``"… (paper)"``, key ``"<method>/paper"``);
+    with ``spreads`` each cell carries its interval and significance mark (:func:`ci_stat_texts`)."""
     rows = []
     for m in table.methods:
-        cells = [x for c in table.columns for x in stat_texts(table.stats.get((m, c)), dash)]
+        cells = [x for c in table.columns for x in cell_texts(table, m, c, dash, spreads)]
         rows.append((m, method_title(m), cells))
         if compare_paper and m in PAPER_TABLE_II:
             cells = [x for c in table.columns for x in paper_texts(m, c, table.reference, dash)]
@@ -199,13 +201,14 @@ def legend(table: Table) -> str:
             f"to {ref}, per scene where both succeeded, averaged. Total: SR over all episodes, EN/TD {total}.")
 
 
-def render_markdown(table: Table, compare_paper: bool = False) -> str:
+def render_markdown(table: Table, compare_paper: bool = False,
+                    spreads: Mapping[tuple[str, str], Spread] | None = None) -> str:
     """Return the table as GitHub Markdown (one header row, "Task %SR/%EN/%TD" columns)."""
     head = ["Method"] + [f"{column_title(c)} {k}" for c in table.columns for k in ("%SR", "%EN", "%TD")]
     lines = ["| " + " | ".join(head) + " |", "|---" + "|---:" * (len(head) - 1) + "|"]
-    for _, label, cells in table_rows(table, compare_paper):
+    for _, label, cells in table_rows(table, compare_paper, spreads=spreads):
         lines.append("| " + " | ".join([label] + cells) + " |")
-    return "\n".join(lines) + "\n\n" + legend(table) + "\n"
+    return "\n".join(lines) + "\n\n" + legend(table) + ci_legend(spreads) + "\n"
 
 
 def _tex(s: str) -> str:
@@ -215,19 +218,20 @@ def _tex(s: str) -> str:
     return s
 
 
-def render_latex(table: Table, compare_paper: bool = False) -> str:
+def render_latex(table: Table, compare_paper: bool = False,
+                 spreads: Mapping[tuple[str, str], Spread] | None = None) -> str:
     """Return the table as LaTeX in the paper's Table II layout (booktabs; needs multirow, graphicx)."""
     n = len(table.columns)
     groups = " & ".join(rf"\multicolumn{{3}}{{c}}{{\textbf{{{_tex(column_title(c))}}}}}" for c in table.columns)
     rules = "".join(rf"\cmidrule(lr){{{2 + 3 * i}-{4 + 3 * i}}}" for i in range(n))
     metric = r"\textbf{\%SR}$\uparrow$ & \textbf{\%EN}$\downarrow$ & \textbf{\%TD}$\downarrow$"
-    out = ["% " + legend(table), "% needs \\usepackage{booktabs,multirow,graphicx}",
+    out = ["% " + legend(table) + ci_legend(spreads), "% needs \\usepackage{booktabs,multirow,graphicx}",
            r"\begin{table*}[t]", r"\centering", r"\caption{Ablation study}", r"\label{tab:ablation}",
            r"\resizebox{\textwidth}{!}{%", rf"\begin{{tabular}}{{l{'ccc' * n}}}", r"\toprule",
            rf"\multirow{{2}}{{*}}{{\textbf{{Method}}}} & {groups} \\", rules,
            " & " + " & ".join([metric] * n) + r" \\", r"\midrule"]
     rules_before = _rules_before(table)
-    for i, (m, label, cells) in enumerate(table_rows(table, compare_paper, dash="--")):
+    for i, (m, label, cells) in enumerate(table_rows(table, compare_paper, dash="--", spreads=spreads)):
         if i > 0 and m in rules_before:
             out.append(r"\midrule")
         text = rf"\textbf{{{_tex(label)}}}" if m == table.reference else _tex(label)
@@ -268,12 +272,13 @@ def render_csv(table: Table, fp: str = "", compare_paper: bool = False, header: 
     return buf.getvalue()
 
 
-def rich_table(table: Table, compare_paper: bool = False, title: str = "Ablation study"):
+def rich_table(table: Table, compare_paper: bool = False, title: str = "Ablation study",
+               spreads: Mapping[tuple[str, str], Spread] | None = None):
     """Return a ``rich.table.Table`` of the ablation table, transposed to fit a terminal: one row
     per task and metric, one column per method; with ``compare_paper`` a dim "paper" row follows each."""
     from rich.table import Table as RichTable
 
-    rt = RichTable(title=title, caption=legend(table), caption_justify="left")
+    rt = RichTable(title=title, caption=legend(table) + ci_legend(spreads), caption_justify="left")
     rt.add_column("Task", no_wrap=True)
     rt.add_column("", no_wrap=True)
     for m in table.methods:
@@ -282,7 +287,7 @@ def rich_table(table: Table, compare_paper: bool = False, title: str = "Ablation
     for c in table.columns:
         rt.add_section()
         for k, metric in enumerate(("%SR", "%EN", "%TD")):
-            ours = [stat_texts(table.stats.get((m, c)))[k] for m in table.methods]
+            ours = [cell_texts(table, m, c, DASH, spreads)[k] for m in table.methods]
             rt.add_row(column_title(c) if k == 0 else "", metric, *ours)
             if compare_paper and any(m in PAPER_TABLE_II for m in table.methods):
                 paper = [paper_texts(m, c, table.reference)[k] for m in table.methods]
@@ -290,17 +295,81 @@ def rich_table(table: Table, compare_paper: bool = False, title: str = "Ablation
     return rt
 
 
-def render_text(table: Table, fmt: str, compare_paper: bool = False, fp: str = "", header: bool = True) -> str:
-    """Return the table as ``markdown``, ``latex`` or ``csv`` text."""
+def render_text(table: Table, fmt: str, compare_paper: bool = False, fp: str = "", header: bool = True,
+                spreads: Mapping[tuple[str, str], Spread] | None = None) -> str:
+    """Return the table as ``markdown``, ``latex`` or ``csv`` text (with ``spreads``: intervals)."""
     if fmt == "markdown":
-        return render_markdown(table, compare_paper)
+        return render_markdown(table, compare_paper, spreads)
     if fmt == "latex":
-        return render_latex(table, compare_paper)
+        return render_latex(table, compare_paper, spreads)
     if fmt == "csv":
-        return render_csv(table, fp, compare_paper, header)
+        text = render_csv(table, fp, compare_paper, header)
+        return text if spreads is None else add_ci_columns(text, table, spreads, header)
     raise ValueError(f"no text rendering for format {fmt!r}")
 
 
 def group_heading(group: RecordGroup) -> str:
     """Return the one-line heading of a record group (version, fingerprint, size)."""
     return f"records of epog {group.version}, config fingerprint {group.fingerprint} ({len(group.records)} episodes)"
+
+
+# ------------------------------------------------------------------------ intervals (--ci)
+CI_COLUMNS = ("sr_lo", "sr_hi", "en_lo", "en_hi", "td_lo", "td_hi", "p_sr", "p_en", "p_td")
+
+
+def spreads_of(records: Sequence[Record], table: Table, level: float = 0.95,
+               resamples: int = 2000) -> dict[tuple[str, str], Spread]:
+    """Return the bootstrap intervals and paired tests of ``table``'s cells from its ``records``."""
+    return compute_spreads(episodes_from_frame(records_frame(records)), table, level, resamples)
+
+
+def _mark(p: float | None) -> str:
+    from epog_cli.bench.intervals import significant
+
+    return "*" if significant(p) else ""
+
+
+def ci_stat_texts(s: Stat | None, sp: Spread | None, dash: str = DASH) -> tuple[str, str, str]:
+    """Return the (%SR, EN, TD) texts with intervals, ``"95.7 [91.3, 100.0]"``, and a ``*`` after
+    a non-reference value whose paired test against the reference says the difference is significant."""
+    base = stat_texts(s, dash)
+    if s is None or sp is None:
+        return base
+    out = []
+    for text, iv, p, signed in ((base[0], sp.sr, sp.p_sr, False), (base[1], sp.en, sp.p_en, s.relative),
+                                (base[2], sp.td, sp.p_td, s.relative)):
+        if text != dash and iv is not None:
+            text = f"{text}{_mark(p)} [{_fmt(iv[0], signed)}, {_fmt(iv[1], signed)}]"
+        out.append(text)
+    return tuple(out)  # type: ignore[return-value]
+
+
+def cell_texts(table: Table, m: str, c: str, dash: str = DASH,
+               spreads: Mapping[tuple[str, str], Spread] | None = None) -> tuple[str, str, str]:
+    """Return a cell group's texts: plain (:func:`stat_texts`) or with intervals when ``spreads``."""
+    s = table.stats.get((m, c))
+    return stat_texts(s, dash) if spreads is None else ci_stat_texts(s, spreads.get((m, c)), dash)
+
+
+def ci_legend(spreads: Mapping | None) -> str:
+    """Return the sentence explaining intervals and marks (empty without ``spreads``)."""
+    if spreads is None:
+        return ""
+    return (" [lo, hi]: 95% bootstrap interval over scenes (2000 resamples within tasks; a scene's seeds stay "
+            "together). *: differs from the reference by a paired sign-flip test over the same scenes, p < 0.05.")
+
+
+def add_ci_columns(text: str, table: Table, spreads: Mapping[tuple[str, str], Spread], header: bool) -> str:
+    """Return the long CSV ``text`` of ``table`` with the interval and p-value columns appended."""
+    lines = text.splitlines()
+    rows = [(m, c) for m in table.methods for c in table.columns]
+    out = []
+    if header:
+        out.append(lines[0] + "," + ",".join(CI_COLUMNS))
+        lines = lines[1:]
+    for line, key in zip(lines, rows):
+        sp = spreads[key]
+        vals = [x for iv in (sp.sr, sp.en, sp.td) for x in (iv if iv is not None else (None, None))]
+        vals += [sp.p_sr, sp.p_en, sp.p_td]
+        out.append(line + "," + ",".join(_num(v) for v in vals))
+    return "\n".join(out) + "\n"

@@ -1,4 +1,4 @@
-"""``epog report DIR [--format rich|markdown|latex|csv] [--compare-paper] [--figures DIR]``:
+"""``epog report DIR [--format rich|markdown|latex|csv] [--compare-paper] [--ci] [--figures DIR]``:
 a sweep's records as the paper's Table II (and figures)."""
 
 from __future__ import annotations
@@ -40,13 +40,17 @@ def load_groups(directory: str | Path, allow_mixed: bool = False, warn: bool = T
     return groups
 
 
-def render_groups(groups: Sequence, fmt: str, compare_paper: bool = False, total: str = "scenes") -> str:
-    """Return ``markdown``, ``latex`` or ``csv`` text with one table per record group."""
-    from epog_cli.bench.report import group_heading, render_text, table_of
+def render_groups(groups: Sequence, fmt: str, compare_paper: bool = False, total: str = "scenes",
+                  ci: bool = False) -> str:
+    """Return ``markdown``, ``latex`` or ``csv`` text with one table per record group (``ci``:
+    with bootstrap intervals and paired-test marks)."""
+    from epog_cli.bench.report import group_heading, render_text, spreads_of, table_of
 
     parts = []
     for i, g in enumerate(groups):
-        text = render_text(table_of(g.records, total), fmt, compare_paper, fp=g.fingerprint, header=i == 0)
+        table = table_of(g.records, total)
+        spreads = spreads_of(g.records, table) if ci else None
+        text = render_text(table, fmt, compare_paper, fp=g.fingerprint, header=i == 0, spreads=spreads)
         if len(groups) > 1 and fmt != "csv":
             text = f"{'%' if fmt == 'latex' else '###'} {group_heading(g)}\n\n{text}"
         parts.append(text)
@@ -54,26 +58,28 @@ def render_groups(groups: Sequence, fmt: str, compare_paper: bool = False, total
 
 
 def render_report(directory: str | Path, fmt: str = "markdown", compare_paper: bool = False,
-                  allow_mixed: bool = False, total: str = "scenes") -> str:
+                  allow_mixed: bool = False, total: str = "scenes", ci: bool = False) -> str:
     """Return the report of a sweep directory as ``markdown``, ``latex`` or ``csv`` text."""
-    return render_groups(load_groups(directory, allow_mixed), fmt, compare_paper, total)
+    return render_groups(load_groups(directory, allow_mixed), fmt, compare_paper, total, ci)
 
 
-def print_rich(groups: Sequence, compare_paper: bool = False, total: str = "scenes") -> None:
+def print_rich(groups: Sequence, compare_paper: bool = False, total: str = "scenes", ci: bool = False) -> None:
     """Print one rich table per record group on stdout."""
     from rich.console import Console
 
-    from epog_cli.bench.report import group_heading, rich_table, table_of
+    from epog_cli.bench.report import group_heading, rich_table, spreads_of, table_of
 
     console = Console()
     for g in groups:
         title = "Ablation study" if len(groups) == 1 else f"Ablation study — {group_heading(g)}"
-        console.print(rich_table(table_of(g.records, total), compare_paper, title=title))
+        table = table_of(g.records, total)
+        spreads = spreads_of(g.records, table) if ci else None
+        console.print(rich_table(table, compare_paper, title=title, spreads=spreads))
 
 
 def report_command(directory: str | Path, fmt: str = "rich", compare_paper: bool = False,
                    figures: str | Path | None = None, episodes: str | Sequence[str] | None = None,
-                   allow_mixed: bool = False, total: str = "scenes") -> str | None:
+                   allow_mixed: bool = False, total: str = "scenes", ci: bool = False) -> str | None:
     """Print the report of ``directory`` on stdout (and write figures into ``figures``); return
     the text printed (``None`` for the rich table). UserError for a bad format, directory, mix of
     record groups or episode id."""
@@ -84,9 +90,9 @@ def report_command(directory: str | Path, fmt: str = "rich", compare_paper: bool
     groups = load_groups(directory, allow_mixed)
     text = None
     if fmt == "rich":
-        print_rich(groups, compare_paper, total)
+        print_rich(groups, compare_paper, total, ci)
     else:
-        text = render_groups(groups, fmt, compare_paper, total)
+        text = render_groups(groups, fmt, compare_paper, total, ci)
         sys.stdout.write(text)
         sys.stdout.flush()
     if figures is not None:
