@@ -22,6 +22,7 @@ from epog_cli.planning.primitives import Action
 from epog_cli.scene.navigation import build_navmap
 from epog_cli.scene.procthor import house_to_scene
 from epog_cli.scene.tasks import GoalRelation, Task
+from epog_cli.vocabulary import PARKING_CATEGORY
 
 HOUSES = Path(__file__).resolve().parents[2] / "shared" / "data" / "procthor-houses"
 TASK = Task("bench", "bench", (GoalRelation("Bread", "on", "Plate"), GoalRelation("Plate", "on", "DiningTable"),
@@ -53,7 +54,7 @@ def bench_house(path: Path, repeats: int) -> dict:
             picks.append(time.perf_counter() - t)
             kinds[f"pick:{exc.type if exc else 'ok'}"] += 1
             for r in w.scene.receptacles(w.scene.room_of(n.id)):
-                if not r.supports or r.category == "ParkingArea":
+                if not r.supports or r.category == PARKING_CATEGORY:
                     continue
                 b = Action("Place", n.id, r.id)
                 t = time.perf_counter()

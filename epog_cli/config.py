@@ -15,6 +15,8 @@ from pathlib import Path
 from typing import Any, Optional
 
 from epog_cli.errors import UserError
+from epog_cli.executor.config import ExecutorConfig
+from epog_cli.vocabulary import PAPER_METHODS, ROOM_TYPES
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"
 RUN_CONFIG = "run"
@@ -41,23 +43,25 @@ class TaskConf:
     name: str = "???"
     title: str = "???"
     goals: list[GoalConf] = field(default_factory=list)
-    rooms: list[str] = field(default_factory=lambda: ["Kitchen", "LivingRoom", "Bedroom", "Bathroom"])
+    rooms: list[str] = field(default_factory=lambda: list(ROOM_TYPES))
     placement: dict[str, str] = field(default_factory=dict)
     scene_count: int = 10
 
 
 @dataclass
 class MethodConf:
-    """A planning method and its knobs (not every method reads every knob)."""
+    """A planning method and its knobs (not every method reads every knob). These are the
+    production defaults; ``conf/method/<name>.yaml`` sets only what a method changes."""
 
     name: str = "epog"
-    search: str = "exact"              # exact | dfs (the paper's Algorithm 2)
+    search: str = "exact"              # exact | dfs (the paper's Algorithm 2) | brute (tests)
     max_expansions: Optional[int] = None  # dfs expansion cap
     close_after: bool = False          # Close(c) after taking things out of c
     repair_depth: int = 3              # local planner recursion limit
     max_steps: int = 300               # executor steps per episode
     max_repairs: int = 20              # local-planner calls per episode
     max_replans: int = 60              # global replans per episode
+    max_invalid: int = 3               # invalid actions tolerated per episode (the next one ends it)
     max_failed_attempts: int = 20      # LLM-only planners: failed actions allowed
 
 
@@ -83,21 +87,12 @@ class LLMConf:
 
 
 @dataclass
-class ExecutorConf:
-    """The PyBullet world: reach, exception injection, optional GUI."""
-
-    reach_m: float = 1.5
-    inject_exceptions: bool = True
-    gui: bool = False
-
-
-@dataclass
 class RunConf:
     scene: SceneConf = field(default_factory=SceneConf)
     task: TaskConf = field(default_factory=TaskConf)
     method: MethodConf = field(default_factory=MethodConf)
     llm: LLMConf = field(default_factory=LLMConf)
-    executor: ExecutorConf = field(default_factory=ExecutorConf)
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
     seed: int = 0
     out: str = "results/runs"
 
@@ -105,7 +100,7 @@ class RunConf:
 @dataclass
 class AblationConf:
     name: str = "paper"
-    methods: list[str] = field(default_factory=lambda: ["llm", "explore_llm", "explore_pog", "epog", "oracle"])
+    methods: list[str] = field(default_factory=lambda: list(PAPER_METHODS))
     scene_set: str = "paper"
     tasks: Optional[list[str]] = None  # None: each scene's task from its set's manifest
     scenes: Optional[list[str]] = None  # None: every scene of the set
@@ -132,12 +127,32 @@ def _register_schemas() -> None:
     from hydra.core.config_store import ConfigStore
 
     cs = ConfigStore.instance()
-    cs.store(name="run_schema", node=RunConf)
-    cs.store(name="ablate_schema", node=AblateConf)
+    cs.store(name="run_schema", node=_overridable(RunConf))
+    cs.store(name="ablate_schema", node=_overridable(AblateConf))
     for group, node in (("scene", SceneConf), ("task", TaskConf), ("method", MethodConf),
-                        ("llm", LLMConf), ("executor", ExecutorConf), ("ablation", AblationConf)):
-        cs.store(group=group, name=f"{group}_schema", node=node)
+                        ("llm", LLMConf), ("executor", ExecutorConfig), ("ablation", AblationConf)):
+        cs.store(group=group, name=f"{group}_schema", node=_overridable(node))
     _registered = True
+
+
+def _overridable(schema: type) -> Any:
+    """Return ``schema`` as an OmegaConf node that overrides may change.
+
+    OmegaConf marks the nodes of frozen dataclasses (``ExecutorConfig``) read-only; composing
+    writes into them, so the flag is lifted on the schema node while the dataclass stays frozen.
+    """
+    from omegaconf import DictConfig, OmegaConf
+
+    node = OmegaConf.structured(schema)
+
+    def lift(n: Any) -> None:
+        if isinstance(n, DictConfig):
+            OmegaConf.set_readonly(n, None)
+            for k in n.keys():
+                lift(n._get_node(k))
+
+    lift(node)
+    return node
 
 
 def load_config(name: str = RUN_CONFIG, overrides: list[str] | tuple[str, ...] = ()) -> Any:

@@ -8,6 +8,7 @@ on the strings, so they never change meaning. Pure data: no imports beyond the s
 from __future__ import annotations
 
 from types import MappingProxyType
+from typing import Literal, get_args
 
 #: The paper's five tasks (Table I), in the table's column order.
 TASKS: tuple[str, ...] = ("breakfast", "bedroom_work", "movie_snack", "tea_relax", "bath")
@@ -18,14 +19,21 @@ ROOM_TYPES: tuple[str, ...] = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
 #: The built-in methods (DESIGN.md §8); plug-ins add more through the methods registry.
 METHODS: tuple[str, ...] = ("epog", "epog_dfs", "llm", "explore_llm", "explore_pog", "oracle")
 
+#: The paper's ablation (Table II) rows in the table's order, plus the oracle: what
+#: ``ablation=paper`` runs and the order reports list methods in.
+PAPER_METHODS: tuple[str, ...] = ("llm", "explore_llm", "explore_pog", "epog", "oracle")
+
 #: The category of the floor areas the executor adds for parking moved objects.
 PARKING_CATEGORY = "ParkingArea"
 
-#: The four motion exceptions (paper Fig. 4), as records name them.
-EXCEPTION_TYPES: tuple[str, ...] = ("inaccessible", "blocked", "collision", "unstable")
+#: The four motion exceptions (paper Fig. 4), as records name them (a type for checkers, and
+#: its values).
+ExceptionType = Literal["inaccessible", "blocked", "collision", "unstable"]
+EXCEPTION_TYPES: tuple[str, ...] = get_args(ExceptionType)
 
 #: The record format version.
-RECORD_SCHEMA = "epog-record/1"
+RecordSchema = Literal["epog-record/1"]
+RECORD_SCHEMA: str = get_args(RecordSchema)[0]
 
 #: ``failure_reason`` of a record (``None`` when the episode succeeded) → what it means.
 FAILURE_REASONS = MappingProxyType({
@@ -39,11 +47,9 @@ FAILURE_REASONS = MappingProxyType({
     "no_plan": "the ordering search found no valid order",
     "goal_not_reached": "the method stopped but the goal relations do not hold",
     "invalid_action": "the planner kept issuing actions the executor rejects as invalid",
-    "llm_unavailable": "the configured backend cannot serve this method (e.g. llm=offline with method=llm)",
     "llm_error": "the model could not be reached or answered unusably past the retries (not a result)",
     "timeout": "the episode's wall-clock bound ran out (not a result)",
     "interrupted": "the sweep was interrupted while the episode ran (not a result)",
-    "error": "an internal error; the message is kept in the record's error field",
 })
 
 #: Reasons that say nothing about the planner: a resumed sweep runs these cells again and

@@ -331,7 +331,7 @@ def test_config_from_mapping():
     with pytest.raises(UserError, match="unknown executor setting"):
         ExecutorConfig.from_mapping({"reach": 2})
     with pytest.raises(UserError, match="bad value"):
-        ExecutorConfig.from_mapping({"gui": "yes"})
+        ExecutorConfig.from_mapping({"gui": "maybe"})
 
 
 def test_reach_limit(scene, nav):

@@ -15,7 +15,8 @@ from epog_cli.executor.inject import plan_obstacles  # noqa: E402
 from epog_cli.executor.world import World  # noqa: E402
 from epog_cli.planning.belief import initial_knowledge  # noqa: E402
 from epog_cli.planning.interfaces import Prediction  # noqa: E402
-from epog_cli.planning.loop import EpogConfig, run_epog  # noqa: E402
+from epog_cli.planning.loop import run_epog  # noqa: E402
+from schema_defaults import planner_config  # noqa: E402
 from epog_cli.planning.rules import RuleRepairer  # noqa: E402
 from epog_cli.scene.navigation import build_navmap  # noqa: E402
 from epog_cli.scene.tasks import Task, start_room  # noqa: E402
@@ -52,10 +53,10 @@ def house_11():
     return scene, build_navmap(scene)
 
 
-def _episode(scene, nav, task, obstacles=(), config=EpogConfig()):
+def _episode(scene, nav, task, obstacles=(), config=None):
     with World(scene, nav, start_room=start_room(scene, task), obstacles=obstacles) as w:
         out = run_epog(w, initial_knowledge(w.scene), task, RoomTypePredictor(), RuleRepairer(),
-                       nav.distance, config)
+                       nav.distance, config or planner_config())
         return out, w.goal_reached(task), w.travel_distance_m, w.explored_nodes
 
 
@@ -96,6 +97,6 @@ def test_epog_with_the_offline_predictor_and_rule_repairs(house_11):
     obs = plan_obstacles(scene, task, 1, nav=nav)
     with World(scene, nav, start_room=start_room(scene, task), obstacles=obs) as w:
         out = run_epog(w, initial_knowledge(w.scene), task, OfflineLocationPredictor(Usage()), RuleRepairer(),
-                       nav.distance, EpogConfig(search="dfs", max_expansions=5000))
+                       nav.distance, planner_config(search="dfs", max_expansions=5000))
         assert out.success and w.goal_reached(task)
         assert all(p["failure"] is None for p in out.predictions)

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from test_planning_world import BREAKFAST, FakeWorld, dist, house
 
 from epog_cli.planning.belief import initial_knowledge
 from epog_cli.planning.interfaces import Prediction, RepairProposal
-from epog_cli.planning.loop import EpogConfig, FAILURE_REASONS, run_epog
+from schema_defaults import planner_config
+
+from epog_cli.planning.loop import run_epog
 from epog_cli.planning.primitives import Action, MotionException
 from epog_cli.planning.rules import RuleRepairer
 from epog_cli.scene.tasks import GoalRelation, Task
@@ -48,20 +50,31 @@ class NoRepair:
         raise AssertionError("no exception expected")
 
 
-def _run(scene, task=BREAKFAST, predictor=None, repairer=None, script=None, config=EpogConfig(), start="Bedroom|3"):
+def _run(scene, task=BREAKFAST, predictor=None, repairer=None, script=None, config=None, start="Bedroom|3"):
     env = FakeWorld(scene, start, script)
-    out = run_epog(env, initial_knowledge(scene), task, predictor or GOOD, repairer or NoRepair(), dist, config)
+    out = run_epog(env, initial_knowledge(scene), task, predictor or GOOD, repairer or NoRepair(), dist,
+                   config or planner_config())
     return env, out
 
 
 def test_breakfast_with_good_predictions_succeeds_and_closes_the_fridge():
-    env, out = _run(house(OBJECTS))
+    env, out = _run(house(OBJECTS), config=planner_config(close_after=True))
     assert out.success and out.failure_reason is None
     assert "Open(Fridge|1)" in out.actions and "Close(Fridge|1)" in out.actions
     assert env.scene.node("Fridge|1").open is False
     assert env.scene.parent("Apple|1") == "Plate|1" and env.scene.parent("Plate|1") == "DiningTable|1"
     assert out.actions == tuple(env.log)
-    assert out.exceptions == () and out.failure_reason in FAILURE_REASONS
+    assert out.exceptions == () and out.steps == len(out.actions) and out.invalid == ()
+
+
+def test_production_epog_leaves_opened_containers_open():
+    """The schema's default (``close_after=False``, what ``epog run`` runs): no Close action."""
+    assert planner_config().close_after is False
+    env, out = _run(house(OBJECTS))
+    _, closing = _run(house(OBJECTS), config=planner_config(close_after=True))
+    assert out.success and "Open(Fridge|1)" in out.actions
+    assert not any(a.startswith("Close(") for a in out.actions) and env.scene.node("Fridge|1").open is True
+    assert out.actions == tuple(a for a in closing.actions if a != "Close(Fridge|1)")
 
 
 def test_wrong_prediction_is_excluded_then_found():
@@ -142,14 +155,14 @@ def test_garbage_repair_is_a_classified_failure_within_budget():
     scene = house(OBJECTS + [("Vase|1", "DiningTable|1")])
     garbage = RepairProposal((Action("Pick", "Vase|1", "Bed|1"),))
     env, out = _run(scene, repairer=Scripted([garbage] * 50), script=_collision_on_table)
-    assert not out.success and out.failure_reason == "repair_failed"
+    assert not out.success and out.failure_reason == "unresolved_exception"
     assert out.repairs == 1 and out.steps < 60
 
 
 def test_llm_error_is_reported_as_such():
     scene = house(OBJECTS + [("Vase|1", "DiningTable|1")])
     for failure, reason in (("call_failed", "llm_error"), ("llm_error: timeout", "llm_error"),
-                            ("ungrounded", "repair_failed")):
+                            ("ungrounded", "unresolved_exception")):
         env, out = _run(scene, repairer=Scripted([RepairProposal((), failure=failure)]), script=_collision_on_table)
         assert out.failure_reason == reason and out.exceptions[0]["resolved"] is False
 
@@ -157,9 +170,9 @@ def test_llm_error_is_reported_as_such():
 def test_useless_repair_loops_end_on_the_repair_budget():
     scene = house(OBJECTS + [("Vase|1", "DiningTable|1")])
     useless = RepairProposal((Action("Open", "Fridge|1"), Action("Close", "Fridge|1")))
-    cfg = EpogConfig(max_repairs=4)
+    cfg = planner_config(max_repairs=4, close_after=True)  # the fridge is closed again: Open is valid
     env, out = _run(scene, repairer=Scripted([useless] * 100), script=_collision_on_table, config=cfg)
-    assert out.failure_reason == "budget_exhausted" and out.repairs == 4
+    assert out.failure_reason == "repair_budget" and out.repairs == 4
 
 
 def test_nested_exception_recursion_is_depth_limited():
@@ -174,9 +187,9 @@ def test_nested_exception_recursion_is_depth_limited():
         def repair(self, exception, context):
             return RepairProposal((exception.action,))
 
-    cfg = EpogConfig(repair_depth=2)
+    cfg = planner_config(repair_depth=2)
     env, out = _run(scene, repairer=Retry(), script=always, config=cfg)
-    assert out.failure_reason == "repair_failed"
+    assert out.failure_reason == "unresolved_exception"
     assert len(out.exceptions) == 3 and not any(e["resolved"] for e in out.exceptions)
 
 
@@ -186,9 +199,9 @@ def test_oracle_knowledge_needs_no_prediction_and_matches_the_exact_plan_cost():
     from epog_cli.planning.search import plan_order
 
     scene = house(OBJECTS, fridge_open=False)
-    env, out = _run(scene, predictor=ListPredictor({}, {}), start="Bedroom|3", config=EpogConfig())
+    env, out = _run(scene, predictor=ListPredictor({}, {}), start="Bedroom|3")
     env2 = FakeWorld(scene, "Bedroom|3")
-    out2 = run_epog(env2, scene, BREAKFAST, ListPredictor({}, {}), NoRepair(), dist, EpogConfig())
+    out2 = run_epog(env2, scene, BREAKFAST, ListPredictor({}, {}), NoRepair(), dist, planner_config())
     assert out2.success and out2.predictions == () and out2.replans == 0
     b = initial_belief(scene, BREAKFAST, "Bedroom|3")
     plan = plan_order(b, bind_goal(b, BREAKFAST, dist), dist)
@@ -207,6 +220,79 @@ def test_countertop_goal_binds_nearest_instance_and_placeholder_is_checked():
 
 
 def test_dfs_search_config_runs_the_same_episode():
-    env, out = _run(house(OBJECTS), config=EpogConfig(search="dfs", max_expansions=1000))
+    env, out = _run(house(OBJECTS), config=planner_config(search="dfs", max_expansions=1000))
     env2, out2 = _run(house(OBJECTS))
     assert out.success and abs(out.travel_m - out2.travel_m) < 1e-9
+
+
+# ------------------------------------------------------- every failure reason the loop produces
+WRONG_FIRST = ListPredictor({"Apple": ["LivingRoom|2", "Kitchen|1"], "Bread": ["Kitchen|1"], "Plate": ["Kitchen|1"]},
+                            {"Apple": ["Sofa|1", "Fridge|1"], "Bread": ["CounterTop|2"], "Plate": ["CounterTop|1"]})
+
+
+class OutOfReach(FakeWorld):
+    """Rejects every Pick of the apple as invalid (the executor's "out of reach")."""
+
+    def step(self, action):
+        if action.kind == "Pick" and action.obj == "Apple|1":
+            res = super().step(Action("Walk", self.robot_place))
+            return replace(res, action=action, error="Apple|1 is out of reach")
+        return super().step(action)
+
+
+class NeverDone(FakeWorld):
+    """The true world never confirms the goal (the belief does)."""
+
+    def goal_reached(self, task):
+        return False
+
+
+def test_the_step_budget_ends_the_episode_with_step_limit():
+    env, out = _run(house(OBJECTS), config=planner_config(max_steps=3))
+    assert (out.success, out.failure_reason, out.steps) == (False, "step_limit", 3)
+    assert len(env.log) == 3
+
+
+def test_the_replan_budget_ends_the_episode_with_replan_budget():
+    env, out = _run(house(OBJECTS), predictor=WRONG_FIRST, config=planner_config(max_replans=0))
+    assert (out.success, out.failure_reason, out.replans) == (False, "replan_budget", 1)
+    env, out = _run(house(OBJECTS), predictor=WRONG_FIRST, config=planner_config(max_replans=60))
+    assert out.success and out.replans >= 1
+
+
+def test_repeated_invalid_actions_end_the_episode_with_invalid_action():
+    for limit in (0, 3):
+        env = OutOfReach(house(OBJECTS), "Bedroom|3")
+        out = run_epog(env, initial_knowledge(env.scene), BREAKFAST, GOOD, NoRepair(), dist,
+                       planner_config(max_invalid=limit))
+        assert (out.success, out.failure_reason) == (False, "invalid_action")
+        assert out.invalid == ("Pick(Apple|1, Fridge|1): Apple|1 is out of reach",) * (limit + 1)
+
+
+def test_a_goal_with_no_valid_order_ends_with_no_plan():
+    cycle = Task("cycle", "Cycle", (GoalRelation("Apple", "on", "Plate"), GoalRelation("Plate", "on", "Apple")))
+    env, out = _run(house(OBJECTS), task=cycle)
+    assert (out.success, out.failure_reason, out.actions) == (False, "no_plan", ())
+
+
+def test_a_plan_that_ends_short_of_the_true_goal_is_goal_not_reached():
+    env = NeverDone(house(OBJECTS), "Bedroom|3")
+    out = run_epog(env, initial_knowledge(env.scene), BREAKFAST, GOOD, NoRepair(), dist, planner_config())
+    assert (out.success, out.failure_reason) == (False, "goal_not_reached")
+    assert "Place(Plate|1, DiningTable|1)" in out.actions
+
+
+def test_every_reason_the_loop_produces_is_a_record_reason():
+    """The planner speaks the record's vocabulary: nothing to map, nothing left undeclared."""
+    import inspect
+    import re
+
+    from epog_cli.planning import local, loop
+    from epog_cli.vocabulary import FAILURE_REASONS
+
+    said = set(re.findall(r'Stop\("(\w+)"', inspect.getsource(loop)))
+    said |= set(re.findall(r'return "(\w+)"', inspect.getsource(local)))
+    said |= set(re.findall(r'reason = "(\w+)"', inspect.getsource(loop)))
+    assert said >= {"step_limit", "repair_budget", "replan_budget", "invalid_action", "no_plan",
+                    "object_not_found", "goal_not_reached", "unresolved_exception", "llm_error"}
+    assert said <= set(FAILURE_REASONS)

@@ -10,7 +10,9 @@ from epog_cli.llm.predictor import make_agents
 from epog_cli.llm.settings import LLMSettings
 from epog_cli.planning import local
 from epog_cli.planning.belief import initial_belief, initial_knowledge, update_belief
-from epog_cli.planning.loop import EpisodeState, EpogConfig
+from schema_defaults import planner_config
+
+from epog_cli.planning.loop import EpisodeState
 from epog_cli.planning.primitives import Action
 from epog_cli.executor.world import World
 from epog_cli.scene.navigation import build_navmap
@@ -42,7 +44,7 @@ def test_local_planner_repairs_each_exception_type(kind):
     _, repairer, _ = make_agents(LLMSettings(backend="offline"))
     with World(scene, build_navmap(scene), start_room="room|1") as w:
         b = initial_belief(initial_knowledge(w.scene), BREAKFAST, w.robot_place)
-        st = EpisodeState(w, BREAKFAST, EpogConfig(), update_belief(b, w.observe(), BREAKFAST).belief)
+        st = EpisodeState(w, BREAKFAST, planner_config(), update_belief(b, w.observe(), BREAKFAST).belief)
         for a in before:
             assert st.execute(a).ok
         res = st.execute(failing)

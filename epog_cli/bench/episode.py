@@ -15,23 +15,6 @@ from typing import Any, Callable, Mapping
 
 from epog_cli.errors import UserError
 
-#: The global planner's own failure names → the record vocabulary (``bench.records.FAILURE_REASONS``);
-#: reasons already in that vocabulary (the LLM planners') pass through unchanged.
-PLANNER_FAILURES = {
-    "repair_failed": "unresolved_exception",
-    "budget_exhausted": "step_limit",
-    "planner_failed": "no_plan",
-}
-
-
-def record_reason(reason: str | None) -> str:
-    """Return the record's failure reason for a method's (``None``: the goal was not reached)."""
-    from epog_cli.bench.records import FAILURE_REASONS
-
-    reason = PLANNER_FAILURES.get(reason or "goal_not_reached", reason or "goal_not_reached")
-    return reason if reason in FAILURE_REASONS else "error"
-
-
 @dataclass
 class Episode:
     """Everything built for one episode (kept so callers can plot or inspect it)."""
@@ -120,7 +103,7 @@ def build_record(cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, 
     from epog_cli.bench.records import SCHEMA, provenance
 
     success = bool(ep.world.goal_reached(ep.task))
-    reason = None if success else record_reason(outcome.failure_reason)
+    reason = None if success else (outcome.failure_reason or "goal_not_reached")
     prov = provenance()
     return {
         "schema": SCHEMA,
@@ -141,7 +124,6 @@ def build_record(cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, 
         "versions": prov["versions"], "git_commit": prov["git_commit"],
         "path": [tuple(round(c, 4) for c in p) for p in ep.world.path],
         "predictions": list(outcome.predictions),
-        "planner_failure": outcome.failure_reason,
         "invalid_actions": list(getattr(outcome, "invalid", ())),
         "injected": [o.purpose for o in ep.obstacles],
         "llm_failures": list(usage.failures),

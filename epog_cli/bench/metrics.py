@@ -16,13 +16,15 @@ from dataclasses import dataclass
 from statistics import fmean
 from typing import Iterable, Mapping, Sequence
 
+from epog_cli.vocabulary import PAPER_METHODS, TASKS
+
 REFERENCE = "epog"
 TOTAL = "total"
-TASK_ORDER = ("breakfast", "bedroom_work", "movie_snack", "tea_relax", "bath")
+TASK_ORDER = TASKS
 TASK_TITLES = {"breakfast": "Breakfast Prep.", "bedroom_work": "Bedroom Work",
                "movie_snack": "Movie and Snack Prep.", "tea_relax": "Tea Making & Relax.",
                "bath": "Bath Prep.", TOTAL: "Total"}
-METHOD_ORDER = ("llm", "explore_llm", "explore_pog", "epog", "oracle")
+METHOD_ORDER = PAPER_METHODS
 METHOD_TITLES = {"llm": "LLM", "explore_llm": "Exp. + LLM", "explore_pog": "Exp. + PoG",
                  "epog": "EPoG (ours)", "oracle": "Oracle"}
 

@@ -7,7 +7,9 @@ Published figures, quoted as facts; ``tests/test_report_paper.py`` re-reads the 
 
 from __future__ import annotations
 
-PAPER_COLUMNS = ("breakfast", "bedroom_work", "movie_snack", "tea_relax", "bath", "total")
+from epog_cli.vocabulary import TASKS
+
+PAPER_COLUMNS = (*TASKS, "total")
 
 PAPER_TABLE_II: dict[str, dict[str, tuple[float, float, float]]] = {
     "llm": dict(zip(PAPER_COLUMNS, (

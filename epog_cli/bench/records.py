@@ -15,12 +15,13 @@ import math
 import platform
 import subprocess
 from pathlib import Path
-from typing import Any, Literal, Mapping
+from typing import Any, Mapping
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from epog_cli.atomic import dumps_canonical, write_text_atomic
-from epog_cli.vocabulary import EXCEPTION_TYPES, FAILURE_REASONS, NOT_RESULTS, RECORD_SCHEMA  # noqa: F401
+from epog_cli.vocabulary import (EXCEPTION_TYPES, FAILURE_REASONS, NOT_RESULTS, RECORD_SCHEMA,  # noqa: F401
+                                 ExceptionType, RecordSchema)
 
 SCHEMA = RECORD_SCHEMA
 
@@ -36,7 +37,7 @@ class ExceptionRecord(BaseModel):
 
     model_config = ConfigDict(extra="allow", frozen=True)
 
-    type: Literal["inaccessible", "blocked", "collision", "unstable"]
+    type: ExceptionType
     action: str
     resolved: bool
 
@@ -52,7 +53,7 @@ class Record(BaseModel):
 
     model_config = ConfigDict(extra="allow", frozen=True, strict=False)
 
-    schema_: Literal["epog-record/1"] = Field(alias="schema")
+    schema_: RecordSchema = Field(alias="schema")
     cell_id: str = Field(min_length=8, pattern=r"^[0-9a-f]+$")
     scene: str = Field(min_length=1)
     task: str = Field(min_length=1)
@@ -148,7 +149,6 @@ def read_record(path: str | Path, expected_id: str | None = None) -> Record | No
         return None
 
 
-@functools.lru_cache(maxsize=1)
 @functools.lru_cache(maxsize=1)
 def code_version() -> str:
     """Return the epog code version: the release (``epog_cli.__version__``, else the installed

@@ -76,7 +76,7 @@ def _play(cfg: dict, show_progress: bool, snapshot: str | None) -> dict:
     from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
     console = Console(stderr=True)
-    budget = int(cfg["method"].get("max_steps") or 300)
+    budget = int(cfg["method"]["max_steps"])
     with Progress(SpinnerColumn(), TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("{task.completed}/{task.total} steps"), TextColumn("{task.fields[last]}"),
                   TimeElapsedColumn(), console=console, transient=True) as bar:

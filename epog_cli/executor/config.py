@@ -1,4 +1,5 @@
-"""Executor settings (the ``executor`` config group): one frozen dataclass, built from a mapping."""
+"""Executor settings: one frozen dataclass, the schema of the ``executor`` config group (registered
+with Hydra by :mod:`epog_cli.config`), so ``executor.<field>=...`` sets any of its fields."""
 
 from __future__ import annotations
 
@@ -45,26 +46,25 @@ class ExecutorConfig:
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None, where: str = "executor") -> "ExecutorConfig":
-        """Return the config given by ``data`` (unknown keys are a UserError naming them)."""
-        data = dict(data or {})
+        """Return the config given by ``data`` (the composed ``executor`` group, or a part of it).
+
+        Checked by the same OmegaConf schema that Hydra composes the group with: an unknown key
+        or a value of the wrong type is a UserError naming it.
+        """
+        from omegaconf import OmegaConf
+        from omegaconf.errors import OmegaConfBaseException
+
+        given = dict(data or {})
         known = {f.name: f for f in fields(cls)}
-        unknown = sorted(set(data) - set(known))
-        if unknown:
-            raise UserError(f"{where}.{unknown[0]}", "unknown executor setting",
-                            f"use one of: {', '.join(sorted(known))}")
-        out: dict[str, Any] = {}
-        for k, v in data.items():
-            default = getattr(cls, k)
-            try:
-                if isinstance(default, bool):
-                    if not isinstance(v, bool):
-                        raise TypeError
-                    out[k] = v
-                elif isinstance(default, tuple):
-                    out[k] = tuple(float(x) for x in v)
-                else:
-                    out[k] = type(default)(v)
-            except (TypeError, ValueError):
-                raise UserError(f"{where}.{k}", f"bad value {v!r}",
-                                f"give a {type(default).__name__}") from None
-        return cls(**out)
+        try:
+            node = OmegaConf.merge(OmegaConf.structured(cls), given)
+        except OmegaConfBaseException as e:
+            key = str(getattr(e, "key", None) or "?")
+            if key not in known:
+                raise UserError(f"{where}.{key}", "unknown executor setting",
+                                f"use one of: {', '.join(sorted(known))}") from None
+            raise UserError(f"{where}.{key}", f"bad value {given.get(key)!r}",
+                            f"give a {type(getattr(cls, key)).__name__}") from None
+        values: dict[str, Any] = OmegaConf.to_container(node)  # type: ignore[assignment]
+        values["parking_sizes_m"] = tuple(values["parking_sizes_m"])
+        return cls(**values)

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from epog_cli.planning.primitives import Observation, SeenNode
 from epog_cli.scene.model import Scene
+from epog_cli.vocabulary import PARKING_CATEGORY as PARKING
 
-PARKING = "ParkingArea"
 
 
 def closed_enclosure(scene: Scene, node_id: str) -> str | None:

@@ -16,8 +16,8 @@ import math
 
 from epog_cli.executor.config import ExecutorConfig
 from epog_cli.scene.model import Box, Node, Scene
+from epog_cli.vocabulary import PARKING_CATEGORY as PARKING
 
-PARKING = "ParkingArea"
 MAT_HEIGHT = 0.01
 
 

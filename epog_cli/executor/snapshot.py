@@ -15,6 +15,7 @@ import numpy as np
 import pybullet as p
 
 from epog_cli.atomic import write_bytes_atomic
+from epog_cli.vocabulary import PARKING_CATEGORY
 
 COLOURS = {"receptacle": (150, 110, 70), "object": (60, 110, 200), "obstacle": (210, 50, 40),
            "parking": (230, 200, 60), "robot": (40, 160, 70), "floor": (205, 205, 205)}
@@ -36,7 +37,7 @@ def _palette(world) -> dict[int, tuple[int, int, int]]:
     out = {world.floor: COLOURS["floor"], world.robot: COLOURS["robot"]}
     for nid, b in world.bodies.items():
         n = world.scene.node(nid)
-        key = ("parking" if n.category == "ParkingArea" else "obstacle" if "|inj|" in nid else n.kind)
+        key = ("parking" if n.category == PARKING_CATEGORY else "obstacle" if "|inj|" in nid else n.kind)
         out[b] = COLOURS.get(key, COLOURS["object"])
     for b in world.lids.values():
         out[b] = COLOURS["receptacle"]

@@ -67,7 +67,7 @@ def play_llm(ctx: EpisodeContext, knowledge) -> EpisodeOutcome:
 
     planner = make_action_planner(ctx.llm_settings)
     cfg = ctx.method_cfg
-    max_failed, max_steps = int(cfg.get("max_failed_attempts", 20)), int(cfg.get("max_steps", 200))
+    max_failed, max_steps = int(cfg["max_failed_attempts"]), int(cfg["max_steps"])
     b = initial_belief(knowledge, ctx.task, ctx.env.robot_place)
     st = _Attempts(update_belief(b, ctx.env.observe(), ctx.task).belief)
     reason = None

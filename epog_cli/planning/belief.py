@@ -28,9 +28,9 @@ from epog_cli.planning.interfaces import KnownNode, LocationPredictor, PlaceOpti
 from epog_cli.planning.primitives import Action, Observation, SeenNode
 from epog_cli.scene.model import Node, Scene
 from epog_cli.scene.tasks import Task
+from epog_cli.vocabulary import PARKING_CATEGORY
 
 PLACEHOLDER_SUFFIX = "|goal"
-PARKING_CATEGORY = "ParkingArea"
 PLACE_KINDS = ("receptacle", "room")
 
 

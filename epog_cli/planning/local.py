@@ -3,7 +3,8 @@ planner for corrective actions, execute them, recurse on new exceptions up to a 
 
 It drives the episode through a :class:`Driver` (the global loop's episode state), so it can be
 tested with any environment. Returns ``None`` when the exception was resolved, else a failure
-reason from the fixed vocabulary (``repair_failed``, ``llm_error``).
+reason from the record vocabulary (``unresolved_exception``, ``llm_error``; the repair budget
+ends the episode with ``repair_budget`` through ``Driver.count_repair``).
 """
 
 from __future__ import annotations
@@ -49,9 +50,9 @@ CALL_FAILURES = ("call_failed", "llm_error")
 def classify_failure(proposal: RepairProposal) -> str:
     """Return the episode failure reason for an unusable proposal: ``llm_error`` when the model
     call itself failed (a failure starting with one of :data:`CALL_FAILURES`), else
-    ``repair_failed`` (unparseable, ungroundable or empty answers)."""
+    ``unresolved_exception`` (unparseable, ungroundable or empty answers)."""
     f = proposal.failure or ""
-    return "llm_error" if f.startswith(CALL_FAILURES) else "repair_failed"
+    return "llm_error" if f.startswith(CALL_FAILURES) else "unresolved_exception"
 
 
 def repair_context(driver: Driver, depth: int) -> RepairContext:
@@ -66,7 +67,7 @@ def resolve(driver: Driver, exc: MotionException, repairer: RepairPlanner, max_d
     """Resolve ``exc`` by corrective actions; return ``None`` if resolved, else the failure reason."""
     index = driver.record_exception(exc)
     if depth >= max_depth:
-        return "repair_failed"
+        return "unresolved_exception"
     driver.count_repair()
     proposal = repairer.repair(exc, repair_context(driver, depth))
     if proposal.failure is not None or not proposal.actions:
@@ -78,6 +79,6 @@ def resolve(driver: Driver, exc: MotionException, repairer: RepairPlanner, max_d
             if why is not None:
                 return why
         elif result.error is not None:
-            return "repair_failed"
+            return "unresolved_exception"
     driver.mark_resolved(index)
     return None

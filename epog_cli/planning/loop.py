@@ -4,7 +4,9 @@ exceptions to the local planner.
 
 Every episode terminates: steps, repair requests and replans are budgeted (:class:`EpogConfig`),
 each exclusion shrinks a finite set of places, and the local planner recurses to a fixed depth.
-Failure reasons come from :data:`FAILURE_REASONS`.
+Failure reasons are the record's own (``epog_cli.vocabulary.FAILURE_REASONS``): ``step_limit``,
+``repair_budget``, ``replan_budget``, ``unresolved_exception``, ``invalid_action``, ``no_plan``,
+``object_not_found``, ``llm_error`` and ``goal_not_reached``.
 """
 
 from __future__ import annotations
@@ -25,23 +27,24 @@ from epog_cli.planning.search import Dist, SearchResult, plan_order
 from epog_cli.scene.model import Scene
 from epog_cli.scene.tasks import Task, goal_satisfied
 
-FAILURE_REASONS = (None, "object_not_found", "repair_failed", "budget_exhausted", "invalid_action",
-                   "planner_failed", "llm_error")
-
 
 @dataclass(frozen=True)
 class EpogConfig:
     """Planner settings: the ordering search (``exact``/``dfs``/``brute``), its expansion cap,
-    whether to Close containers after use, the local planner's depth, and episode budgets."""
+    whether to Close containers after use, the local planner's depth, and episode budgets.
 
-    search: str = "exact"
-    max_expansions: int | None = None
-    close_after: bool = True
-    repair_depth: int = 3
-    max_steps: int = 400
-    max_repairs: int = 20
-    max_replans: int = 60
-    max_invalid: int = 3
+    No defaults here: they live in the ``method`` group's schema (``epog_cli.config.MethodConf``);
+    ``epog_cli.methods.common.epog_config`` builds this from the composed group.
+    """
+
+    search: str
+    max_expansions: int | None
+    close_after: bool
+    repair_depth: int
+    max_steps: int
+    max_repairs: int
+    max_replans: int
+    max_invalid: int
 
 
 @dataclass(frozen=True)
@@ -103,7 +106,7 @@ class EpisodeState:
         """Step the environment; on success apply the action to the belief; always fold in the
         observation (replan reasons accumulate in ``pending``). Raises Stop on budgets."""
         if self.steps >= self.config.max_steps:
-            raise Stop("budget_exhausted")
+            raise Stop("step_limit")
         self.steps += 1
         res = self.env.step(action)
         self.travel += float(res.travel_m)
@@ -138,12 +141,12 @@ class EpisodeState:
     def count_repair(self) -> None:
         """Count a repair request; raises Stop when the repair budget is spent."""
         if self.repairs >= self.config.max_repairs:
-            raise Stop("budget_exhausted")
+            raise Stop("repair_budget")
         self.repairs += 1
 
 
 def run_epog(env: Environment, knowledge: Scene, task: Task, predictor: LocationPredictor,
-             repairer: RepairPlanner, dist: Dist, config: EpogConfig = EpogConfig(),
+             repairer: RepairPlanner, dist: Dist, config: EpogConfig,
              binding: Mapping[str, str] | None = None) -> EpisodeOutcome:
     """Run one EPoG episode in ``env`` from ``knowledge`` (what the robot knows at the start);
     return its outcome. ``dist(a, b)`` is the travel distance between two places; ``binding``
@@ -159,7 +162,7 @@ def run_epog(env: Environment, knowledge: Scene, task: Task, predictor: Location
     reach = getattr(env, "goal_reached", None)
     success = bool(reach(task)) if callable(reach) else goal_satisfied(st.belief.scene, task)
     if reason is None and not success:
-        reason = "planner_failed"
+        reason = "goal_not_reached"  # the plan ran out while the true world says the goal does not hold
     if success:
         reason = None
     return EpisodeOutcome(success, reason, tuple(st.actions), tuple(st.exceptions), st.replans,
@@ -177,7 +180,7 @@ def _global_loop(st: EpisodeState, predictor: LocationPredictor, repairer: Repai
         if not first:
             st.replans += 1
             if st.replans > st.config.max_replans:
-                raise Stop("budget_exhausted")
+                raise Stop("replan_budget")
         first = False
         _follow(st, plan, repairer)
 
@@ -188,7 +191,7 @@ def _park_stray(st: EpisodeState) -> None:
     if h is not None and h not in {n for _, n in st.belief.bound}:
         res = st.execute(Action("Place", h, st.parking()))
         if not res.ok:
-            raise Stop("repair_failed" if res.exception else "invalid_action")
+            raise Stop("unresolved_exception" if res.exception else "invalid_action")
 
 
 def _plan(st: EpisodeState, predictor: LocationPredictor, dist: Dist) -> SearchResult | None:
@@ -209,7 +212,7 @@ def _plan(st: EpisodeState, predictor: LocationPredictor, dist: Dist) -> SearchR
     st.planner_time += time.perf_counter() - t0
     st.pending = ()
     if result is None:
-        raise Stop("planner_failed")
+        raise Stop("no_plan")
     return result if result.plan else None
 
 

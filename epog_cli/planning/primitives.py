@@ -13,11 +13,10 @@ import re
 from dataclasses import dataclass, field
 from typing import Literal
 
-from epog_cli.vocabulary import EXCEPTION_TYPES  # noqa: F401  (re-exported for the planners)
+from epog_cli.vocabulary import EXCEPTION_TYPES, ExceptionType  # noqa: F401  (re-exported for the planners)
 
 ActionKind = Literal["Walk", "Pick", "Place", "Open", "Close"]
 ACTION_KINDS: tuple[str, ...] = ("Walk", "Pick", "Place", "Open", "Close")
-ExceptionType = Literal["inaccessible", "blocked", "collision", "unstable"]
 
 _ID = r"[A-Za-z0-9][A-Za-z0-9_|.\-]{0,79}"
 _ACTION_RE = re.compile(rf"^(Walk|Pick|Place|Open|Close)\(\s*({_ID})\s*(?:,\s*({_ID})\s*)?\)$")

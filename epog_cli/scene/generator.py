@@ -41,9 +41,9 @@ from typing import Mapping, Sequence
 from epog_cli.scene.assets import EXTRA_SUPPORT_TYPES, Asset, assets_of_type, load_database
 from epog_cli.scene.floorgrid import CELL, ROBOT_CLEARANCE, Rect, door_strip, room_walkable, walkable
 from epog_cli.scene.model import Box, Door, Node, Scene, Wall
+from epog_cli.vocabulary import ROOM_TYPES, TASKS
 
 GENERATOR_VERSION = "1"
-ROOM_TYPES = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
 DOOR_WIDTH = 1.0
 DOOR_CLEAR = 1.0                 # free depth kept in front of each door
 CENTRE_CLEAR = 1.0               # free square at each room centre (the robot's start pose)
@@ -710,7 +710,7 @@ def generate_task_houses(task, count: int, seed: int, set_name: str) -> list[Sce
 
 # ------------------------------------------------------------------------------ scene sets
 PAPER_SEED = 2025
-PAPER_TASKS = ("breakfast", "bedroom_work", "movie_snack", "tea_relax", "bath")
+PAPER_TASKS = TASKS
 
 
 def sha256_file(path: Path) -> str:

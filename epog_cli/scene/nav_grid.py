@@ -15,8 +15,8 @@ import numpy as np
 from epog_cli.scene.model import Scene
 from epog_cli.scene.nav_moves import adjacency, centers
 from epog_cli.scene.nav_paths import components
+from epog_cli.vocabulary import PARKING_CATEGORY as PARKING
 
-PARKING = "ParkingArea"
 
 Cell = tuple[int, int]
 Point = tuple[float, float]

@@ -14,8 +14,7 @@ from typing import Any, Iterable, Mapping
 from epog_cli.errors import UserError
 from epog_cli.scene.labels import is_safe_category
 from epog_cli.scene.model import Scene
-
-ROOM_TYPES = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
+from epog_cli.vocabulary import ROOM_TYPES  # noqa: F401  (re-exported)
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,5 @@
 # EPoG with the paper's depth-first branch-and-bound ordering search (Algorithm 2).
+# The other knobs keep the schema's default (epog_cli/config.py: MethodConf).
 name: epog_dfs
 search: dfs
 max_expansions: 200000
-close_after: false
-repair_depth: 3
-max_steps: 300
-max_repairs: 20
-max_replans: 60

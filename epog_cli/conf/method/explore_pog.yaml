@@ -1,7 +1,4 @@
 # Exploration + PoG: explore the whole house first, then edit operations + ordering search,
-# rule-based exception handling.
+# rule-based exception handling. The exploration tour takes steps, hence the larger step budget.
 name: explore_pog
-search: exact
-close_after: false
 max_steps: 400
-max_repairs: 20

@@ -1,6 +1,3 @@
 # Oracle: the true scene known, optimal order, rule-based handling; the lower bound on TD.
+# Every knob keeps the schema's default (epog_cli/config.py: MethodConf).
 name: oracle
-search: exact
-close_after: false
-max_steps: 300
-max_repairs: 20
