@@ -26,6 +26,7 @@ import networkx as nx
 from epog_cli.atomic import dumps_canonical, write_text_atomic
 from epog_cli.errors import SceneFormatError
 from epog_cli.scene.labels import is_safe_category, is_safe_id
+from epog_cli.scene.limits import SCALE_FIX, scene_size_problem
 from epog_cli.scene.model import LEVEL, Box, Door, Node, Scene, Wall
 
 FORMAT = "epog-scene/1"
@@ -225,7 +226,8 @@ def _read_walls(rd: _Reader, data: dict) -> tuple[Wall, ...]:
 
 
 def scene_from_dict(data: Any, file: str = "<scene>") -> Scene:
-    """Return the scene described by ``data``; raise SceneFormatError on any invalid field."""
+    """Return the scene described by ``data``; raise SceneFormatError on any invalid field or when
+    the scene breaks a size limit (:mod:`epog_cli.scene.limits`)."""
     rd = _Reader(file)
     if not isinstance(data, dict):
         rd.fail(None, None, "expected a JSON object at top level")
@@ -244,8 +246,12 @@ def scene_from_dict(data: Any, file: str = "<scene>") -> Scene:
     _read_links(rd, data, g)
     room_ids = _check_tree(rd, g)
     source = rd.get(data, "source", dict, None, optional=True) or {}
-    return Scene(id=scene_id, graph=g, doors=_read_doors(rd, data, room_ids), walls=_read_walls(rd, data),
-                 source=source)
+    scene = Scene(id=scene_id, graph=g, doors=_read_doors(rd, data, room_ids), walls=_read_walls(rd, data),
+                  source=source)
+    too_big = scene_size_problem(scene)
+    if too_big:  # before anyone builds a grid on it
+        rd.fail(None, None, too_big, SCALE_FIX)
+    return scene
 
 
 def loads_scene(text: str, file: str = "<scene>") -> Scene:

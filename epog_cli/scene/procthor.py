@@ -10,8 +10,12 @@ Frame change: ProcTHOR is (x, y up, z); the scene is (x, y = ProcTHOR z, z up = 
 * ``container`` = the asset opens and is a receptacle (Fridge, Microwave, Box, Safe...), except
   assets whose opening part does not enclose what stands on them (:data:`NOT_ENCLOSING`);
   every openable node starts closed (``open=False``); children of a container are ``in`` it;
-* interior doors become :class:`Door` segments on their wall; ProcTHOR's exterior doors (``room0 ==
-  room1``, the second wall is the exterior) are dropped, since the robot never leaves the house;
+* interior doors become :class:`Door` segments on their wall; front doors (on an exterior wall:
+  ``room0 == room1`` and ``wall1`` is ``wall|exterior|...``) are dropped, since the robot never
+  leaves the house: their hole stays wall, and outside every floor polygon nothing is walkable;
+* exterior walls (``wall|exterior|...``; ``"roomId": "exterior"`` in ProcTHOR-10k) back a room's own
+  wall on the same segment, so they are not added twice; one with no room wall beside it is kept
+  as a wall of the ``exterior``;
 * walls marked ``empty`` are open passages between two rooms: they are not walls, and each pair
   becomes a door-like :class:`Door` ``opening|...`` spanning the whole segment.
 """
@@ -30,8 +34,8 @@ from epog_cli.scene.assets import Asset, assets
 from epog_cli.scene.io import dumps_scene, loads_scene, save_scene
 from epog_cli.scene.labels import is_safe_id
 from epog_cli.scene.model import Box, Door, Node, Point, Scene, Wall
-from epog_cli.scene.validate import (HOUSE_ID, point_in_polygon, polygon_distance, validate_house,
-                                     validate_scene, wall_floor_segment)
+from epog_cli.scene.validate import (EXTERIOR, HOUSE_ID, is_exterior_wall, point_in_polygon,
+                                     polygon_distance, validate_house, validate_scene, wall_floor_segment)
 
 # Openable receptacles whose opening part is not what holds things: a toilet's lid opens, but
 # soap and paper stand on its tank.
@@ -145,11 +149,19 @@ def door_segment(door: dict, wall: tuple[Point, Point]) -> tuple[Point, Point]:
     return (ax + ux * lo, ay + uy * lo), (ax + ux * hi, ay + uy * hi)
 
 
+def is_front_door(door: dict, exterior: set[str]) -> bool:
+    """Return whether a ProcTHOR door leads outside: it joins a room to itself or to the
+    ``exterior``, or one of its walls is in ``exterior`` (the ids of the exterior walls)."""
+    return (door["room0"] == door["room1"] or EXTERIOR in (door["room0"], door["room1"])
+            or door["wall0"] in exterior or door["wall1"] in exterior)
+
+
 def interior_doors(house: dict, segments: dict[str, tuple[Point, Point]]) -> list[Door]:
-    """Return the doors between two different rooms (exterior doors are dropped)."""
+    """Return the doors between two different rooms (front doors are dropped)."""
+    exterior = {w["id"] for w in house["walls"] if is_exterior_wall(w)}
     out = []
     for d in house["doors"]:
-        if d["room0"] == d["room1"]:
+        if is_front_door(d, exterior):
             continue
         p0, p1 = door_segment(d, segments[d["wall0"]])
         out.append(Door(d["id"], d["room0"], d["room1"], p0, p1))
@@ -180,8 +192,14 @@ def openings(house: dict, segments: dict[str, tuple[Point, Point]]) -> list[Door
 
 
 def solid_walls(house: dict, segments: dict[str, tuple[Point, Point]]) -> list[Wall]:
-    """Return every wall that is not ``empty`` as its floor segment."""
-    return [Wall(w["id"], w["roomId"], *segments[w["id"]]) for w in house["walls"] if not w.get("empty")]
+    """Return every wall that is not ``empty`` as its floor segment; an exterior wall only when no
+    room wall lies on the same segment (then as a wall of the ``exterior``)."""
+    inner = [w for w in house["walls"] if not is_exterior_wall(w)]
+    taken = {_segment_key(segments[w["id"]]) for w in inner if not w.get("empty")}
+    out = [Wall(w["id"], w["roomId"], *segments[w["id"]]) for w in inner if not w.get("empty")]
+    out += [Wall(w["id"], EXTERIOR, *segments[w["id"]]) for w in house["walls"]
+            if is_exterior_wall(w) and _segment_key(segments[w["id"]]) not in taken]
+    return out
 
 
 # ---------------------------------------------------------------------------------- house

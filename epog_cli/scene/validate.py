@@ -17,11 +17,13 @@ from typing import Any, Iterable, Sequence
 from epog_cli.errors import SceneFormatError
 from epog_cli.scene.assets import assets
 from epog_cli.scene.labels import is_safe_category, is_safe_id
+from epog_cli.scene.limits import SCALE_FIX, house_size_problem, scene_size_problem
 from epog_cli.scene.model import Point, Scene
 
 HOUSE_KEYS = ("rooms", "objects", "doors", "walls")
 HOUSE_ID = "house"  # id of the level-0 node the importer creates; reserved
 EXTERIOR = "exterior"  # the room of a wall that faces outside (allowed by the scene model)
+EXTERIOR_PREFIX = "wall|exterior|"  # ProcTHOR's id of an outer wall segment
 ASSET_FIX = "use an assetId of procthor's databases/asset-database.json"
 ID_FIX = "ids may use only letters, digits and _ | . - (at most 80 characters)"
 CATEGORY_FIX = "types may use only letters and digits, starting with a letter"
@@ -206,24 +208,36 @@ class _HouseChecker:
         if wid in seen:
             self.fail(wid, "id", "duplicate wall id", "give every wall its own id")
         room = self.field(w, "roomId", wid, str)
-        if room not in rooms:
-            self.fail(wid, "roomId", f"names no room of this house: {room!r}")
+        if room not in rooms and room != EXTERIOR:
+            self.fail(wid, "roomId", f"names no room of this house: {room!r}",
+                      f"use a room id or {EXTERIOR!r} for a wall facing outside")
         seen[wid] = wall_floor_segment(self.points(self.field(w, "polygon", wid), wid, "polygon"))
         a, b = seen[wid]
         if math.dist(a, b) < 1e-6:
             self.fail(wid, "polygon", "wall has no length on the floor", "give it two distinct floor vertices")
 
-    def door(self, d: Any, i: int, rooms: set[str], walls: dict[str, tuple], seen: set[str]) -> None:
+    def door(self, d: Any, i: int, rooms: set[str], walls: dict[str, tuple], seen: set[str],
+             exterior: set[str]) -> None:
         did = self.element(d, f"doors[{i}]")
         if did in seen:
             self.fail(did, "id", "duplicate door id", "give every door its own id")
         seen.add(did)
         for key in ("room0", "room1"):
-            if self.field(d, key, did, str) not in rooms:
+            if self.field(d, key, did, str) not in rooms and d[key] != EXTERIOR:
                 self.fail(did, key, f"names no room of this house: {d[key]!r}")
         for key in ("wall0", "wall1"):
             if self.field(d, key, did, str) not in walls:
                 self.fail(did, key, f"names no wall of this house: {d[key]!r}")
+        inner = {d["room0"], d["room1"]} - {EXTERIOR}
+        outside = d["wall0"] in exterior or d["wall1"] in exterior or EXTERIOR in (d["room0"], d["room1"])
+        if not inner:
+            self.fail(did, "room0", "a door needs a room on at least one side")
+        if outside and len(inner) > 1:
+            self.fail(did, "wall1", f"a door on an exterior wall joins two rooms ({d['room0']!r}, {d['room1']!r})",
+                      "a front door names its one room as room0 and room1")
+        if not outside and d["room0"] == d["room1"]:
+            self.fail(did, "room1", "a door between a room and itself on an inner wall",
+                      "name the room on the wall's other side, or an exterior wall as wall1")
         hole = self.points(self.field(d, "holePolygon", did), did, "holePolygon")
         if len(hole) < 2:
             self.fail(did, "holePolygon", "a door hole needs two corners")
@@ -232,6 +246,12 @@ class _HouseChecker:
         if lo < -DOOR_TOLERANCE or hi > math.dist(a, b) + DOOR_TOLERANCE or hi - lo <= 0:
             self.fail(did, "holePolygon", f"hole x range [{lo:.3f}, {hi:.3f}] does not fit on wall0 "
                       f"(length {math.dist(a, b):.3f} m)")
+
+
+def is_exterior_wall(wall: dict) -> bool:
+    """Return whether a ProcTHOR wall faces outside: ``roomId`` ``"exterior"`` (ProcTHOR-10k) or an id
+    ``wall|exterior|...`` (older houses name the room it backs)."""
+    return wall.get("roomId") == EXTERIOR or str(wall.get("id", "")).startswith(EXTERIOR_PREFIX)
 
 
 def wall_floor_segment(points: Sequence[tuple[float, float, float]]) -> tuple[Point, Point]:
@@ -260,14 +280,18 @@ def validate_house(house: Any, file: str) -> None:
     rooms = {ck.room(r, i) for i, r in enumerate(house["rooms"])}
     if not rooms:
         ck.fail(None, "rooms", "a house needs at least one room")
+    too_big = house_size_problem(house)
+    if too_big:
+        ck.fail(None, None, too_big, SCALE_FIX)
     for i, o in enumerate(house["objects"]):
         ck.obj(o, f"objects[{i}]")
     walls: dict[str, tuple] = {}
     for i, w in enumerate(house["walls"]):
         ck.wall(w, i, rooms, walls)
+    exterior = {w["id"] for w in house["walls"] if is_exterior_wall(w)}
     doors: set[str] = set()
     for i, d in enumerate(house["doors"]):
-        ck.door(d, i, rooms, walls, doors)
+        ck.door(d, i, rooms, walls, doors, exterior)
 
 
 # ------------------------------------------------------------------------ scene checks
@@ -334,11 +358,21 @@ def _check_doors(scene: Scene, file: str) -> None:
             _fail(file, w.id, "room", f"names no room of this scene: {w.room!r}")
 
 
+def check_scene_size(scene: Scene, file: str) -> None:
+    """Return ``None`` if ``scene`` is within the size limits (:mod:`epog_cli.scene.limits`); raise
+    SceneFormatError naming ``file`` and the broken limit otherwise."""
+    too_big = scene_size_problem(scene)
+    if too_big:
+        _fail(file, None, None, too_big, SCALE_FIX)
+
+
 def validate_scene(scene: Scene, file: str) -> None:
-    """Return ``None`` if ``scene`` is geometrically sound (valid room polygons, receptacles inside
+    """Return ``None`` if ``scene`` is geometrically sound (valid room polygons, within the size
+    limits, receptacles inside
     their rooms, objects in their parent's room and not below its underside, ``in`` only under
     containers, doors on the boundaries of the two rooms they connect); raise SceneFormatError
     naming ``file``, the node and the field otherwise."""
     _check_rooms(scene, file)
+    check_scene_size(scene, file)
     _check_placement(scene, file)
     _check_doors(scene, file)
