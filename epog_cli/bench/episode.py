@@ -40,31 +40,54 @@ def check_has_rooms(scene) -> None:
         raise UserError(f"scene.id={scene.id}", "the scene has no rooms", "pick a house scene")
 
 
-def build_episode(cfg: Mapping[str, Any]) -> Episode:
-    """Return a fresh episode (world built, obstacles injected) for the composed config."""
+def build_episode(cfg: Mapping[str, Any], scene_cache: str | None = None) -> Episode:
+    """Return a fresh episode (world built, obstacles injected) for the composed config; the
+    navigation map and obstacles come from :func:`scene_work` (``scene_cache``: its folder)."""
     from epog_cli.executor.config import ExecutorConfig
-    from epog_cli.executor.inject import plan_obstacles
     from epog_cli.executor.world import World
-    from epog_cli.scene.navigation import build_navmap
     from epog_cli.scene.tasks import Task, start_room
 
     scene = load_true_scene(str(cfg["scene"]["id"]))
     task = Task.from_mapping(cfg["task"])
     check_has_rooms(scene)
     ex_cfg = ExecutorConfig.from_mapping(cfg.get("executor"))
-    nav = build_navmap(scene)
     seed = int(cfg.get("seed", 0))
-    obstacles = plan_obstacles(scene, task, seed, nav=nav, config=ex_cfg) if ex_cfg.inject_exceptions else []
+    nav, obstacles = scene_work(cfg, scene, task, ex_cfg, scene_cache)
     world = World(scene, nav, start_room=start_room(scene, task), seed=seed, obstacles=obstacles, config=ex_cfg)
-    return Episode(scene, task, nav, world, obstacles)
+    return Episode(scene, task, nav, world, list(obstacles))
+
+
+def scene_work(cfg: Mapping[str, Any], scene, task, ex_cfg, folder: str | None) -> tuple[Any, tuple]:
+    """Return (navigation map, injected obstacles) of the episode's (scene file, task, seed,
+    executor, code version), computed once and shared (:mod:`epog_cli.bench.scene_cache`)."""
+    from epog_cli.bench import scene_cache
+    from epog_cli.bench.cells import file_sha256, strip_config
+    from epog_cli.bench.records import code_version
+    from epog_cli.executor.inject import plan_obstacles
+    from epog_cli.scene.catalog import resolve_scene
+    from epog_cli.scene.navigation import build_navmap
+
+    seed = int(cfg.get("seed", 0))
+
+    def build() -> scene_cache.SceneWork:
+        nav = build_navmap(scene)
+        obstacles = plan_obstacles(scene, task, seed, nav=nav, config=ex_cfg) if ex_cfg.inject_exceptions else []
+        return scene_cache.SceneWork(nav, tuple(obstacles))
+
+    plain = strip_config({"task": cfg["task"], "executor": cfg.get("executor") or {}})
+    key = scene_cache.work_key(file_sha256(resolve_scene(str(cfg["scene"]["id"]))), scene.id, plain["task"], seed,
+                               plain["executor"], code_version())
+    work = scene_cache.scene_work(key, build, folder)
+    return work.nav, work.obstacles
 
 
 def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = None,
-                snapshot: str | None = None) -> dict:
+                snapshot: str | None = None, scene_cache: str | None = None) -> dict:
     """Play one episode for the composed config ``cfg``; return its record (a JSON-ready dict).
 
     ``on_step`` is called with every executor StepResult (for progress displays); ``snapshot``
-    names a PNG to receive a top-down picture of the final world with the walked path.
+    names a PNG to receive a top-down picture of the final world with the walked path;
+    ``scene_cache`` the folder of the per-scene work cache (None: in memory only).
     Raises UserError for bad input (unknown scene, a method the backend cannot serve, ...).
     """
     from epog_cli.llm.predictor import make_agents
@@ -81,7 +104,7 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
                         "needs a generative model, and llm=offline has none",
                         "run it with llm=local (after `make install-local`) or llm=litellm llm.model=PROVIDER/MODEL")
     predictor, repairer, usage = make_agents(settings)
-    ep = build_episode(cfg)
+    ep = build_episode(cfg, scene_cache)
     try:
         env = _Observed(ep.world, on_step) if on_step else ep.world
         ctx = EpisodeContext(env=env, knowledge=initial_knowledge(ep.world.scene), true_scene=ep.world.scene,
@@ -145,6 +168,7 @@ class _Observed:
         return res
 
 
-def run_cell(cell) -> dict:
-    """Return the record of sweep cell ``cell`` (its composed settings travel with it)."""
-    return run_episode(cell.settings())
+def run_cell(cell, scene_cache: str | None = None) -> dict:
+    """Return the record of sweep cell ``cell`` (its composed settings travel with it);
+    ``scene_cache``: the folder of the per-scene work cache."""
+    return run_episode(cell.settings(), scene_cache=scene_cache)

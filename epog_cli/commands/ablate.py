@@ -9,6 +9,7 @@ the cell's ``scene.id`` and ``seed``; the episode runs in a worker as
 from __future__ import annotations
 
 import copy
+import functools
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -24,11 +25,12 @@ PER_CELL_OVERRIDES = {"method": "ablation.methods=[epog,oracle]", "task": "ablat
                       "scene.id": "ablation.scenes=[paper/breakfast_00]", "seed": "ablation.seeds=[0,1]"}
 
 
-def run_ablation_cell(cell: Cell) -> dict:
-    """Run one sweep cell with its own settings and return the episode's record (picklable)."""
+def run_ablation_cell(cell: Cell, scene_cache: str | None = None) -> dict:
+    """Run one sweep cell with its own settings and return the episode's record (picklable);
+    ``scene_cache`` is the folder of the per-scene work cache (navigation map, obstacles)."""
     from epog_cli.bench.episode import run_cell
 
-    return run_cell(cell)
+    return run_cell(cell, scene_cache=scene_cache)
 
 
 def usable_methods(methods: Sequence[str], llm: Mapping[str, Any] | None) -> tuple[list[str], list[str]]:
@@ -109,6 +111,12 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
         print_model_line(cfg.get("llm"))
     out_dir = Path(out) if out is not None else Path(str(cfg.get("out") or "results/ablate"))
     workers = cfg.get("workers", 1)
+    if run_cell is run_ablation_cell:  # per-scene work is shared through a cache beside the records
+        run_cell = functools.partial(run_ablation_cell, scene_cache=str(out_dir / "scene-cache"))
+    if workers != 1 or cfg.get("launcher", "local") != "local":
+        from epog_cli.bench.scene_cache import spread_by_scene
+
+        cells = spread_by_scene(cells)
     summary = run_sweep(cells, run_cell, out_dir, launcher=str(cfg.get("launcher", "local")),
                         workers=workers if isinstance(workers, int) else -1, progress=progress, sweep_config=cfg,
                         dask_address=cfg.get("dask_address"), slurm=cfg.get("slurm") or {})

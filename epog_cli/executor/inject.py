@@ -30,8 +30,10 @@ import random
 from dataclasses import dataclass
 from typing import Iterator
 
+import numpy as np
+
 from epog_cli.executor.config import ExecutorConfig
-from epog_cli.executor.geometry import approach_point, boxes_overlap, in_face, top_face
+from epog_cli.executor.geometry import approach_point, in_face, top_face
 from epog_cli.executor.observe import closed_enclosure
 from epog_cli.planning.primitives import Action, MotionException
 from epog_cli.scene.assets import Asset, assets_of_type
@@ -82,13 +84,28 @@ def _node(a: Asset, nid: str, parent: Node, scene: Scene, box: Box) -> Node:
                 room=scene.room_of(parent.id), box=box, pickupable=True, asset_id=a.asset_id)
 
 
-def _free(scene: Scene, box: Box, allowed: set[str]) -> bool:
-    """Return whether ``box`` overlaps no node box outside ``allowed``."""
-    for n in scene.nodes():
-        if n.box is not None and n.id not in allowed and n.kind in ("receptacle", "object"):
-            if boxes_overlap(box, n.box, 0.004):
-                return False
-    return True
+class _Occupied:
+    """The boxes of a scene's receptacles and objects as arrays: one vectorised overlap test per
+    candidate obstacle instead of one Python call per node (the same float arithmetic as
+    :func:`~epog_cli.executor.geometry.boxes_overlap`, so the same answers)."""
+
+    TOL = 0.004  # m of interpenetration on every axis before two boxes overlap
+
+    def __init__(self, scene: Scene) -> None:
+        nodes = [n for n in scene.nodes() if n.box is not None and n.kind in ("receptacle", "object")]
+        self.index = {n.id: i for i, n in enumerate(nodes)}
+        centre = np.array([n.box.center for n in nodes], dtype=float).reshape(-1, 3)
+        half = np.array([n.box.size for n in nodes], dtype=float).reshape(-1, 3) / 2
+        self.lo, self.hi = centre - half, centre + half
+
+    def free(self, box: Box, allowed: set[str]) -> bool:
+        """Return whether ``box`` overlaps no node box outside ``allowed``."""
+        c, h = np.asarray(box.center, dtype=float), np.asarray(box.size, dtype=float) / 2
+        gap = np.minimum(self.hi, c + h) - np.maximum(self.lo, c - h)
+        hit = (gap > self.TOL).all(axis=1)
+        skip = [self.index[i] for i in allowed if i in self.index]
+        hit[skip] = False
+        return not hit.any()
 
 
 def _goal_pairs(scene: Scene, task) -> list[tuple[str, str]]:
@@ -115,6 +132,7 @@ def _targets(scene: Scene, task) -> list[str]:
 
 
 def _collision(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
+    occupied = _Occupied(scene)
     for child, y in _goal_pairs(scene, task):
         yn = scene.node(y)
         face = top_face(yn.box, 0.02 if yn.container else 0.0)
@@ -126,15 +144,17 @@ def _collision(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
                 dx, dy, dz = _dims(a, yaw90)
                 if dx >= w - 0.02 and dy >= h - 0.02 and (not yn.container or (dx <= w and dy <= h)):
                     fits.append((round(dx * dy, 6), a.asset_id, yaw90, a))
+        allowed = {y, *scene.ancestors(y)}
         for _, _, yaw90, a in sorted(fits)[:6]:
             dx, dy, dz = _dims(a, yaw90)
             box = Box(((face[0] + face[2]) / 2, (face[1] + face[3]) / 2, z0 + dz / 2 + 0.001), (dx, dy, dz))
-            if _free(scene, box, {y, *scene.ancestors(y)}):
+            if occupied.free(box, allowed):
                 yield Obstacle(_node(a, nid, yn, scene, box), y, "in" if yn.container else "on",
                                "collision", str(Action("Place", child, y)))
 
 
 def _blocked(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
+    occupied = _Occupied(scene)
     for t in _targets(scene, task):
         tb = scene.node(t).box
         rec = scene.receptacle_of(t)
@@ -145,6 +165,7 @@ def _blocked(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
         ux, uy = ax - tb.center[0], ay - tb.center[1]
         along_x = abs(ux) >= abs(uy)
         sign = 1.0 if (ux if along_x else uy) >= 0 else -1.0
+        allowed = {rec, *scene.ancestors(rec)}
         for a in assets:
             dims = _dims(a, not along_x)  # wide side across the line of sight
             dx, dy, dz = dims
@@ -157,12 +178,13 @@ def _blocked(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
             if not in_face(c, top_face(rb, 0.02)):
                 continue
             box = Box((c[0], c[1], rb.top + dz / 2 + 0.001), dims)
-            if _free(scene, box, {rec, *scene.ancestors(rec)}):
+            if occupied.free(box, allowed):
                 yield Obstacle(_node(a, nid, scene.node(rec), scene, box), rec, "on", "blocked",
                                str(Action("Pick", t, scene.parent(t))))
 
 
 def _unstable(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
+    occupied = _Occupied(scene)
     for t in _targets(scene, task):
         tn = scene.node(t)
         tb = tn.box
@@ -170,6 +192,7 @@ def _unstable(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
             continue
         ax, ay = approach_point(nav, place_of(scene, t), tb.center[:2])
         ux, uy = tb.center[0] - ax, tb.center[1] - ay  # away from the robot
+        allowed = {t, *scene.ancestors(t)}
         for a in assets:
             for along_x in ((abs(ux) >= abs(uy)), not (abs(ux) >= abs(uy))):
                 sign = 1.0 if (ux if along_x else uy) >= 0 else -1.0
@@ -179,7 +202,7 @@ def _unstable(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
                 off = (tb.size[0] if along_x else tb.size[1]) / 2 + half / 2
                 c = (tb.center[0] + sign * off, tb.center[1]) if along_x else (tb.center[0], tb.center[1] + sign * off)
                 box = Box((c[0], c[1], tb.top + dz / 2 + 0.001), dims)
-                if _free(scene, box, {t, *scene.ancestors(t)}):
+                if occupied.free(box, allowed):
                     yield Obstacle(_node(a, nid, tn, scene, box), t, "on", "unstable",
                                    str(Action("Pick", t, scene.parent(t))))
                     break

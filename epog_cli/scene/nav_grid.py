@@ -24,14 +24,14 @@ Point = tuple[float, float]
 
 @dataclass(frozen=True, eq=False)
 class Grid:
-    """A scene's grid: frame, free and room arrays, move lists per flat cell, component labels."""
+    """A scene's grid: frame, free and room arrays, move graph, component labels."""
 
     cell: float
     origin: Point
     shape: tuple[int, int]
     free: np.ndarray
     room_grid: np.ndarray
-    adj: list[list[tuple[int, float]]]
+    graph: object  # the move graph (scipy.sparse CSR over flat cell indices, step lengths in m)
     comp: np.ndarray  # component label per flat cell, -1 for blocked cells
 
 
@@ -52,8 +52,8 @@ def build_grid(scene: Scene, cell: float):
         if rec.category != PARKING:
             for r, c in foot_cells[rec.id]:
                 free[r, c] = False
-    adj = adjacency(free, room_grid, origin, cell, scene.walls, scene.doors, [n.id for n in rooms])
-    return rooms, recs, foot_cells, Grid(cell, origin, shape, free, room_grid, adj, components(adj))
+    graph = adjacency(free, room_grid, origin, cell, scene.walls, scene.doors, [n.id for n in rooms])
+    return rooms, recs, foot_cells, Grid(cell, origin, shape, free, room_grid, graph, components(graph))
 
 
 def _grid_frame(polygons: list, cell: float) -> tuple[Point, tuple[int, int]]:

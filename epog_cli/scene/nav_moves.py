@@ -2,7 +2,7 @@
 
 A move between cells of different rooms must cross a door hole joining those rooms; a move crossing
 a wall segment away from every door hole is blocked; diagonals need both L-shaped routes around
-them. :func:`adjacency` returns the move lists; :func:`wall_blocked` the segment-versus-wall test.
+them. :func:`adjacency` returns the move graph; :func:`wall_blocked` the segment-versus-wall test.
 """
 
 from __future__ import annotations
@@ -120,28 +120,24 @@ def _orth_masks(free, room_grid, origin, cell, walls, doors, room_ids) -> dict[C
     return out
 
 
-def adjacency(free, room_grid, origin, cell, walls, doors, room_ids) -> list[list[tuple[int, float]]]:
-    """Return, per flat cell index, the list of (neighbour index, step length in metres)."""
+def adjacency(free, room_grid, origin, cell, walls, doors, room_ids):
+    """Return the move graph: a symmetric ``scipy.sparse`` CSR matrix over flat cell indices
+    (``row * cols + col``) whose entry (i, j) is the step length in metres of an allowed move
+    (``cell`` orthogonal, ``cell * sqrt 2`` diagonal); each row's columns are sorted."""
+    from scipy.sparse import csr_matrix
+
     rows, cols = free.shape
     east, north = (m for m in _orth_masks(free, room_grid, origin, cell, walls, doors, room_ids).values())
-    adj: list[list[tuple[int, float]]] = [[] for _ in range(rows * cols)]
-    diag = cell * math.sqrt(2)
-
-    def link(i: int, j: int, w: float) -> None:
-        adj[i].append((j, w))
-        adj[j].append((i, w))
-
-    for r, c in zip(*np.nonzero(east)):
-        link(r * cols + c, r * cols + c + 1, cell)
-    for r, c in zip(*np.nonzero(north)):
-        link(r * cols + c, (r + 1) * cols + c, cell)
     # A diagonal step needs both L-shaped routes around it, i.e. all four sides of its 2x2 square.
     square = east[:-1, :] & east[1:, :] & north[:, :-1] & north[:, 1:]
-    for r, c in zip(*np.nonzero(square)):
-        link(r * cols + c, (r + 1) * cols + c + 1, diag)  # north-east
-        link(r * cols + c + 1, (r + 1) * cols + c, diag)  # north-west
-    for lst in adj:
-        lst.sort()
-    return adj
-
-
+    r_e, c_e = np.nonzero(east)
+    r_n, c_n = np.nonzero(north)
+    r_s, c_s = np.nonzero(square)
+    src = np.concatenate([r_e * cols + c_e, r_n * cols + c_n, r_s * cols + c_s, r_s * cols + c_s + 1])
+    dst = np.concatenate([r_e * cols + c_e + 1, (r_n + 1) * cols + c_n,
+                          (r_s + 1) * cols + c_s + 1, (r_s + 1) * cols + c_s])  # east, north, NE, NW
+    step = np.concatenate([np.full(len(r_e) + len(r_n), float(cell)), np.full(2 * len(r_s), cell * math.sqrt(2))])
+    graph = csr_matrix((np.concatenate([step, step]), (np.concatenate([src, dst]), np.concatenate([dst, src]))),
+                       shape=(rows * cols, rows * cols))
+    graph.sort_indices()
+    return graph

@@ -14,7 +14,7 @@ import numpy as np
 from epog_cli.scene.model import Scene
 from epog_cli.scene.nav_grid import PARKING, Cell, Grid, Point, polygon_centroid
 from epog_cli.scene.nav_moves import wall_blocked
-from epog_cli.scene.nav_paths import dijkstra, flat
+from epog_cli.scene.nav_paths import Tree, flat, shortest_trees
 
 
 def _nearest(cands: list[Cell], key) -> Cell:
@@ -98,7 +98,6 @@ def standing_cells(scene: Scene, grid: Grid, rooms, recs, foot_cells):
     cells: dict[str, Cell] = {}
     approach: dict[str, tuple[Cell, ...]] = {}
     notes: list[str] = []
-    trees: dict[Cell, tuple[np.ndarray, np.ndarray]] = {}
     reach: dict[str, list[Cell]] = {}
     for n in rooms:
         rc = _room_standing(grid, index[n.id], n.polygon)
@@ -106,6 +105,8 @@ def standing_cells(scene: Scene, grid: Grid, rooms, recs, foot_cells):
         reach[n.id] = _reachable_in_room(grid, index[n.id], rc)
         if not grid.free[rc]:
             notes.append(f"room {n.id} has no free cell: it is unreachable")
+    homes = shortest_trees(grid.graph, [flat(cells[n.id], shape) for n in rooms])
+    trees: dict[Cell, Tree] = {divmod(s, shape[1]): tree for s, tree in homes.items()}
     for rec in recs:
         room = _room_of_receptacle(scene, grid, rec, index)
         if room is None:
@@ -114,8 +115,6 @@ def standing_cells(scene: Scene, grid: Grid, rooms, recs, foot_cells):
             notes.append(f"receptacle {rec.id} lies in no room: it is unreachable")
             continue
         home = cells[room]
-        if home not in trees:
-            trees[home] = dijkstra(grid.adj, flat(home, shape))
         rc, pts, note = _receptacle_standing(scene, grid, rec, foot_cells[rec.id], index[room],
                                              reach[room], trees[home][0])
         cells[rec.id], approach[rec.id] = rc, pts

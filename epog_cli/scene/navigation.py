@@ -27,7 +27,7 @@ form a metric:
 * a ParkingArea stands at the reachable free cell of its room nearest its footprint centre.
 
 Distances are shortest 8-connected grid paths in metres (orthogonal step = ``cell``, diagonal step
-= ``cell * sqrt 2``), computed once for all pairs of places by a Dijkstra from each standing cell.
+= ``cell * sqrt 2``), computed once for all pairs of places by a Dijkstra from each standing cell (scipy's csgraph).
 Two places with no connecting path are ``math.inf`` apart, and :meth:`NavMap.path` between them is
 an empty list.
 """
@@ -37,13 +37,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
 from epog_cli.scene.model import Scene
 from epog_cli.scene.nav_grid import PARKING, Grid, build_grid
-from epog_cli.scene.nav_paths import dijkstra, distance_table, flat, trace
+from epog_cli.scene.nav_paths import distance_table, flat, shortest_trees, trace
 from epog_cli.scene.nav_standing import standing_cells
 
 Cell = tuple[int, int]
@@ -77,7 +77,7 @@ class NavMap:
     _approach: Mapping[str, tuple[Cell, ...]] = field(default_factory=dict, repr=False)
     _table: Mapping[tuple[str, str], float] = field(default_factory=dict, repr=False)
     _pred: Mapping[Cell, np.ndarray] = field(default_factory=dict, repr=False)
-    _adj: tuple = field(default=(), repr=False)
+    _graph: Any = field(default=None, repr=False)
 
     def _check(self, place: str) -> Cell:
         try:
@@ -134,13 +134,63 @@ class NavMap:
 
     def moves(self, rc: Cell) -> tuple[tuple[Cell, float], ...]:
         """Return the allowed one-step moves from cell ``rc``: (neighbour cell, step length in m)."""
-        cols = self.shape[1]
-        return tuple((divmod(j, cols), w) for j, w in self._adj[rc[0] * cols + rc[1]])
+        cols, g = self.shape[1], self._graph
+        i = rc[0] * cols + rc[1]
+        lo, hi = g.indptr[i], g.indptr[i + 1]
+        return tuple((divmod(int(j), cols), float(w)) for j, w in zip(g.indices[lo:hi], g.data[lo:hi]))
 
     def table(self) -> dict[tuple[str, str], float]:
         """Return a fresh dict of the distance for every ordered pair of places (a, a) included."""
         return dict(self._table)
 
+
+    def to_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Return the map as (named arrays, JSON-ready metadata), from which :meth:`from_state`
+        rebuilds an equal map (same cells, distances, paths and moves)."""
+        places, g = list(self.places), self._graph
+        sources = sorted(self._pred)
+        n = self.shape[0] * self.shape[1]
+        arrays = {
+            "free": self.free, "room_grid": self.room_grid,
+            "graph_indptr": g.indptr, "graph_indices": g.indices, "graph_data": g.data,
+            "pred": (np.stack([self._pred[c] for c in sources]) if sources else np.zeros((0, n))).astype(np.int32),
+            "table": np.array([[self._table[(a, b)] for b in places] for a in places], dtype=float).reshape(
+                len(places), len(places)),
+        }
+        meta = {
+            "cell": self.cell, "origin": list(self.origin), "shape": list(self.shape), "places": places,
+            "rooms": list(self.rooms), "notes": list(self.notes), "sources": [list(c) for c in sources],
+            "cells": {p: list(self._cells[p]) for p in places},
+            "approach": {p: [list(c) for c in self._approach[p]] for p in places},
+        }
+        return arrays, meta
+
+    @classmethod
+    def from_state(cls, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> "NavMap":
+        """Return the map :meth:`to_state` described (KeyError/ValueError when parts are missing)."""
+        from scipy.sparse import csr_matrix
+
+        shape = (int(meta["shape"][0]), int(meta["shape"][1]))
+        n = shape[0] * shape[1]
+        places = tuple(meta["places"])
+        graph = csr_matrix((arrays["graph_data"], arrays["graph_indices"], arrays["graph_indptr"]), shape=(n, n))
+        table = arrays["table"]
+        if table.shape != (len(places), len(places)) or arrays["pred"].shape != (len(meta["sources"]), n):
+            raise ValueError("navigation map state does not match its places or grid")
+        free, room_grid = np.array(arrays["free"], dtype=bool), np.array(arrays["room_grid"], dtype=np.int32)
+        free.setflags(write=False)
+        room_grid.setflags(write=False)
+        return cls(
+            cell=float(meta["cell"]), origin=(float(meta["origin"][0]), float(meta["origin"][1])), shape=shape,
+            free=free, room_grid=room_grid, places=places, rooms=tuple(meta["rooms"]), notes=tuple(meta["notes"]),
+            _cells=MappingProxyType({p: (int(r), int(c)) for p, (r, c) in meta["cells"].items()}),
+            _approach=MappingProxyType({p: tuple((int(r), int(c)) for r, c in cs) for p, cs in meta["approach"].items()}),
+            _table=MappingProxyType({(a, b): float(table[i, j]) for i, a in enumerate(places)
+                                     for j, b in enumerate(places)}),
+            _pred=MappingProxyType({(int(r), int(c)): arrays["pred"][k].astype(np.int64)
+                                    for k, (r, c) in enumerate(meta["sources"])}),
+            _graph=graph,
+        )
 
 # ---- public entry points --------------------------------------------------------------------
 def place_of(scene: Scene, node_id: str) -> str:
@@ -166,13 +216,12 @@ def build_navmap(scene: Scene, cell: float = 0.25) -> NavMap:
 def navmap_on_grid(scene: Scene, rooms, recs, foot_cells, grid: Grid) -> NavMap:
     """Return the NavMap on a built grid: standing cells, then a Dijkstra per standing cell."""
     cell = grid.cell
-    origin, shape, free, room_grid, adj = grid.origin, grid.shape, grid.free, grid.room_grid, grid.adj
+    origin, shape, free, room_grid = grid.origin, grid.shape, grid.free, grid.room_grid
     room_ids = [n.id for n in rooms]
     cells, approach, notes, trees = standing_cells(scene, grid, rooms, recs, foot_cells)
     places = tuple([n.id for n in rooms] + [n.id for n in recs])
-    for p in places:
-        if cells[p] not in trees:
-            trees[cells[p]] = dijkstra(adj, flat(cells[p], shape))
+    rest = shortest_trees(grid.graph, [flat(cells[p], shape) for p in places if cells[p] not in trees])
+    trees.update({divmod(s, shape[1]): tree for s, tree in rest.items()})
     table = distance_table(places, cells, trees, shape)
     free.setflags(write=False)
     room_grid.setflags(write=False)
@@ -189,5 +238,5 @@ def navmap_on_grid(scene: Scene, rooms, recs, foot_cells, grid: Grid) -> NavMap:
         _approach=MappingProxyType(approach),
         _table=MappingProxyType(table),
         _pred=MappingProxyType({rc: pred for rc, (_, pred) in trees.items()}),
-        _adj=tuple(tuple(a) for a in adj),
+        _graph=grid.graph,
     )
