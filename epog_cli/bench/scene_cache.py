@@ -19,6 +19,8 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import zipfile
+import zlib
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
@@ -110,7 +112,7 @@ def load(folder: Path, key: str) -> SceneWork | None:
         return SceneWork(nav, tuple(obstacle_from_dict(d) for d in meta["obstacles"]))
     except FileNotFoundError:
         return None
-    except (OSError, ValueError, KeyError, TypeError, EOFError):  # truncated, corrupt or foreign file
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile, zlib.error):  # truncated, corrupt, foreign
         return None
 
 
