@@ -18,7 +18,7 @@ from epog_cli.scene.navigation import NavMap, build_navmap
 from epog_cli.scene.procthor import house_to_scene
 
 HOUSES = Path(__file__).resolve().parents[2] / "shared" / "data" / "procthor-houses"
-NARROW = ["ablation.methods=[epog,oracle]", "ablation.scenes=[paper/breakfast_00,paper/bath_00]"]
+NARROW = ["ablation.methods=[epog,oracle]", "ablation.scenes=[paper/breakfast_00,paper/bath_00]", "ablation.seeds=[0]"]
 TIMES = ("wall_time_s", "planner_time_s")
 
 
