@@ -27,10 +27,8 @@ app = typer.Typer(
 
 
 def _mount_scenes() -> None:
-    try:
-        from epog_cli.commands.scenes import app as scenes_app
-    except ImportError:  # pragma: no cover - only while the package is being assembled
-        return
+    from epog_cli.commands.scenes import app as scenes_app
+
     app.add_typer(scenes_app, name="scenes", help="List, show, generate and import scenes.")
 
 

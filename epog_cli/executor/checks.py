@@ -339,7 +339,9 @@ def unstable(w, a: Action) -> MotionException | None:
 
 
 def _simulate_lift(w, carried: list[int], free: set[int], anchor: int) -> dict[int, float]:
-    """Return {free body: how far it fell behind (m), or +inf if it tilted} for a simulated lift."""
+    """Return {free body: how far it fell behind the lifted object (m)} for a simulated lift: 0
+    for a body that stayed, its displacement for one that fell, and just past
+    ``fall_threshold_m`` for one that only tilted past ``fall_tilt_deg``."""
     cid, cfg = w.cid, w.cfg
     frozen = [b for b, m in w.masses.items() if m > 0 and b not in free]
     state = p.saveState(physicsClientId=cid)

@@ -21,8 +21,9 @@ class EpisodeContext:
 
     ``true_scene`` is given to every method but only the oracle may read it (the others start
     from ``knowledge``: house, rooms and receptacles). ``dist(a, b)`` is the travel distance in
-    metres between two places; ``agents`` holds the predictor, the repairer and (for LLM-only
-    planners) ``llm_settings`` to make the next-action client; all count into ``usage``.
+    metres between two places; ``predictor`` and ``repairer`` answer the decision points, and
+    ``llm_settings`` lets the LLM-only planners make their next-action client; all count into
+    ``usage``.
     """
 
     env: Environment

@@ -74,13 +74,6 @@ class Belief:
         """Return the explicit places excluded for ``category``."""
         return dict(self.excluded).get(category, frozenset())
 
-    def provenance(self, node_id: str) -> str:
-        """Return how the belief knows ``node_id``'s parent edge: ``predicted`` or ``observed``
-        (rooms and receptacles: ``known``)."""
-        if node_id in self.predicted:
-            return "predicted"
-        return "observed" if self.scene.node(node_id).kind == "object" else "known"
-
     def is_found(self, category: str) -> bool:
         """Return whether ``category`` is bound to an observed (real) node."""
         b = self.bound_id(category)

@@ -64,13 +64,6 @@ class EpisodeOutcome:
     repairs: int
     invalid: tuple[str, ...] = ()
 
-    def to_dict(self) -> dict:
-        """Return a JSON-ready dict of the outcome."""
-        return {"success": self.success, "failure_reason": self.failure_reason, "actions": list(self.actions),
-                "exceptions": [dict(e) for e in self.exceptions], "replans": self.replans,
-                "predictions": [dict(p) for p in self.predictions], "planner_time_s": self.planner_time_s,
-                "travel_m": self.travel_m, "explored_nodes": self.explored_nodes, "steps": self.steps,
-                "repairs": self.repairs, "invalid": list(self.invalid)}
 
 
 class Stop(Exception):

@@ -12,7 +12,7 @@ distances) live here too; they take plain ``(x, y)`` tuples.
 from __future__ import annotations
 
 import math
-from typing import Any, Iterable, Sequence
+from typing import Any, Sequence
 
 from epog_cli.errors import SceneFormatError
 from epog_cli.scene.assets import assets
@@ -335,10 +335,6 @@ def _check_placement(scene: Scene, file: str) -> None:
                   f"below the underside of its parent {parent.id!r}")
         if scene.relation(n.id) == "in" and not parent.container:
             _fail(file, n.id, "relation", f"'in' under {parent.id!r}, which is not a container")
-
-
-def _on_some_segment(p: Point, segments: Iterable[tuple[Point, Point]], tol: float) -> bool:
-    return any(segment_distance(p, a, b) <= tol for a, b in segments)
 
 
 def _check_doors(scene: Scene, file: str) -> None:
