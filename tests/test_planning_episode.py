@@ -17,6 +17,7 @@ from epog_cli.planning.belief import initial_knowledge  # noqa: E402
 from epog_cli.planning.interfaces import Prediction  # noqa: E402
 from epog_cli.planning.loop import run_epog  # noqa: E402
 from schema_defaults import planner_config  # noqa: E402
+from test_planning_world import judged  # noqa: E402
 from epog_cli.planning.rules import RuleRepairer  # noqa: E402
 from epog_cli.scene.navigation import build_navmap  # noqa: E402
 from epog_cli.scene.tasks import Task, start_room  # noqa: E402
@@ -57,7 +58,7 @@ def _episode(scene, nav, task, obstacles=(), config=None):
     with World(scene, nav, start_room=start_room(scene, task), obstacles=obstacles) as w:
         out = run_epog(w, initial_knowledge(w.scene), task, RoomTypePredictor(), RuleRepairer(),
                        nav.distance, config or planner_config())
-        return out, w.goal_reached(task), w.travel_distance_m, w.explored_nodes
+        return judged(w, task, out), w.goal_reached(task), w.travel_distance_m, w.explored_nodes
 
 
 def test_epog_solves_movie_snack_on_procthor_house_11(house_11):
@@ -98,5 +99,6 @@ def test_epog_with_the_offline_predictor_and_rule_repairs(house_11):
     with World(scene, nav, start_room=start_room(scene, task), obstacles=obs) as w:
         out = run_epog(w, initial_knowledge(w.scene), task, OfflineLocationPredictor(Usage()), RuleRepairer(),
                        nav.distance, planner_config(search="dfs", max_expansions=5000))
+        out = judged(w, task, out)
         assert out.success and w.goal_reached(task)
         assert all(p["failure"] is None for p in out.predictions)

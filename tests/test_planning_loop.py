@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-from test_planning_world import BREAKFAST, FakeWorld, dist, house
+from test_planning_world import BREAKFAST, FakeWorld, dist, house, judged
 
 from epog_cli.planning.belief import initial_knowledge
 from epog_cli.planning.interfaces import Prediction, RepairProposal
@@ -54,7 +54,7 @@ def _run(scene, task=BREAKFAST, predictor=None, repairer=None, script=None, conf
     env = FakeWorld(scene, start, script)
     out = run_epog(env, initial_knowledge(scene), task, predictor or GOOD, repairer or NoRepair(), dist,
                    config or planner_config())
-    return env, out
+    return env, judged(env, task, out)
 
 
 def test_breakfast_with_good_predictions_succeeds_and_closes_the_fridge():
@@ -201,7 +201,8 @@ def test_oracle_knowledge_needs_no_prediction_and_matches_the_exact_plan_cost():
     scene = house(OBJECTS, fridge_open=False)
     env, out = _run(scene, predictor=ListPredictor({}, {}), start="Bedroom|3")
     env2 = FakeWorld(scene, "Bedroom|3")
-    out2 = run_epog(env2, scene, BREAKFAST, ListPredictor({}, {}), NoRepair(), dist, planner_config())
+    out2 = judged(env2, BREAKFAST, run_epog(env2, scene, BREAKFAST, ListPredictor({}, {}), NoRepair(), dist,
+                                            planner_config()))
     assert out2.success and out2.predictions == () and out2.replans == 0
     b = initial_belief(scene, BREAKFAST, "Bedroom|3")
     plan = plan_order(b, bind_goal(b, BREAKFAST, dist), dist)
@@ -263,8 +264,8 @@ def test_the_replan_budget_ends_the_episode_with_replan_budget():
 def test_repeated_invalid_actions_end_the_episode_with_invalid_action():
     for limit in (0, 3):
         env = OutOfReach(house(OBJECTS), "Bedroom|3")
-        out = run_epog(env, initial_knowledge(env.scene), BREAKFAST, GOOD, NoRepair(), dist,
-                       planner_config(max_invalid=limit))
+        out = judged(env, BREAKFAST, run_epog(env, initial_knowledge(env.scene), BREAKFAST, GOOD, NoRepair(),
+                                              dist, planner_config(max_invalid=limit)))
         assert (out.success, out.failure_reason) == (False, "invalid_action")
         assert out.invalid == ("Pick(Apple|1, Fridge|1): Apple|1 is out of reach",) * (limit + 1)
 
@@ -278,6 +279,8 @@ def test_a_goal_with_no_valid_order_ends_with_no_plan():
 def test_a_plan_that_ends_short_of_the_true_goal_is_goal_not_reached():
     env = NeverDone(house(OBJECTS), "Bedroom|3")
     out = run_epog(env, initial_knowledge(env.scene), BREAKFAST, GOOD, NoRepair(), dist, planner_config())
+    assert out.failure_reason is None  # the plan ran out: the loop believes it is done
+    out = judged(env, BREAKFAST, out)
     assert (out.success, out.failure_reason) == (False, "goal_not_reached")
     assert "Place(Plate|1, DiningTable|1)" in out.actions
 
@@ -287,12 +290,14 @@ def test_every_reason_the_loop_produces_is_a_record_reason():
     import inspect
     import re
 
+    from epog_cli.methods import base, llm_planner
     from epog_cli.planning import local, loop
     from epog_cli.vocabulary import FAILURE_REASONS
 
     said = set(re.findall(r'Stop\("(\w+)"', inspect.getsource(loop)))
     said |= set(re.findall(r'return "(\w+)"', inspect.getsource(local)))
-    said |= set(re.findall(r'reason = "(\w+)"', inspect.getsource(loop)))
-    assert said >= {"step_limit", "repair_budget", "replan_budget", "invalid_action", "no_plan",
+    said |= set(re.findall(r'reason = "(\w+)"', inspect.getsource(llm_planner)))
+    said |= set(re.findall(r'or "(\w+)"', inspect.getsource(base.judge)))
+    assert said == {"step_limit", "repair_budget", "replan_budget", "invalid_action", "no_plan", "attempt_limit",
                     "object_not_found", "goal_not_reached", "unresolved_exception", "llm_error"}
     assert said <= set(FAILURE_REASONS)

@@ -1,11 +1,14 @@
 """A small symbolic test world for the planning loop tests (a test double of the executor):
-true scene, robot, implicit walks, scripted motion exceptions. No tests here."""
+true scene, robot, implicit walks, scripted motion exceptions; and ``judged``, the episode
+runner's verdict on an outcome. No tests here."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
-from typing import Callable
+from dataclasses import dataclass, replace
+from typing import Any, Callable
+
+from epog_cli.methods.base import judge
 
 from epog_cli.planning.belief import Belief, apply_action, location
 from epog_cli.planning.primitives import Action, MotionException, Observation, SeenNode, StepResult
@@ -130,3 +133,21 @@ def _enclosers(s: Scene, nid: str) -> list[str]:
             out.append(p)
         child = p
     return out
+
+
+@dataclass(frozen=True)
+class Judged:
+    """A method's outcome with the runner's verdict (``methods.base.judge``), as its record gets
+    it: ``success`` and ``failure_reason`` are the verdict's, every other field the outcome's."""
+
+    outcome: Any
+    success: bool
+    failure_reason: str | None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.outcome, name)
+
+
+def judged(world, task: Task, outcome) -> Judged:
+    """Return ``outcome`` judged against ``world`` (anything with ``goal_reached(task)``)."""
+    return Judged(outcome, *judge(outcome, world, task))

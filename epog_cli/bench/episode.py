@@ -107,7 +107,8 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
     ep = build_episode(cfg, scene_cache)
     try:
         env = _Observed(ep.world, on_step) if on_step else ep.world
-        ctx = EpisodeContext(env=env, knowledge=initial_knowledge(ep.world.scene), true_scene=ep.world.scene,
+        true_scene = ep.world.scene if getattr(method_cls, "needs_true_scene", False) else None
+        ctx = EpisodeContext(env=env, knowledge=initial_knowledge(ep.world.scene), true_scene=true_scene,
                              task=ep.task, dist=ep.nav.distance, predictor=predictor, repairer=repairer,
                              usage=usage, method_cfg=dict(cfg["method"]), llm_settings=settings,
                              seed=int(cfg.get("seed", 0)))
@@ -121,12 +122,13 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
 
 def build_record(cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, wall_s: float) -> dict:
     """Return the episode's record (DESIGN.md §9 fields, plus path, predictions and what was
-    injected); success is read from the true world, never from the planner's belief."""
+    injected); success is the true world's (``methods.base.judge``), never the planner's belief."""
     from epog_cli.bench.cells import llm_label, strip_config
     from epog_cli.bench.records import SCHEMA, provenance
 
-    success = bool(ep.world.goal_reached(ep.task))
-    reason = None if success else (outcome.failure_reason or "goal_not_reached")
+    from epog_cli.methods.base import judge
+
+    success, reason = judge(outcome, ep.world, ep.task)
     prov = provenance()
     return {
         "schema": SCHEMA,

@@ -13,6 +13,7 @@ class EpogMethod:
     """``method=epog`` (``search=exact``) and ``method=epog_dfs`` (the paper's DFS branch and bound)."""
 
     needs_generative_model = False
+    needs_true_scene = False
 
     def run(self, ctx: EpisodeContext) -> EpisodeOutcome:
         """Return the outcome of one EPoG episode."""

@@ -19,7 +19,7 @@ def explored_knowledge(ctx: EpisodeContext):
     """Explore the house through ``ctx.env``; return (what the robot now knows, the steps taken)."""
     b = initial_belief(ctx.knowledge, ctx.task, ctx.env.robot_place)
     b = update_belief(b, ctx.env.observe(), ctx.task).belief
-    steps = explore_house(ctx.env, ctx.knowledge, start_room(ctx.true_scene, ctx.task), ctx.dist)
+    steps = explore_house(ctx.env, ctx.knowledge, start_room(ctx.knowledge, ctx.task), ctx.dist)
     for s in steps:
         b = update_belief(b, s.observation, ctx.task).belief
     return b.scene, steps
@@ -36,6 +36,7 @@ class ExplorePogMethod:
     """``method=explore_pog``."""
 
     needs_generative_model = False
+    needs_true_scene = False
 
     def run(self, ctx: EpisodeContext) -> EpisodeOutcome:
         """Return the outcome: the exploration steps followed by the PoG episode."""

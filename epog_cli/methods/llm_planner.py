@@ -16,6 +16,7 @@ from epog_cli.methods.explore_pog import explored_knowledge, with_prefix
 from epog_cli.planning.belief import Belief, apply_action, initial_belief, known_nodes, update_belief
 from epog_cli.planning.loop import EpisodeOutcome
 from epog_cli.planning.primitives import Action, StepResult
+from epog_cli.scene.tasks import goal_satisfied
 
 FEEDBACK_LINES = 6
 
@@ -59,6 +60,12 @@ def goal_triples(ctx: EpisodeContext) -> tuple[tuple[str, str, str], ...]:
     return tuple((g.child, g.relation, g.parent) for g in ctx.task.goals)
 
 
+def believed_done(belief: Belief, task) -> bool:
+    """Return whether the goal holds in what the robot believes (its observations and its own
+    successful actions): the LLM planners stop here, without asking the true world."""
+    return goal_satisfied(belief.scene, task)
+
+
 def play_llm(ctx: EpisodeContext, knowledge) -> EpisodeOutcome:
     """Let the model plan from ``knowledge`` until the goal holds or the budgets run out; return
     the outcome."""
@@ -71,7 +78,7 @@ def play_llm(ctx: EpisodeContext, knowledge) -> EpisodeOutcome:
     b = initial_belief(knowledge, ctx.task, ctx.env.robot_place)
     st = _Attempts(update_belief(b, ctx.env.observe(), ctx.task).belief)
     reason = None
-    while not ctx.env.goal_reached(ctx.task):
+    while not believed_done(st.belief, ctx.task):
         if st.failed >= max_failed:
             reason = "attempt_limit"
             break
@@ -91,11 +98,10 @@ def play_llm(ctx: EpisodeContext, knowledge) -> EpisodeOutcome:
         for a in prop.actions:
             if not st.record(a, ctx.env.step(a), ctx) or st.steps >= max_steps:
                 break
-            if ctx.env.goal_reached(ctx.task):
+            if believed_done(st.belief, ctx.task):
                 break
     _merge_usage(ctx, planner.usage)
-    success = bool(ctx.env.goal_reached(ctx.task))
-    return EpisodeOutcome(success, None if success else (reason or "goal_not_reached"), tuple(st.actions),
+    return EpisodeOutcome(reason, tuple(st.actions),
                           tuple(st.exceptions), 0, (), st.llm_time, st.travel,
                           len(st.belief.observed), st.steps, 0)
 
@@ -114,6 +120,7 @@ class LLMPlannerMethod:
     """``method=llm``: the LLM alone, from rooms and receptacles only."""
 
     needs_generative_model = True
+    needs_true_scene = False
 
     def run(self, ctx: EpisodeContext) -> EpisodeOutcome:
         """Return the outcome of an LLM-planned episode."""
@@ -124,6 +131,7 @@ class ExploreLLMPlannerMethod:
     """``method=explore_llm``: full exploration, then the LLM plans on the observed house."""
 
     needs_generative_model = True
+    needs_true_scene = False
 
     def run(self, ctx: EpisodeContext) -> EpisodeOutcome:
         """Return the outcome: the exploration steps followed by the LLM-planned episode."""

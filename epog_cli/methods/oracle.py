@@ -62,6 +62,7 @@ class OracleMethod:
     """``method=oracle``."""
 
     needs_generative_model = False
+    needs_true_scene = True
 
     def run(self, ctx: EpisodeContext) -> EpisodeOutcome:
         """Return the outcome of an episode planned on the true scene graph."""

@@ -6,9 +6,12 @@ executor). Planning code depends on these protocols only, never on litellm or py
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol, Sequence
+from typing import TYPE_CHECKING, Protocol, Sequence
 
 from epog_cli.planning.primitives import Action, MotionException, Observation, StepResult
+
+if TYPE_CHECKING:
+    from epog_cli.scene.tasks import Task
 
 
 @dataclass(frozen=True)
@@ -108,6 +111,16 @@ class Environment(Protocol):
 
     def parking_place(self, room: str) -> str:
         """Return the parking node id of ``room`` (a place anything can be set down)."""
+        ...
+
+
+class GoalCheck(Protocol):
+    """The referee's capability: does the goal hold in the true world? The episode runner asks it
+    once, to score an episode (``methods.base.judge``); planners are not given it and decide when
+    they are done from their own belief."""
+
+    def goal_reached(self, task: Task) -> bool:
+        """Return whether every goal relation of ``task`` holds in the true world."""
         ...
 
 

@@ -6,7 +6,9 @@ Every episode terminates: steps, repair requests and replans are budgeted (:clas
 each exclusion shrinks a finite set of places, and the local planner recurses to a fixed depth.
 Failure reasons are the record's own (``epog_cli.vocabulary.FAILURE_REASONS``): ``step_limit``,
 ``repair_budget``, ``replan_budget``, ``unresolved_exception``, ``invalid_action``, ``no_plan``,
-``object_not_found``, ``llm_error`` and ``goal_not_reached``.
+``object_not_found`` and ``llm_error``; none when the plan ran out because the belief holds the
+goal. The loop never asks the true world whether it is done: the episode runner does
+(``epog_cli.methods.base.judge``: success, or ``goal_not_reached``).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from epog_cli.planning.interfaces import Environment, LocationPredictor, RepairP
 from epog_cli.planning.primitives import Action, MotionException, StepResult
 from epog_cli.planning.search import Dist, SearchResult, plan_order
 from epog_cli.scene.model import Scene
-from epog_cli.scene.tasks import Task, goal_satisfied
+from epog_cli.scene.tasks import Task
 
 
 @dataclass(frozen=True)
@@ -49,9 +51,12 @@ class EpogConfig:
 
 @dataclass(frozen=True)
 class EpisodeOutcome:
-    """What one episode produced (the fields the episode record is built from)."""
+    """What a method did in one episode (the fields the episode record is built from).
 
-    success: bool
+    ``failure_reason`` is why the method stopped short (a ``FAILURE_REASONS`` key), ``None`` when
+    it believes the goal holds; whether it does is the true world's say (``methods.base.judge``).
+    """
+
     failure_reason: str | None
     actions: tuple[str, ...]
     exceptions: tuple[dict, ...]
@@ -63,7 +68,6 @@ class EpisodeOutcome:
     steps: int
     repairs: int
     invalid: tuple[str, ...] = ()
-
 
 
 class Stop(Exception):
@@ -152,13 +156,7 @@ def run_epog(env: Environment, knowledge: Scene, task: Task, predictor: Location
         _global_loop(st, predictor, repairer, dist)
     except Stop as s:
         reason = s.reason
-    reach = getattr(env, "goal_reached", None)
-    success = bool(reach(task)) if callable(reach) else goal_satisfied(st.belief.scene, task)
-    if reason is None and not success:
-        reason = "goal_not_reached"  # the plan ran out while the true world says the goal does not hold
-    if success:
-        reason = None
-    return EpisodeOutcome(success, reason, tuple(st.actions), tuple(st.exceptions), st.replans,
+    return EpisodeOutcome(reason, tuple(st.actions), tuple(st.exceptions), st.replans,
                           tuple(p.to_dict() for p in st.predictions), st.planner_time, st.travel,
                           len(st.belief.observed), st.steps, st.repairs, tuple(st.errors))
 

@@ -1,0 +1,68 @@
+"""Success is decided once, by the true world (``methods.base.judge``), and the true scene reaches
+only a method that declares it needs it (the oracle)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pytest
+
+from epog_cli.methods.base import judge
+from epog_cli.planning.loop import EpisodeOutcome
+from epog_cli.scene.tasks import GoalRelation, Task
+
+TASK = Task("t", "T", (GoalRelation("Apple", "on", "Plate"),))
+
+
+def outcome(reason):
+    return EpisodeOutcome(reason, (), (), 0, (), 0.0, 0.0, 0, 0, 0)
+
+
+@dataclass
+class Referee:
+    holds: bool
+    asked: int = 0
+
+    def goal_reached(self, task):
+        self.asked += 1
+        return self.holds
+
+
+@pytest.mark.parametrize("holds, stopped, verdict", [
+    (True, None, (True, None)),
+    (True, "step_limit", (True, None)),        # the goal came to hold on the last step
+    (False, None, (False, "goal_not_reached")),  # the method believed it was done
+    (False, "replan_budget", (False, "replan_budget")),
+])
+def test_the_true_world_decides_success_once(holds, stopped, verdict):
+    ref = Referee(holds)
+    assert judge(outcome(stopped), ref, TASK) == verdict
+    assert ref.asked == 1
+
+
+def test_only_a_method_that_needs_it_gets_the_true_scene(monkeypatch):
+    pytest.importorskip("pybullet")
+    from epog_cli import methods
+    from epog_cli.bench.episode import run_episode
+    from epog_cli.config import load_config, to_container
+
+    seen = []
+
+    class Spy:
+        needs_generative_model = False
+        needs_true_scene = False
+
+        def run(self, ctx):
+            seen.append(ctx.true_scene)
+            return outcome(None)
+
+    class TrueSpy(Spy):
+        needs_true_scene = True
+
+    cfg = to_container(load_config("run"))
+    for cls in (Spy, TrueSpy):
+        monkeypatch.setattr(methods.METHODS, "get", lambda name, cls=cls: cls)
+        rec = run_episode(cfg)
+        assert (rec["success"], rec["failure_reason"], rec["actions"]) == (False, "goal_not_reached", [])
+    assert seen[0] is None
+    assert seen[1] is not None and {n.category for n in seen[1].objects()} >= {"Apple", "Bread", "Fork", "Plate"}
