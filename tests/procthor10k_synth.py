@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import gzip
 import json
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Iterable, Sequence
 
 from epog_cli.scene.assets import assets_of_type
 

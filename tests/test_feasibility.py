@@ -10,8 +10,12 @@ from collections import deque
 import pytest
 
 from epog_cli.scene.catalog import load_task
-from epog_cli.scene.feasibility import (feasible_tasks, filter_tasks, missing_categories,
-                                        task_feasibility)
+from epog_cli.scene.feasibility import (
+    feasible_tasks,
+    filter_tasks,
+    missing_categories,
+    task_feasibility,
+)
 from epog_cli.scene.model import Box, Door, Node, Scene, Wall
 from epog_cli.scene.navigation import build_navmap, place_of
 from epog_cli.scene.procthor import house_to_scene

@@ -8,6 +8,7 @@ import json
 import math
 from pathlib import Path
 
+import procthor10k_synth as synth
 import pytest
 
 from epog_cli.errors import SceneFormatError
@@ -17,8 +18,6 @@ from epog_cli.scene.navigation import build_navmap
 from epog_cli.scene.procthor import checked_scene, import_houses
 from epog_cli.scene.tasks import room_types, start_room
 from epog_cli.vocabulary import TASKS
-
-import procthor10k_synth as synth
 
 TENK = Path(__file__).resolve().parents[2] / "shared" / "data" / "procthor10k-houses"
 REAL_10K = {"ai2thor_house_3703": 2, "ai2thor_train_4": 4}
@@ -89,7 +88,7 @@ def test_synthetic_10k_houses_import(name, synth_scenes):
 
 def test_l_shaped_room_and_rooms_of_one_type(synth_scenes):
     _, five = synth_scenes["five_rooms"]
-    kitchen = [r for r in five.rooms() if r.category == "Kitchen"][0]
+    kitchen = next(r for r in five.rooms() if r.category == "Kitchen")
     assert len(kitchen.polygon) == 6  # an L
     nm = build_navmap(five)
     # every cell of the L's three squares belongs to the kitchen (16 x 16 cells each)

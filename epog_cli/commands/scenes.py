@@ -21,13 +21,16 @@ app = typer.Typer(help="List, show, generate and import scenes.", no_args_is_hel
 @app.command("list")
 def list_cmd(set_name: Optional[str] = typer.Option(None, "--set", help="only this scene set"),
              as_json: bool = typer.Option(False, "--json", help="print a JSON array")) -> None:
-    """List the shipped scenes: id, set, task, room / receptacle / object counts."""
+    """List the shipped scenes: id, set, task, room / receptacle / object counts (with --json also
+    the tasks each scene supports, feasible_tasks, and whose paper filter it passes, filter_tasks)."""
     from epog_cli.scene.catalog import list_scenes
 
-    rows = list_scenes(set_name)
     if as_json:
+        with _count_progress("checking tasks per scene") as on_scene:
+            rows = list_scenes(set_name, feasibility=True, on_scene=on_scene)
         typer.echo(json.dumps(rows, indent=2))
         return
+    rows = list_scenes(set_name)
     from rich.console import Console
     from rich.table import Table
 
@@ -37,6 +40,30 @@ def list_cmd(set_name: Optional[str] = typer.Option(None, "--set", help="only th
     for r in rows:
         table.add_row(r["id"], r["set"], r["task"] or "-", str(r["rooms"]), str(r["receptacles"]), str(r["objects"]))
     Console().print(table)
+
+
+def _count_progress(what: str):
+    """Return a context manager yielding a ``(done, total)`` callback that drives a rich bar on stderr."""
+    from contextlib import contextmanager
+
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeRemainingColumn,
+    )
+
+    @contextmanager
+    def bar():
+        console = Console(stderr=True)
+        with Progress(TextColumn(what), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                      console=console, transient=True, disable=not console.is_terminal) as progress:
+            task = progress.add_task(what, total=None)
+            yield lambda done, total: progress.update(task, completed=done, total=total)
+
+    return bar()
 
 
 def scene_summary(scene) -> dict:
@@ -159,12 +186,73 @@ def _generate_plain(gen, out: Path, count: int, seed: int, task: str | None, nam
 
 
 @app.command("import")
-def import_cmd(paths: List[Path] = typer.Argument(..., help="ProcTHOR house JSON files"),
-               out: Path = typer.Option(..., "--out", help="folder for the scene files")) -> None:
-    """Import ProcTHOR house JSON files as scene files (validated; nothing written on error)."""
-    from epog_cli.scene.procthor import import_houses
+def import_cmd(paths: List[Path] = typer.Argument(..., help="ProcTHOR house JSON files, or dataset files "
+                                                           "(JSON Lines, one house a line: train.jsonl.gz)"),
+               out: Path = typer.Option(..., "--out", help="folder for the scene files and manifest.json"),
+               filter_: Optional[str] = typer.Option(None, "--filter",
+                                                     help="paper (the released protocol: per task the first "
+                                                          "passing houses, 10/10/10/10/6) or a task name"),
+               limit: Optional[int] = typer.Option(None, "--limit", min=1, help="read at most N houses"),
+               skip_invalid: bool = typer.Option(False, "--skip-invalid",
+                                                 help="pass over malformed houses (listed) instead of stopping")) -> None:
+    """Import ProcTHOR houses as a scene set, streaming (validated; nothing written on error)."""
+    import shlex
+    import sys
 
-    written = import_houses(list(paths), out)
-    for p in written:
-        typer.echo(str(p))
-    typer.echo(f"imported {len(written)} houses into {out}")
+    from epog_cli.scene.dataset import import_sources
+
+    command = "epog scenes " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 2 else ""
+    with _import_progress() as on_progress:
+        report = import_sources(list(paths), out, filter=filter_, limit=limit, skip_invalid=skip_invalid,
+                                command=command, on_progress=on_progress)
+    _print_import(report)
+
+
+def _import_progress():
+    """Return a context manager yielding a progress callback that drives a rich bar on stderr."""
+    from contextlib import contextmanager
+
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        DownloadColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    @contextmanager
+    def bar():
+        console = Console(stderr=True)
+        with Progress(TextColumn("{task.description}"), BarColumn(), DownloadColumn(),
+                      TextColumn("{task.fields[counts]}"), TimeElapsedColumn(), TimeRemainingColumn(),
+                      console=console, disable=not console.is_terminal) as progress:
+            tasks: dict[str, int] = {}
+
+            def update(p) -> None:
+                if p.source not in tasks:
+                    tasks[p.source] = progress.add_task(p.source, total=p.bytes_total, counts="")
+                counts = f"{p.read} read · {p.imported} imported · {p.filtered_out} filtered out · {p.skipped} skipped"
+                progress.update(tasks[p.source], completed=p.bytes_done, counts=counts)
+
+            yield update
+
+    return bar()
+
+
+def _print_import(report) -> None:
+    """Print what an import wrote, what the filter kept per task, and why houses were skipped."""
+    if report.imported <= len(report.first_paths):
+        for p in report.first_paths:
+            typer.echo(str(p))
+    for sid, reason in report.skipped:
+        typer.echo(f"skipped {sid}: {reason}")
+    if report.skipped_count > len(report.skipped):
+        typer.echo(f"... and {report.skipped_count - len(report.skipped)} more skipped "
+                   f"(every reason is in {report.manifest})")
+    if report.tasks:
+        per_task = ", ".join(f"{t} {n}" for t, n in report.tasks.items())
+        typer.echo(f"filter kept: {per_task}" + (" (every task full: stopped reading)" if report.stopped_early else ""))
+    typer.echo(f"imported {report.imported} houses into {report.out_dir} ({report.read} read, "
+               f"{report.filtered_out} filtered out, {report.skipped_count} skipped); manifest {report.manifest}")

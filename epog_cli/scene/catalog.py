@@ -1,7 +1,8 @@
 """Shipped scene sets: where they live, what they hold, and how an id becomes a file.
 
 Scene sets are folders under the repository's ``scenes/`` (or ``$EPOG_SCENES``), each with scene
-files and a ``manifest.json`` ({set, command, generator, scenes: [{id, file, task, sha256, ...}]}).
+files and a ``manifest.json`` ({set, command, generator or filter/sources, scenes: [{id, file, task,
+sha256, ...}]}; an imported set also lists the houses it ``skipped`` and why).
 A scene id is ``<set>/<file stem>`` (``paper/breakfast_00``); any path to a scene file works too.
 """
 
@@ -10,6 +11,7 @@ from __future__ import annotations
 import difflib
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 from epog_cli.errors import UserError
@@ -50,11 +52,16 @@ def _manifest(folder: Path) -> dict:
         raise UserError(str(path), f"unreadable scene-set manifest ({e})", "regenerate the set") from None
 
 
-def list_scenes(set_name: str | None = None, root: Path | None = None) -> list[dict]:
-    """Return one dict per shipped scene (``id``, ``set``, ``task`` or None, ``rooms``,
-    ``receptacles``, ``objects``, ``file``), sets and scenes in sorted order.
+def list_scenes(set_name: str | None = None, root: Path | None = None, feasibility: bool = False,
+                on_scene: Callable[[int, int], None] | None = None) -> list[dict]:
+    """Return one dict per shipped scene and task (``id``, ``set``, ``task`` or None, ``rooms``,
+    ``receptacles``, ``objects``, ``file``), sets and scenes in sorted order. A scene its manifest
+    assigns several tasks (an import ``--filter paper`` that chose it for two) has one row per task.
 
-    Counts come from the scene files themselves. An unknown ``set_name`` raises UserError.
+    Counts come from the scene files themselves. With ``feasibility`` each row also has
+    ``feasible_tasks`` and ``filter_tasks`` (of the five tasks, :mod:`epog_cli.scene.feasibility`)
+    and ``infeasible`` ({task: the categories missing, not pickupable or unreachable});
+    ``on_scene(done, total)`` follows progress. An unknown ``set_name`` raises UserError.
     """
     from epog_cli.scene.io import load_scene
 
@@ -62,16 +69,50 @@ def list_scenes(set_name: str | None = None, root: Path | None = None) -> list[d
     sets = scene_sets(root)
     if set_name is not None and set_name not in sets:
         raise UserError(f"scene set {set_name!r}", "no such set", _did_you_mean(set_name, sets, "sets"))
+    files = [(name, f) for name in (sets if set_name is None else [set_name]) for f in _scene_files(root / name)]
+    tasks = _all_tasks() if feasibility else []
     out = []
-    for name in sets if set_name is None else [set_name]:
-        folder = root / name
-        tasks = {e.get("file"): e.get("task") for e in _manifest(folder).get("scenes", [])}
-        for f in _scene_files(folder):
-            s = load_scene(f)
-            out.append({"id": f"{name}/{f.stem}", "set": name, "task": tasks.get(f.name),
-                        "rooms": len(s.rooms()), "receptacles": len(s.receptacles()),
-                        "objects": len(s.objects()), "file": str(f)})
+    manifests: dict[str, dict[str, list]] = {}
+    for done, (name, f) in enumerate(files):
+        if name not in manifests:
+            manifests[name] = _tasks_by_file(root / name)
+        s = load_scene(f)
+        row = {"id": f"{name}/{f.stem}", "set": name, "rooms": len(s.rooms()),
+               "receptacles": len(s.receptacles()), "objects": len(s.objects()), "file": str(f)}
+        if feasibility:
+            row.update(_feasibility_fields(s, tasks))
+        out += [{**row, "task": t} for t in manifests[name].get(f.name, [None])]
+        if on_scene is not None:
+            on_scene(done + 1, len(files))
     return out
+
+
+def _tasks_by_file(folder: Path) -> dict[str, list]:
+    """Return {scene file name: [its tasks in manifest order]} of a set's manifest."""
+    out: dict[str, list] = {}
+    for e in _manifest(folder).get("scenes", []):
+        if isinstance(e, dict) and e.get("file"):
+            out.setdefault(e["file"], []).append(e.get("task"))
+    return out
+
+
+def _all_tasks() -> list:
+    from epog_cli.vocabulary import TASKS
+
+    return [load_task(t) for t in TASKS]
+
+
+def _feasibility_fields(scene, tasks: list) -> dict:
+    """Return ``feasible_tasks``, ``filter_tasks`` and ``infeasible`` of one scene."""
+    from epog_cli.scene.feasibility import filter_tasks, task_feasibility
+    from epog_cli.scene.navigation import build_navmap
+
+    nav = build_navmap(scene)
+    verdicts = [task_feasibility(scene, t, nav) for t in tasks]
+    infeasible = {v.task: {k: list(getattr(v, k)) for k in ("missing", "not_pickupable", "unreachable")
+                           if getattr(v, k)} for v in verdicts if not v.feasible}
+    return {"feasible_tasks": [v.task for v in verdicts if v.feasible],
+            "filter_tasks": filter_tasks(scene, tasks), "infeasible": infeasible}
 
 
 def known_ids(root: Path | None = None) -> list[str]:
@@ -90,7 +131,7 @@ def resolve_scene(id_or_path: str, root: Path | None = None) -> Path:
     p = Path(text)
     if p.is_file():
         return p
-    stem = text[:-5] if text.endswith(".json") else text
+    stem = text.removesuffix(".json")
     cand = root / f"{stem}.json"
     if "/" in stem and not stem.startswith("/") and ".." not in Path(stem).parts and cand.is_file():
         return cand

@@ -19,8 +19,8 @@ it chooses the benchmark set, while feasibility says whether a task can succeed 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
 
 from epog_cli.scene.model import Node, Scene
 from epog_cli.scene.tasks import Task, passes_filter, start_room

@@ -13,7 +13,8 @@ figure and the limit, or ``None``.
 from __future__ import annotations
 
 import math
-from typing import Any, Iterable, Sequence
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 from epog_cli.scene.model import Scene
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from epog_cli.errors import SceneFormatError, UserError
+from epog_cli.errors import UserError
 from epog_cli.scene.assets import Asset, assets
 from epog_cli.scene.io import dumps_scene, loads_scene, save_scene
 from epog_cli.scene.labels import is_safe_id
@@ -225,22 +225,8 @@ def house_to_scene(house: dict, scene_id: str, file: str, sha256: str | None = N
     return scene
 
 
-def _read_house(path: Path) -> tuple[Any, bytes]:
-    """Return the parsed JSON of ``path`` and its bytes; SceneFormatError if unreadable."""
-    try:
-        data = path.read_bytes()
-    except OSError as e:
-        raise SceneFormatError(str(path), None, None, f"cannot read: {e.strerror or e}",
-                               "pass an existing ProcTHOR house JSON file") from None
-    try:
-        return json.loads(data.decode("utf-8")), data
-    except UnicodeDecodeError:
-        raise SceneFormatError(str(path), None, None, "not UTF-8 text") from None
-    except json.JSONDecodeError as e:
-        raise SceneFormatError(str(path), None, None, f"not valid JSON: {e.msg} at line {e.lineno}") from None
-
-
-def _scene_prefix(out_dir: Path) -> str:
+def scene_prefix(out_dir: Path) -> str:
+    """Return the scene-id prefix of an output folder (its name); UserError if unusable."""
     prefix = out_dir.name or out_dir.resolve().name
     if not is_safe_id(prefix):
         raise UserError(str(out_dir), f"folder name {prefix!r} cannot prefix a scene id",
@@ -248,13 +234,23 @@ def _scene_prefix(out_dir: Path) -> str:
     return prefix
 
 
-def checked_scene(house: Any, scene_id: str, file: str, sha256: str | None = None) -> Scene:
-    """Return the imported scene after every check: house format, scene geometry, and a
-    round trip through the scene file format (so what is written will load)."""
+def checked_scene_text(house: Any, scene_id: str, file: str, sha256: str | None = None,
+                       source: dict | None = None) -> tuple[Scene, str]:
+    """Return (scene, scene file text) of ``house`` after every check: house format and size,
+    scene geometry, and a round trip through the scene file format (so what is written will
+    load). ``source`` adds fields to the scene's ``source`` record."""
     scene = house_to_scene(house, scene_id, file, sha256)
+    if source:
+        scene.source.update(source)
     validate_scene(scene, file)
-    loads_scene(dumps_scene(scene), file)
-    return scene
+    text = dumps_scene(scene)
+    loads_scene(text, file)
+    return scene, text
+
+
+def checked_scene(house: Any, scene_id: str, file: str, sha256: str | None = None) -> Scene:
+    """Return the imported scene after every check (see :func:`checked_scene_text`)."""
+    return checked_scene_text(house, scene_id, file, sha256)[0]
 
 
 @dataclass(frozen=True)
@@ -269,28 +265,17 @@ def _write_all(planned: list[_Planned]) -> list[Path]:
 
 
 def import_houses(paths: list[Path], out_dir: Path) -> list[Path]:
-    """Import ProcTHOR house files into ``out_dir/<stem>.json`` (scene id ``<out_dir name>/<stem>``);
-    return the written paths. Every input is read and validated before anything is written: on
-    the first bad input this raises SceneFormatError/UserError and writes nothing."""
-    out_dir = Path(out_dir)
-    if not paths:
-        raise UserError("scenes import", "no house files given", "pass one or more ProcTHOR house JSON files")
-    prefix = _scene_prefix(out_dir)
-    planned: list[_Planned] = []
-    stems: dict[str, Path] = {}
-    for raw in paths:
-        path = Path(raw)
-        stem = path.stem
-        if not is_safe_id(stem):
-            raise UserError(str(path), f"file name {stem!r} cannot be a scene id", "rename it to letters, digits and _ . -")
-        if stem in stems:
-            raise UserError(str(path), f"same name as {stems[stem]}: both would write {stem}.json",
-                            "rename one of them")
-        stems[stem] = path
-        house, data = _read_house(path)
-        scene = checked_scene(house, f"{prefix}/{stem}", str(path), hashlib.sha256(data).hexdigest())
-        planned.append(_Planned(out_dir / f"{stem}.json", scene))
-    return _write_all(planned)
+    """Import ProcTHOR house files into ``out_dir/<stem>.json`` (scene id ``<out_dir name>/<stem>``)
+    with a ``manifest.json``; return the written paths in input order. Every input is read and
+    checked before anything is written: on the first bad input this raises
+    SceneFormatError/UserError and writes nothing (see :mod:`epog_cli.scene.dataset`)."""
+    from epog_cli.scene.dataset import import_sources, plan_sources
+
+    sources = plan_sources([Path(p) for p in paths])
+    if any(s.is_dataset for s in sources):
+        raise UserError("import_houses", "takes house JSON files only", "use dataset.import_sources")
+    import_sources([s.path for s in sources], out_dir)
+    return [Path(out_dir) / f"{s.path.stem}.json" for s in sources]
 
 
 # ------------------------------------------------------------------- ProcTHOR-10k (optional)
@@ -320,7 +305,7 @@ def import_procthor10k(split: str, indices: list[int], out_dir: Path) -> list[Pa
     """Import ProcTHOR-10k houses ``indices`` of ``split`` as ``out_dir/<split>_<index>.json`` with
     the same checks as :func:`import_houses`; return the written paths (nothing written on error)."""
     out_dir = Path(out_dir)
-    prefix = _scene_prefix(out_dir)
+    prefix = scene_prefix(out_dir)
     planned = []
     for i in indices:
         name = f"{split}_{i}"
