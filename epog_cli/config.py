@@ -63,6 +63,8 @@ class MethodConf:
     max_replans: int = 60              # global replans per episode
     max_invalid: int = 3               # invalid actions tolerated per episode (the next one ends it)
     max_failed_attempts: int = 20      # LLM-only planners: failed actions allowed
+    params: dict[str, Any] = field(default_factory=dict)  # a plug-in method's own knobs
+    plugin: Optional[dict[str, str]] = None  # filled in: a plug-in method's identity (docs/plugins.md)
 
 
 @dataclass
@@ -84,6 +86,9 @@ class LLMConf:
     # llm=local: CPU threads. One by default: llama.cpp's spinning worker threads slow down by an
     # order of magnitude when the cores are shared (measured: 0.9 s vs 13 s per SmolLM2 answer).
     n_threads: int = 1
+    predictor: Optional[str] = None    # belief predictor: priors | llm | a plug-in (None: the backend's own)
+    plugin: Optional[dict[str, str]] = None  # filled in: a plug-in backend's identity
+    predictor_plugin: Optional[dict[str, str]] = None  # filled in: a plug-in predictor's identity
 
 
 @dataclass
@@ -169,6 +174,7 @@ def load_config(name: str = RUN_CONFIG, overrides: list[str] | tuple[str, ...] =
     overrides = list(overrides)
     for o in overrides:
         _check_group_choice(o)
+        _store_plugin_option(o)
     GlobalHydra.instance().clear()
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3", job_name="epog"):
@@ -177,6 +183,7 @@ def load_config(name: str = RUN_CONFIG, overrides: list[str] | tuple[str, ...] =
         raise UserError("override", _one_line(e), _fix_for(e, overrides)) from None
     finally:
         GlobalHydra.instance().clear()
+    _stamp_plugins(cfg)
     return cfg
 
 
@@ -221,5 +228,57 @@ def to_container(cfg: Any) -> dict:
 
 
 def group_options(group: str) -> list[str]:
-    """Return the option names of a config group (file stems under ``conf/<group>/``)."""
-    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+    """Return the option names of a config group (file stems under ``conf/<group>/``, plus the
+    installed plug-ins for ``method`` and ``llm``)."""
+    return sorted({p.stem for p in (CONF_DIR / group).glob("*.yaml")} | set(_plugin_names(group)))
+
+
+# ---------------------------------------------------------------------------------- plug-ins
+_PLUGIN_GROUPS = {"method": ("epog.methods", "name"), "llm": ("epog.llm_backends", "backend")}
+_FILLED_IN = {"name", "backend", "plugin", "predictor_plugin"}
+
+
+def plugin_config_keys(group: str) -> frozenset[str]:
+    """Return the keys a plug-in's ``config`` defaults may set in ``group`` (method or llm)."""
+    schema = MethodConf if group == "method" else LLMConf
+    return frozenset(schema.__dataclass_fields__) - _FILLED_IN
+
+
+def _plugin_names(group: str) -> list[str]:
+    if group not in _PLUGIN_GROUPS:
+        return []
+    from epog_cli.plugins import registry_for
+
+    return list(registry_for(_PLUGIN_GROUPS[group][0]).plugins())
+
+
+def _store_plugin_option(override: str) -> None:
+    """Offer ``method=NAME`` / ``llm=NAME`` of a plug-in as a group option (its ``config`` defaults)."""
+    key, eq, value = override.partition("=")
+    if not eq or key.lstrip("+~") not in _PLUGIN_GROUPS:
+        return
+    from hydra.core.config_store import ConfigStore
+
+    from epog_cli.plugins import plugin_of, registry_for
+
+    group, name_key = _PLUGIN_GROUPS[key.lstrip("+~")]
+    if plugin_of(group, value) is None:
+        return
+    defaults = dict(getattr(registry_for(group).get(value), "config", None) or {})
+    ConfigStore.instance().store(group=key.lstrip("+~"), name=value, node={**defaults, name_key: value})
+
+
+def _stamp_plugins(cfg: Any) -> None:
+    """Write the identity of every plug-in the config selects into it (method.plugin,
+    llm.plugin, llm.predictor_plugin); UserError for an unknown ``llm.predictor``."""
+    from epog_cli.plugins import PREDICTORS, identity, selected
+
+    for section in ("method", "llm"):
+        for key in ("plugin", "predictor_plugin"):
+            if key in cfg[section]:
+                cfg[section][key] = None
+    predictor = cfg.llm.get("predictor")
+    if predictor is not None and predictor not in PREDICTORS:
+        PREDICTORS.get(str(predictor))  # raises the "unknown predictor" UserError
+    for section, key, info in selected(cfg):
+        cfg[section][key] = identity(info)

@@ -93,17 +93,22 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
     from epog_cli.llm.predictor import make_agents
     from epog_cli.llm.settings import settings_from
     from epog_cli.methods import METHODS
-    from epog_cli.methods.base import EpisodeContext
+    from epog_cli.methods.base import Budget, EpisodeContext
     from epog_cli.planning.belief import initial_knowledge
+    from epog_cli.plugins import check_stamps, make_predictor, play
 
     t0 = time.perf_counter()
     method_cls = METHODS.get(str(cfg["method"]["name"]))
+    check_stamps(cfg)
     settings = settings_from(dict(cfg["llm"]))
     if getattr(method_cls, "needs_generative_model", False) and settings.backend == "offline":
         raise UserError(f"method={cfg['method']['name']}",
                         "needs a generative model, and llm=offline has none",
                         "run it with llm=local (after `make install-local`) or llm=litellm llm.model=PROVIDER/MODEL")
     predictor, repairer, usage = make_agents(settings)
+    client = getattr(predictor, "client", None)
+    if cfg["llm"].get("predictor"):
+        predictor = make_predictor(str(cfg["llm"]["predictor"]), client, usage)
     ep = build_episode(cfg, scene_cache)
     try:
         env = _Observed(ep.world, on_step) if on_step else ep.world
@@ -111,8 +116,9 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
         ctx = EpisodeContext(env=env, knowledge=initial_knowledge(ep.world.scene), true_scene=true_scene,
                              task=ep.task, dist=ep.nav.distance, predictor=predictor, repairer=repairer,
                              usage=usage, method_cfg=dict(cfg["method"]), llm_settings=settings,
-                             seed=int(cfg.get("seed", 0)))
-        outcome = method_cls().run(ctx)
+                             seed=int(cfg.get("seed", 0)), llm=client,
+                             budget=Budget.from_method_cfg(cfg["method"]))
+        outcome = play(str(cfg["method"]["name"]), method_cls, ctx)
         if snapshot:
             ep.world.snapshot_png(snapshot)
         return build_record(cfg, ep, outcome, usage, time.perf_counter() - t0)
@@ -125,11 +131,13 @@ def build_record(cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, 
     injected); success is the true world's (``methods.base.judge``), never the planner's belief."""
     from epog_cli.bench.cells import llm_label, strip_config
     from epog_cli.bench.records import SCHEMA, provenance
+    from epog_cli.plugins import provenance as plugin_provenance
 
     from epog_cli.methods.base import judge
 
     success, reason = judge(outcome, ep.world, ep.task)
     prov = provenance()
+    plugins = plugin_provenance(cfg)
     return {
         "schema": SCHEMA,
         "cell_id": "0" * 16,  # the caller (run command or sweep) fills in the identity
@@ -146,7 +154,8 @@ def build_record(cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, 
         "planner_time_s": round(float(outcome.planner_time_s), 6),
         "wall_time_s": round(wall_s, 6),
         "config": strip_config(cfg),
-        "versions": prov["versions"], "git_commit": prov["git_commit"],
+        "versions": {**prov["versions"], **{p["package"]: p["version"] for p in plugins}},
+        "git_commit": prov["git_commit"], **({"plugins": plugins} if plugins else {}),
         "path": [tuple(round(c, 4) for c in p) for p in ep.world.path],
         "predictions": list(outcome.predictions),
         "invalid_actions": list(getattr(outcome, "invalid", ())),

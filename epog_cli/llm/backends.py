@@ -264,7 +264,7 @@ class ReplayBackend:
         raise UserError("llm=replay", "no recorded answer", "record it with llm=litellm first")
 
 
-BACKENDS: Registry = Registry("llm backend", "llm")
+BACKENDS: Registry = Registry("llm backend", "llm", entry_point_group="epog.llm_backends")
 BACKENDS.register("offline", OfflineBackend)
 BACKENDS.register("litellm", LiteLLMBackend)
 BACKENDS.register("replay", ReplayBackend)

@@ -1,4 +1,5 @@
-"""Planning methods (DESIGN.md §8), one module each, registered by name.
+"""Planning methods (DESIGN.md §8), one module each, registered by name; plug-in methods come
+from installed packages through the ``epog.methods`` entry-point group (docs/plugins.md).
 
 Entries are ``"module:attr"`` strings so a method's dependencies load only when it runs.
 """
@@ -7,7 +8,7 @@ from __future__ import annotations
 
 from epog_cli.registry import Registry
 
-METHODS: Registry = Registry("method", "method")
+METHODS: Registry = Registry("method", "method", entry_point_group="epog.methods")
 METHODS.register("epog", "epog_cli.methods.epog:EpogMethod")
 METHODS.register("epog_dfs", "epog_cli.methods.epog:EpogMethod")
 METHODS.register("explore_pog", "epog_cli.methods.explore_pog:ExplorePogMethod")

@@ -1,29 +1,54 @@
 """What every method receives and returns.
 
 A method gets an :class:`EpisodeContext` — the executor's world (the only thing that changes the
-true scene), what the robot starts knowing, the task, travel distances, and the agents that answer
-the decision points — and returns the planning loop's ``EpisodeOutcome``.
+true scene), what the robot starts knowing, the task, travel distances, the agents that answer
+the decision points, the LLM client and the episode's budget — and returns the planning loop's
+``EpisodeOutcome`` (the built-ins) or a :class:`Result` (enough for a plug-in: what it did is
+measured by the environment it was handed). Plug-in authors import these from
+:mod:`epog_cli.api`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, Protocol
+from typing import Any, Callable, Mapping, Protocol
 
 from epog_cli.planning.interfaces import Environment, GoalCheck, LocationPredictor, RepairPlanner, Usage
 from epog_cli.scene.model import Scene
 from epog_cli.scene.tasks import Task
 
 
+@dataclass(frozen=True)
+class Budget:
+    """The episode's limits (from the ``method`` config group): executor steps, local-planner
+    (repair) calls, global replans, and failed actions an LLM-only planner may make. The
+    environment handed to a plug-in enforces ``max_steps``; the others are the method's to keep."""
+
+    max_steps: int = 300
+    max_repairs: int = 20
+    max_replans: int = 60
+    max_failed_attempts: int = 20
+
+    @classmethod
+    def from_method_cfg(cls, method_cfg: Mapping[str, Any] | None) -> "Budget":
+        """Return the budget named in a composed ``method`` group (missing keys keep defaults)."""
+        cfg = dict(method_cfg or {})
+        kw = {k: int(cfg[k]) for k in cls.__dataclass_fields__ if cfg.get(k) is not None}
+        return cls(**kw)
+
+
 @dataclass
 class EpisodeContext:
     """Everything a method may use in one episode.
 
-    ``true_scene`` is handed only to a method that declares ``needs_true_scene`` (the oracle);
-    for the others it is ``None`` and they start from ``knowledge``: house, rooms and receptacles. ``dist(a, b)`` is the travel distance in
-    metres between two places; ``predictor`` and ``repairer`` answer the decision points, and
-    ``llm_settings`` lets the LLM-only planners make their next-action client; all count into
-    ``usage``.
+    ``true_scene`` is handed only to a built-in method that declares ``needs_true_scene`` (the
+    oracle); for the others, and for every plug-in, it is ``None`` and they start from
+    ``knowledge``: house, rooms and receptacles. ``dist(a, b)`` is the travel distance in metres
+    between two places; ``predictor`` and ``repairer`` answer the decision points, ``llm`` is the
+    LLM client (``None`` with ``llm=offline``) and ``llm_settings`` lets the LLM-only planners
+    make their next-action client; all count into ``usage``. ``method_cfg`` is the composed
+    ``method`` group (a plug-in's own knobs are under ``method_cfg["params"]``), ``budget`` its
+    limits.
     """
 
     env: Environment
@@ -37,6 +62,21 @@ class EpisodeContext:
     method_cfg: Any
     llm_settings: Any = None
     seed: int = 0
+    llm: Any = None
+    budget: Budget = Budget()
+
+
+@dataclass(frozen=True)
+class Result:
+    """What a plug-in method returns: why it stopped short of the goal (``None``: it believes
+    it is done; otherwise a name from ``epog_cli.vocabulary.FAILURE_REASONS``), and its own
+    counters. Actions, exceptions, travel and explored nodes are measured by the environment;
+    success is read from the true world, never from this result."""
+
+    failure_reason: str | None = None
+    replans: int = 0
+    repairs: int = 0
+    predictions: tuple[Mapping[str, Any], ...] = ()
 
 
 class Method(Protocol):
@@ -46,7 +86,7 @@ class Method(Protocol):
     needs_true_scene: bool
 
     def run(self, ctx: EpisodeContext) -> Any:
-        """Return the episode outcome (``planning.loop.EpisodeOutcome``)."""
+        """Return the episode outcome (``planning.loop.EpisodeOutcome``, or a :class:`Result`)."""
         ...
 
 
