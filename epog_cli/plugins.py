@@ -140,10 +140,10 @@ def check_api_version(obj: Any, info: PluginInfo) -> None:
         raise UserError(info.where, f"{info.label} declares epog_api {declared!r}, which is not a version",
                         f"write it as MAJOR.MINOR, e.g. {attr} = \"{ours}\"")
     if not api_compatible(target, parse_api_version(ours)):  # type: ignore[arg-type]
-        raise UserError(info.where, f"{info.label} targets epog plug-in API {declared}, and this epog "
-                        f"provides API {ours} (compatible: {ours.split('.')[0]}.0 to {ours})",
-                        f"install a release of {info.package} written for API {ours.split('.')[0]}.x, "
-                        f"or an epog that provides API {declared}")
+        raise UserError(info.where, f"{info.label} targets epog plug-in API {declared}, which this epog "
+                        f"(API {ours}) does not provide",
+                        f"install a release of {info.package} written for API {ours.split('.')[0]}.x "
+                        f"({ours} at most), or an epog that provides API {declared}")
 
 
 # ------------------------------------------------------------------------------- interfaces

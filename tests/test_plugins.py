@@ -22,7 +22,7 @@ from epog_cli.config import load_config, to_container  # noqa: E402
 from epog_cli.errors import UserError  # noqa: E402
 
 PLUGIN_MODULES = ("epog_greedy", "broken_plugin", "mismatch_plugin", "shape_plugin", "evil_plugin",
-                  "fake_backend", "first_predictor")
+                  "fake_backend", "first_predictor", "looper_plugin")
 SCENE = ["scene.id=paper/breakfast_00", "task=breakfast"]
 
 
@@ -139,8 +139,8 @@ def test_a_plugin_taking_a_builtin_name_or_another_plugins_name_is_refused(site)
 
 
 @pytest.mark.parametrize("declared, needle", [
-    ("'2.0'", "targets epog plug-in API 2.0, and this epog provides API 1.0"),
-    ("'1.7'", "targets epog plug-in API 1.7, and this epog provides API 1.0"),
+    ("'2.0'", "targets epog plug-in API 2.0, which this epog (API 1.0) does not provide"),
+    ("'1.7'", "targets epog plug-in API 1.7, which this epog (API 1.0) does not provide"),
     ("None", "does not say which epog plug-in API it targets"),
     ("'one'", "declares epog_api 'one', which is not a version"),
 ])
@@ -227,7 +227,14 @@ def test_llm_backend_and_predictor_plugins_run_and_are_recorded(site):
                                                "epog.predictors": {"first": "first_predictor:First"}},
                {"fake_backend.py": FAKE_BACKEND, "first_predictor.py": FIRST_PREDICTOR})
     quiet = ["executor.inject_exceptions=false", "llm.cache=null"]
-    rec = run_episode(compose("llm=fake", *SCENE, *quiet))
+    cfg = compose("llm=fake", *SCENE, *quiet)
+    from epog_cli.llm.describe import describe_model
+    from epog_cli.llm.settings import settings_from
+
+    assert describe_model(settings_from(cfg["llm"])) == (
+        "fake: fake/first-listed served by plug-in package epog-fake-llm 0.5.0 "
+        "(epog.llm_backends: fake = fake_backend:Backend)")
+    rec = run_episode(cfg)
     assert rec["llm"] == "fake" and rec["llm_calls"] > 0 and rec["tokens_in"] == 10 * rec["llm_calls"]
     assert rec["config"]["llm"]["plugin"]["package"] == "epog-fake-llm"
     assert [p["group"] for p in rec["plugins"]] == ["epog.llm_backends"]
@@ -249,3 +256,30 @@ def test_help_stays_light_with_the_plugin_installed(tmp_path):
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert p.returncode == 0, p.stderr
     assert "run" in p.stdout and p.stdout.strip().splitlines()[-1] == "[]"
+
+
+LOOPER = '''
+from epog_cli.api import Action, Result
+
+class Looper:
+    """Walks between two rooms for ever (a test double): the environment must stop it."""
+    epog_api = "1.0"
+
+    def run(self, ctx):
+        rooms = [r.id for r in ctx.knowledge.rooms()][:2]
+        i = 0
+        while True:
+            ctx.env.step(Action("Walk", rooms[i % 2]))
+            i += 1
+'''
+
+
+def test_the_environment_enforces_the_step_budget_on_a_plugin(site):
+    from epog_cli.bench.episode import run_episode
+
+    write_dist(site, "epog-looper", "0.0.1", {"epog.methods": {"looper": "looper_plugin:Looper"}},
+               {"looper_plugin.py": LOOPER})
+    rec = run_episode(compose("method=looper", "method.max_steps=7", *SCENE))
+    assert rec["success"] is False and rec["failure_reason"] == "step_limit"
+    assert len(rec["actions"]) == 7 and all(a.startswith("Walk(") for a in rec["actions"])
+    assert rec["travel_distance_m"] > 0

@@ -4,7 +4,7 @@ endpoint)."""
 
 from __future__ import annotations
 
-from epog_cli.llm.backends import is_self_hosted, make_backend
+from epog_cli.llm.backends import BACKENDS, is_self_hosted, make_backend
 from epog_cli.llm.settings import LLMSettings
 
 
@@ -21,6 +21,9 @@ def describe_model(settings: LLMSettings) -> str:
     if name == "replay":
         return (f"replay of {backend.provider}/{backend.model} from the response cache {settings.cache_path} "
                 "(no model is called; a missing answer is an error)")
+    plugin = BACKENDS.plugin(name)
+    if plugin is not None:
+        return f"{name}: {backend.provider}/{backend.model} served by {plugin.label}"
     if not getattr(backend, "generative", False):
         return f"{name}: no generative model (location guesses without an LLM; see DESIGN.md §11)"
     where = f" at {settings.api_base}" if settings.api_base else ""
