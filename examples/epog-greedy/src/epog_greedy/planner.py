@@ -30,6 +30,14 @@ class Stop(Exception):
         self.reason = reason
 
 
+class Invalid(Stop):
+    """An action the executor rejects as invalid (``error`` says why, e.g. out of reach)."""
+
+    def __init__(self, action: Action, error: str) -> None:
+        super().__init__("invalid_action")
+        self.action, self.error = action, error
+
+
 def goal_order(goals: tuple[GoalRelation, ...]) -> list[GoalRelation]:
     """Return the goals with every goal whose child is another goal's parent first (the Plate
     goes on the table before the Apple goes on the Plate); otherwise the task's order."""
@@ -50,6 +58,7 @@ class GreedyPlanner:
                                       for n in k.nodes()}
         self.searched: set[str] = set()
         self.binding: dict[str, str] = {}
+        self.unusable: set[str] = set()  # objects that proved impossible to pick up
         self.repairs = 0
 
     # ---- the robot's map ----------------------------------------------------------------
@@ -93,7 +102,7 @@ class GreedyPlanner:
                 self.after(action)
                 return
             if res.exception is None:
-                raise Stop("invalid_action")
+                raise Invalid(action, str(res.error))
             if self.repair(res.exception, depth):
                 return
         raise Stop("unresolved_exception")
@@ -151,7 +160,8 @@ class GreedyPlanner:
             return self.binding[category]
         taken = set(self.binding.values())
         while True:
-            seen = [i for i, n in self.map.items() if n.category == category and i not in taken]
+            seen = [i for i, n in self.map.items()
+                    if n.category == category and i not in taken and i not in self.unusable]
             best = self.nearest(seen)
             if best is not None:
                 self.binding[category] = best
@@ -161,18 +171,32 @@ class GreedyPlanner:
 
     # ---- the episode --------------------------------------------------------------------
     def achieve(self, goal: GoalRelation) -> None:
-        """Make ``goal`` hold: Pick the child, open the parent if it is closed, Place it."""
-        child = self.locate(goal.child)
-        parent = self.locate(goal.parent)
-        if self.map[child].parent == parent:
-            return
+        """Make ``goal`` hold: Pick the child, open the parent if it is closed, Place it. A child
+        that cannot be picked up (out of reach, not pickupable) is replaced by the next nearest."""
+        while True:
+            fresh = goal.child not in self.binding
+            child = self.locate(goal.child)
+            parent = self.locate(goal.parent)
+            if self.map[child].parent == parent:
+                return
+            try:
+                self.take(child)
+                break
+            except Invalid as bad:
+                if not fresh or (bad.action.kind, bad.action.obj) != ("Pick", child):
+                    raise
+                self.unusable.add(child)
+                del self.binding[goal.child]
+        if self.map[parent].open is False:
+            self.act(Action("Open", parent))
+        self.act(Action("Place", child, parent))
+
+    def take(self, child: str) -> None:
+        """Get ``child`` into the hand (setting down whatever else is held)."""
         if self.env.holding != child:
             if self.env.holding is not None:
                 self.act(Action("Place", self.env.holding, self.env.parking_place(self.room_of(self.env.robot_place))))
             self.act(Action("Pick", child, self.map[child].parent))
-        if self.map[parent].open is False:
-            self.act(Action("Open", parent))
-        self.act(Action("Place", child, parent))
 
     def run(self) -> Result:
         """Play the episode; return why it stopped (``None``: every goal relation was made)."""
