@@ -6,7 +6,8 @@ ours and its minor is not newer; a change that breaks plug-ins bumps the major v
 that only adds (a new field with a default, a new optional capability) bumps the minor.
 
 **A method** (entry-point group ``epog.methods``) is a class with ``epog_api``,
-``needs_generative_model`` (optional, default ``False``), ``config`` (optional defaults of the
+``needs_generative_model`` (optional, default ``False``; ``needs_true_scene`` is refused: only
+the built-in oracle reads the truth), ``config`` (optional defaults of the
 ``method`` config group; its own knobs under ``params``) and ``run(ctx: EpisodeContext) ->
 Result``. It receives, in the :class:`EpisodeContext`:
 
@@ -14,7 +15,9 @@ Result``. It receives, in the :class:`EpisodeContext`:
 * ``task`` — the :class:`Task`, goal relations over categories (:class:`GoalRelation`);
 * ``env`` — an :class:`Environment` that executes :class:`Action` s and returns a
   :class:`StepResult` (an :class:`Observation`, a :class:`MotionException` or an invalid-action
-  reason); it enforces the step budget and records what the method did;
+  reason); it enforces the step budget and records what the method did. It has no goal check:
+  the method decides from its own observations when it is done, and the benchmark asks the true
+  world (:class:`GoalCheck`, the referee's capability) once, after ``run``;
 * ``dist(a, b)`` — walking distance in metres between two places;
 * ``predictor`` / ``repairer`` — the belief predictor and the local (repair) planner of the
   configured ``llm=`` (the model's, or the offline ones); ``llm`` — the :class:`LLMClient`
@@ -41,8 +44,8 @@ from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
 from epog_cli.llm.backends import Backend, RawResponse, Request
 from epog_cli.llm.settings import LLMSettings
 from epog_cli.methods.base import Budget, EpisodeContext, Result
-from epog_cli.planning.interfaces import (Environment, KnownNode, LocationPredictor, PlaceOption, Prediction,
-                                          RepairContext, RepairPlanner, RepairProposal, Usage)
+from epog_cli.planning.interfaces import (Environment, GoalCheck, KnownNode, LocationPredictor, PlaceOption,
+                                          Prediction, RepairContext, RepairPlanner, RepairProposal, Usage)
 from epog_cli.planning.loop import EpisodeOutcome
 from epog_cli.planning.primitives import (ACTION_KINDS, Action, MotionException, Observation, SeenNode,
                                           StepResult, parse_action)
@@ -104,7 +107,7 @@ class BackendPlugin(Protocol):
 __all__ = [
     "API_VERSION", "ACTION_KINDS", "EXCEPTION_TYPES", "FAILURE_REASONS",
     "EpisodeContext", "Budget", "Result", "EpisodeOutcome",
-    "Environment", "Action", "parse_action", "StepResult", "Observation", "SeenNode", "MotionException",
+    "Environment", "GoalCheck", "Action", "parse_action", "StepResult", "Observation", "SeenNode", "MotionException",
     "Scene", "Node", "Task", "GoalRelation",
     "LocationPredictor", "PlaceOption", "Prediction", "RepairPlanner", "RepairContext", "RepairProposal",
     "KnownNode", "Usage",

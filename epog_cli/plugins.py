@@ -169,6 +169,8 @@ def _check_method(obj: Any) -> list[str]:
     problems += _missing_callables(obj, ("run",))
     if not isinstance(getattr(obj, "needs_generative_model", False), bool):
         problems.append("needs_generative_model is not True or False")
+    if getattr(obj, "needs_true_scene", False):
+        problems.append("it declares needs_true_scene, and only the built-in oracle is handed the true scene")
     return problems + _config_problems(obj, plugin_config_keys("method"))
 
 
@@ -309,7 +311,8 @@ class BudgetExhausted(Exception):
 
 class TrackedEnvironment:
     """The environment a plug-in method drives: the Environment protocol of the executor's world
-    and nothing else (no true scene), every step counted against the budget and recorded."""
+    and nothing else (no true scene, no goal check: a planner decides from its own belief when it
+    is done), every step counted against the budget and recorded."""
 
     def __init__(self, env: Any, max_steps: int) -> None:
         self._env, self.max_steps = env, int(max_steps)
@@ -336,10 +339,6 @@ class TrackedEnvironment:
     def parking_place(self, room: str) -> str:
         """Return the parking node id of ``room``."""
         return self._env.parking_place(room)
-
-    def goal_reached(self, task: Any) -> bool:
-        """Return whether the task's goal relations hold in the true world."""
-        return bool(self._env.goal_reached(task))
 
     def step(self, action: Any) -> Any:
         """Run ``action`` (an ``epog_cli.api.Action``) and return the StepResult; raises
@@ -398,7 +397,7 @@ def play(name: str, method: Any, ctx: Any) -> Any:
         raise ValueError(f"{info.label}: run() gave failure_reason {reason!r}, which is not one of "
                          f"epog_cli.api.FAILURE_REASONS ({', '.join(FAILURE_REASONS)})")
     return EpisodeOutcome(
-        success=env.goal_reached(ctx.task), failure_reason=reason, actions=tuple(env.actions),
+        failure_reason=reason, actions=tuple(env.actions),
         exceptions=tuple(env.exceptions), replans=int(result.replans),
         predictions=tuple(dict(p) for p in result.predictions), planner_time_s=max(0.0, spent - env.env_time_s),
         travel_m=env.travel_m, explored_nodes=0, steps=env.steps, repairs=int(result.repairs),

@@ -156,6 +156,8 @@ def test_an_incompatible_api_version_is_refused_with_a_message(site, declared, n
     ("    epog_api = '1.0'\n", "does not satisfy the method interface: it has no run() method"),
     ("    epog_api = '1.0'\n    config = {'speed': 3}\n    def run(self, ctx): ...\n",
      "its config sets speed, which the group does not have"),
+    ("    epog_api = '1.0'\n    needs_true_scene = True\n    def run(self, ctx): ...\n",
+     "it declares needs_true_scene, and only the built-in oracle is handed the true scene"),
 ])
 def test_a_plugin_without_the_interface_is_refused(site, body, needle):
     write_dist(site, "epog-shape", "0.0.1", {"epog.methods": {"shape": "shape_plugin:Method"}},
@@ -283,3 +285,9 @@ def test_the_environment_enforces_the_step_budget_on_a_plugin(site):
     assert rec["success"] is False and rec["failure_reason"] == "step_limit"
     assert len(rec["actions"]) == 7 and all(a.startswith("Walk(") for a in rec["actions"])
     assert rec["travel_distance_m"] > 0
+    from epog_cli.plugins import TrackedEnvironment
+
+    # the environment a plug-in drives offers the Environment protocol, not the referee's goal
+    # check nor the world's true scene
+    assert not hasattr(TrackedEnvironment, "goal_reached") and not hasattr(TrackedEnvironment, "scene")
+    assert not hasattr(TrackedEnvironment, "__getattr__")

@@ -131,9 +131,8 @@ def build_record(cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, 
     injected); success is the true world's (``methods.base.judge``), never the planner's belief."""
     from epog_cli.bench.cells import llm_label, strip_config
     from epog_cli.bench.records import SCHEMA, provenance
-    from epog_cli.plugins import provenance as plugin_provenance
-
     from epog_cli.methods.base import judge
+    from epog_cli.plugins import provenance as plugin_provenance
 
     success, reason = judge(outcome, ep.world, ep.task)
     prov = provenance()
