@@ -11,7 +11,7 @@ install: $(VENV)/.installed
 $(VENV)/.installed: pyproject.toml requirements.lock
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q pip==26.3
-	$(BIN)/pip install -q -c requirements.lock -e ".[test]"
+	$(BIN)/pip install -q -c requirements.lock -e ".[test,lint]"
 	touch $@
 
 test: install
@@ -26,8 +26,9 @@ run: install
 bench: install
 	$(BIN)/python benchmarks/run_all.py
 
-lint: install
-	$(BIN)/python -m compileall -q epog_cli tests benchmarks
+lint: install  ## ruff (rules explained in pyproject.toml), then mypy on the pure packages
+	$(BIN)/ruff check epog_cli tests benchmarks
+	$(BIN)/mypy
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info

@@ -9,6 +9,7 @@ import pytest
 
 from epog_cli.bench.episode import run_episode
 from epog_cli.config import load_config, to_container
+from epog_cli.vocabulary import NOT_RESULTS
 
 pytestmark = pytest.mark.slow
 
@@ -27,4 +28,6 @@ def test_epog_episode_with_the_local_model(tmp_path):
     assert rec["llm"].startswith("local")
     assert rec["llm_calls"] >= 2 and rec["tokens_in"] > 0 and rec["tokens_out"] > 0
     assert rec["predictions"], "the belief was estimated by the model"
-    assert rec["success"] or rec["failure_reason"] is not None
+    # an in-process model has no outage: the episode is a result, its reason a planner's
+    assert rec["failure_reason"] is None or rec["failure_reason"] not in NOT_RESULTS
+    assert all(p["answer"] is not None or p["failure"] for p in rec["predictions"])  # grounded or classified

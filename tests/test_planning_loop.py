@@ -217,7 +217,8 @@ def test_countertop_goal_binds_nearest_instance_and_placeholder_is_checked():
     scene = house([("Kettle|1", "Sink|1")])
     env, out = _run(scene, task=tea, predictor=pred)
     assert out.success and env.scene.parent("Kettle|1").startswith("CounterTop|")
-    assert "Walk(CounterTop|2)" in out.actions or "Walk(Kitchen|1)" in out.actions
+    assert out.actions[0] == "Walk(CounterTop|2)"  # looked where predicted before searching on
+    assert out.actions.index("Pick(Kettle|1, Sink|1)") > out.actions.index("Walk(Sink|1)") > 0
 
 
 def test_dfs_search_config_runs_the_same_episode():

@@ -106,7 +106,7 @@ def test_aabb_size_against_hand_computed_cases():
 def test_openable_nodes_start_closed_and_containers_are_openable(scenes):
     db = assets()
     containers = set()
-    for raw, scene in scenes.values():
+    for _raw, scene in scenes.values():
         for n in scene.nodes():
             if n.asset_id is None:
                 assert n.open is None

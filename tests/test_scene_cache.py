@@ -61,7 +61,7 @@ def test_records_are_the_same_with_the_cache_cold_warm_or_bypassed(tmp_path, mon
     scene_cache._MEMORY.clear()
     monkeypatch.setattr(scene_cache, "scene_work", lambda key, build, folder=None: build())
     plain = ablate_command(NARROW, out=tmp_path / "plain", progress=False, show_table=False)
-    assert not (tmp_path / "plain" / "scene-cache").exists()
+    assert plain.complete and plain.ran == 4 and not (tmp_path / "plain" / "scene-cache").exists()
 
     a, b, c = _records(tmp_path / "cold"), _records(tmp_path / "warm"), _records(tmp_path / "plain")
     assert len(a) == 4 and a == b == c

@@ -115,7 +115,8 @@ def reference_stat(eps: Sequence[Episode]) -> Stat:
 def relative_values(eps: Sequence[Episode], ref: Mapping[tuple[str, str, int], Episode]) -> tuple[list[float], list[float]]:
     """Return the per-scene relative EN and TD (%) of ``eps`` against successful reference episodes
     ``ref`` (by pairing key), over the scenes where both succeeded."""
-    en, td = [], []
+    en: list[float] = []
+    td: list[float] = []
     for e in eps:
         r = ref.get(e.key)
         if not e.success or r is None:

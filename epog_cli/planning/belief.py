@@ -26,7 +26,7 @@ from typing import Iterable, Mapping, Sequence
 
 from epog_cli.planning.interfaces import KnownNode, LocationPredictor, PlaceOption, Prediction
 from epog_cli.planning.primitives import Action, Observation, SeenNode
-from epog_cli.scene.model import Node, Scene
+from epog_cli.scene.model import Kind, Node, Relation, Scene
 from epog_cli.scene.tasks import Task
 from epog_cli.vocabulary import PARKING_CATEGORY
 
@@ -284,7 +284,7 @@ def _add_placeholder(b: Belief, cat: str, parent: str) -> Belief:
 
 
 # ---- progression (effects of executed actions) and UpdateGraph ---------------------------------
-def relation_for(scene: Scene, parent: str) -> str:
+def relation_for(scene: Scene, parent: str) -> Relation:
     """Return the relation a node placed on ``parent`` gets: ``in`` for containers, else ``on``."""
     return "in" if scene.node(parent).container else "on"
 
@@ -356,7 +356,7 @@ def _merge_seen(scene: Scene, seen: Sequence[SeenNode]) -> list[str]:
             progress = True
             if s.id not in scene:
                 pn = scene.node(s.parent)
-                kind = "receptacle" if pn.kind in ("house", "room") else "object"
+                kind: Kind = "receptacle" if pn.kind in ("house", "room") else "object"
                 scene.add(Node(id=s.id, category=s.category, kind=kind, level=pn.level + 1,
                                room=scene.room_of(s.parent), pickupable=kind == "object", supports=True,
                                open=s.open), s.parent, s.relation)

@@ -22,8 +22,8 @@ def rule_repair(exc: MotionException, ctx: RepairContext) -> RepairProposal:
         return RepairProposal((), raw="", failure="no_object")
     o, failed = exc.objects[0], exc.action
     if exc.type == "inaccessible":
-        acts = (Action("Open", o), failed, Action("Close", o))
-        return RepairProposal(acts, raw=_text(acts))
+        retry = (Action("Open", o), failed, Action("Close", o))
+        return RepairProposal(retry, raw=_text(retry))
     parents = {k.id: k.parent for k in ctx.known}
     if parents.get(o) is None or o == ctx.holding:
         return RepairProposal((), raw="", failure="unknown_object")

@@ -155,7 +155,7 @@ def walkable(rooms: Mapping[str, Rect], doors: Sequence[Door], footprints: Seque
     :func:`room_walkable` and the doors join all rooms. ``room_ids`` maps the keys of ``rooms``
     to the ids doors use (identity when omitted)."""
     ids = dict(room_ids or {k: k for k in rooms})
-    for key, rect in rooms.items():
+    for rect in rooms.values():
         mine = [fp for fp in footprints if fp.grow(-1e-6).inside(rect)]
         if not room_walkable(rect, doors, mine):
             return False

@@ -40,7 +40,7 @@ from typing import Mapping, Sequence
 
 from epog_cli.scene.assets import EXTRA_SUPPORT_TYPES, Asset, assets_of_type, load_database
 from epog_cli.scene.floorgrid import CELL, ROBOT_CLEARANCE, Rect, door_strip, room_walkable, walkable
-from epog_cli.scene.model import Box, Door, Node, Scene, Wall
+from epog_cli.scene.model import Box, Door, Node, Relation, Scene, Wall
 from epog_cli.vocabulary import ROOM_TYPES, TASKS
 
 GENERATOR_VERSION = "1"
@@ -455,7 +455,7 @@ def place_object(b: _Build, host: Node, category: str, room: _Room, required: bo
         choices = _by_footprint(choices, 0.5, largest=False)
     if not choices:
         return None
-    relation = "in" if host.container and category not in MOUNTED else "on"
+    relation: Relation = "in" if host.container and category not in MOUNTED else "on"
     for _ in range(4):
         asset = choices[b.rng.randrange(len(choices))]
         sx, sh, sz = asset.size_xyz
@@ -488,7 +488,7 @@ def _in_room(b: _Build, room: _Room, category: str) -> bool:
 
 def populate(b: _Build, room: _Room, host: Node) -> list[Node]:
     """Draw small objects for ``host`` from its receptacle prior; return the nodes placed."""
-    out = []
+    out: list[Node] = []
     area = host.box.size[0] * host.box.size[1]
     budget = max(1, int(area / 0.12))
     floor = set(floor_categories())

@@ -76,7 +76,7 @@ def wall_blocked(p: np.ndarray, q: np.ndarray, walls, doors) -> np.ndarray:
         x = p[ii] + t[ii, jj, None] * (q[ii] - p[ii])
         in_hole = _in_hole(x, dp, dq)
         hit[ii[in_hole], jj[in_hole]] = False
-    return hit.any(axis=1)
+    return np.asarray(hit.any(axis=1))
 
 
 def _allowed_moves(p, q, ra, rb, walls, doors, room_ids) -> np.ndarray:

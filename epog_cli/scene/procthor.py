@@ -56,9 +56,9 @@ def _rotation_matrix(rx: float, ry: float, rz: float) -> list[list[float]]:
     cx, sx = math.cos(math.radians(rx)), math.sin(math.radians(rx))
     cy, sy = math.cos(math.radians(ry)), math.sin(math.radians(ry))
     cz, sz = math.cos(math.radians(rz)), math.sin(math.radians(rz))
-    mx = [[1, 0, 0], [0, cx, -sx], [0, sx, cx]]
-    my = [[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]]
-    mz = [[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]]
+    mx: list[list[float]] = [[1, 0, 0], [0, cx, -sx], [0, sx, cx]]
+    my: list[list[float]] = [[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]]
+    mz: list[list[float]] = [[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]]
     return _matmul(my, _matmul(mx, mz))
 
 

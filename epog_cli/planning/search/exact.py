@@ -26,7 +26,8 @@ def exact_search(problem: OrderingProblem) -> SearchResult | None:
     best: dict[tuple[int, str], float] = {start: 0.0}
     back: dict[tuple[int, str], tuple[tuple[int, str], int]] = {}
     heap = [(h(0, problem.start), 0, 0.0, 0, problem.start, problem.holding)]
-    tick, expanded, dcache = 1, 0, {}
+    tick, expanded = 1, 0
+    dcache: dict[tuple[str, str], float] = {}
     while heap:
         _, _, cost, mask, here, hand = heapq.heappop(heap)
         if cost > best[(mask, here)]:
@@ -160,7 +161,8 @@ class _Heuristic:
         got = self.cache.get(mask)
         if got is not None:
             return got
-        p, d, memo = self.p, self.d, {}
+        p, d = self.p, self.d
+        memo: dict[str, frozenset[str]] = {}
         where = {}
         for i in range(len(p.actions)):
             if mask >> i & 1:
