@@ -29,7 +29,7 @@ import zlib
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any, BinaryIO, cast
 
 from epog_cli.errors import SceneFormatError, UserError
 from epog_cli.scene.labels import is_safe_id
@@ -123,7 +123,8 @@ def iter_houses(src: Source, counter: list[int] | None = None) -> Iterator[tuple
                 yield 0, data
                 return
             counted = _Counting(raw)
-            stream: Any = gzip.GzipFile(fileobj=counted) if src.path.name.endswith(".gz") else counted
+            # _Counting reads like the binary file it wraps (all GzipFile asks of a fileobj)
+            stream: Any = gzip.GzipFile(fileobj=cast(BinaryIO, counted)) if src.path.name.endswith(".gz") else counted
             for i, line in enumerate(_lines(stream)):
                 if counter is not None:
                     counter[0] = counted.done
