@@ -299,7 +299,7 @@ def _describe(ident: Mapping[str, str]) -> str:
 def provenance(cfg: Mapping[str, Any]) -> list[dict[str, str]]:
     """Return what a record says of the plug-ins its config selects: role, name and identity."""
     out = []
-    for section, key, info in selected(cfg):
+    for _section, _key, info in selected(cfg):
         out.append({"group": info.group, "name": info.name, **identity(info)})
     return out
 
