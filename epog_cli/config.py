@@ -63,6 +63,7 @@ class MethodConf:
     max_replans: int = 60              # global replans per episode
     max_invalid: int = 3               # invalid actions tolerated per episode (the next one ends it)
     max_failed_attempts: int = 20      # LLM-only planners: failed actions allowed
+    predictor: Optional[str] = None    # fix the location predictor: offline | uninformed (None: the llm's)
     params: dict[str, Any] = field(default_factory=dict)  # a plug-in method's own knobs
     plugin: Optional[dict[str, str]] = None  # filled in: a plug-in method's identity (docs/plugins.md)
 
@@ -72,7 +73,7 @@ class LLMConf:
     """Which model answers the three decision points (DESIGN.md §11). Keys come from the
     environment only: ``api_key_env`` names the variable, never the key."""
 
-    backend: str = "offline"           # offline | local | litellm | replay
+    backend: str = "offline"           # offline | uninformed | local | litellm | replay
     model: Optional[str] = None        # litellm provider string, e.g. openai/gpt-4o-mini
     api_base: Optional[str] = None
     api_key_env: Optional[str] = None

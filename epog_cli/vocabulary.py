@@ -17,11 +17,17 @@ TASKS: tuple[str, ...] = ("breakfast", "bedroom_work", "movie_snack", "tea_relax
 ROOM_TYPES: tuple[str, ...] = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
 
 #: The built-in methods (DESIGN.md §8); plug-ins add more through the methods registry.
-METHODS: tuple[str, ...] = ("epog", "epog_dfs", "llm", "explore_llm", "explore_pog", "oracle")
+METHODS: tuple[str, ...] = ("epog", "epog_dfs", "epog_prior", "epog_uninformed", "llm", "explore_llm",
+                             "explore_pog", "oracle")
 
-#: The paper's ablation (Table II) rows in the table's order, plus the oracle: what
-#: ``ablation=paper`` runs and the order reports list methods in.
-PAPER_METHODS: tuple[str, ...] = ("llm", "explore_llm", "explore_pog", "epog", "oracle")
+#: Bound rows: EPoG with its location predictor fixed (method → the ``llm=`` backend it uses),
+#: ProcTHOR's own statistics (upper bound) and nearest-first (lower bound).
+PREDICTOR_BOUNDS = MappingProxyType({"epog_prior": "offline", "epog_uninformed": "uninformed"})
+
+#: The paper's ablation (Table II) rows in the table's order, with EPoG's two bound rows after it,
+#: plus the oracle: what ``ablation=paper`` runs and the order reports list methods in.
+PAPER_METHODS: tuple[str, ...] = ("llm", "explore_llm", "explore_pog", "epog", "epog_prior", "epog_uninformed",
+                                  "oracle")
 
 #: The category of the floor areas the executor adds for parking moved objects.
 PARKING_CATEGORY = "ParkingArea"

@@ -66,7 +66,12 @@ def test_paper_ablation_offline_leaves_out_the_llm_baselines_and_says_so(capsys)
     from epog_cli.commands.ablate import plan_ablation
 
     _, cells = plan_ablation(["ablation=paper", "llm=offline"])
-    assert {c.method for c in cells} == {"explore_pog", "epog", "oracle"} and len(cells) == 3 * 46 * 3
-    assert "leaving out llm, explore_llm" in capsys.readouterr().err
+    assert {c.method for c in cells} == {"explore_pog", "epog", "epog_uninformed", "oracle"}
+    assert len(cells) == 4 * 46 * 3
+    err = capsys.readouterr().err
+    assert "leaving out llm, explore_llm" in err and "leaving out epog_prior: with llm=offline it is the epog row" in err
     _, cells = plan_ablation(["ablation=paper", "llm=local"])
-    assert {c.method for c in cells} == {"llm", "explore_llm", "explore_pog", "epog", "oracle"}
+    assert {c.method for c in cells} == {"llm", "explore_llm", "explore_pog", "epog", "epog_prior", "epog_uninformed",
+                                         "oracle"}
+    _, cells = plan_ablation(["ablation=paper", "llm=uninformed"])
+    assert {c.method for c in cells} == {"explore_pog", "epog", "epog_prior", "oracle"}

@@ -91,7 +91,7 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
     Raises UserError for bad input (unknown scene, a method the backend cannot serve, ...).
     """
     from epog_cli.llm.predictor import make_agents
-    from epog_cli.llm.settings import settings_from
+    from epog_cli.llm.settings import is_generative, settings_from
     from epog_cli.methods import METHODS
     from epog_cli.methods.base import Budget, EpisodeContext
     from epog_cli.planning.belief import initial_knowledge
@@ -101,15 +101,28 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
     method_cls = METHODS.get(str(cfg["method"]["name"]))
     check_stamps(cfg)
     settings = settings_from(dict(cfg["llm"]))
-    if getattr(method_cls, "needs_generative_model", False) and settings.backend == "offline":
+    if getattr(method_cls, "needs_generative_model", False) and not is_generative(settings.backend):
         raise UserError(f"method={cfg['method']['name']}",
-                        "needs a generative model, and llm=offline has none",
+                        f"needs a generative model, and llm={settings.backend} has none",
                         "run it with llm=local (after `make install-local`) or llm=litellm llm.model=PROVIDER/MODEL")
+    fixed = cfg["method"].get("predictor")
+    if fixed:  # a bound row (epog_prior, epog_uninformed): that predictor, and repairs as offline
+        from dataclasses import replace
+
+        from epog_cli.llm.settings import NON_GENERATIVE
+
+        if fixed not in NON_GENERATIVE:
+            raise UserError(f"method.predictor={fixed}", "is not a fixed predictor",
+                            f"use one of: {', '.join(NON_GENERATIVE)} (or leave it null for the llm's own)")
+        settings = replace(settings, backend=str(fixed))
     predictor, repairer, usage = make_agents(settings)
     client = getattr(predictor, "client", None)
     if cfg["llm"].get("predictor"):
         predictor = make_predictor(str(cfg["llm"]["predictor"]), client, usage)
     ep = build_episode(cfg, scene_cache)
+    situate = getattr(predictor, "situate", None)
+    if callable(situate):
+        situate(lambda: ep.world.robot_place, ep.nav.distance)
     try:
         env = _Observed(ep.world, on_step) if on_step else ep.world
         true_scene = ep.world.scene if getattr(method_cls, "needs_true_scene", False) else None

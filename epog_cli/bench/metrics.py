@@ -26,7 +26,8 @@ TASK_TITLES = {"breakfast": "Breakfast Prep.", "bedroom_work": "Bedroom Work",
                "bath": "Bath Prep.", TOTAL: "Total"}
 METHOD_ORDER = PAPER_METHODS
 METHOD_TITLES = {"llm": "LLM", "explore_llm": "Exp. + LLM", "explore_pog": "Exp. + PoG",
-                 "epog": "EPoG (ours)", "oracle": "Oracle"}
+                 "epog": "EPoG (ours)", "epog_prior": "EPoG, ProcTHOR prior", "epog_uninformed": "EPoG, uninformed",
+                 "oracle": "Oracle"}
 
 
 @dataclass(frozen=True)

@@ -39,15 +39,25 @@ def usable_methods(methods: Sequence[str], llm: Mapping[str, Any] | None) -> tup
     nothing is left to run."""
     from epog_cli.methods import METHODS
 
+    from epog_cli.llm.settings import is_generative
+
     backend = str((llm or {}).get("backend") or "offline")
     needy = [m for m in methods if getattr(METHODS.get(m), "needs_generative_model", False)]
-    if backend != "offline" or not needy:
+    if is_generative(backend) or not needy:
         return list(methods), []
     kept = [m for m in methods if m not in needy]
     if not kept:
         raise UserError(f"ablation.methods={','.join(needy)}", "need a generative model, and llm=offline has none",
                         "add llm=local (after `make install-local`) or llm=litellm llm.model=PROVIDER/MODEL")
     return kept, needy
+
+
+def bound_duplicates(methods: Sequence[str], backend: str) -> list[str]:
+    """Return the bound rows (``epog_prior``, ``epog_uninformed``) that would repeat the ``epog``
+    row because the sweep's own backend is their predictor (e.g. ``epog_prior`` with llm=offline)."""
+    from epog_cli.vocabulary import PREDICTOR_BOUNDS
+
+    return [m for m in methods if "epog" in methods and PREDICTOR_BOUNDS.get(m) == backend]
 
 
 def compose_ablate(overrides: Sequence[str]) -> dict[str, Any]:
@@ -88,10 +98,15 @@ def plan_ablation(overrides: Sequence[str], compose: Compose = compose_ablate) -
     cfg = dict(compose(overrides))
     spec = AblationSpec.from_mapping(cfg.get("ablation") or {})
     kept, dropped = usable_methods(spec.methods, cfg.get("llm"))
+    backend = str((cfg.get("llm") or {}).get("backend") or "offline")
     if dropped:
-        print(f"epog: leaving out {', '.join(dropped)}: they need a generative model and llm=offline has none "
+        print(f"epog: leaving out {', '.join(dropped)}: they need a generative model and llm={backend} has none "
               "(run with llm=local or llm=litellm llm.model=... for their rows)", file=sys.stderr)
-        spec = replace(spec, methods=tuple(kept))
+    same = bound_duplicates(kept, backend)
+    if same:
+        print(f"epog: leaving out {', '.join(same)}: with llm={backend} it is the epog row", file=sys.stderr)
+    if dropped or same:
+        spec = replace(spec, methods=tuple(m for m in kept if m not in same))
     cells = expand(spec, llm=llm_label(cfg.get("llm")))
     return cfg, cell_settings(cells, overrides, compose)
 

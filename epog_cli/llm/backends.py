@@ -100,6 +100,16 @@ class OfflineBackend:
         raise needs_generative_model()
 
 
+class UninformedBackend(OfflineBackend):
+    """No generative model: nearest-first locations (the lower bound), repairs as offline."""
+
+    name = "uninformed"
+
+    def __init__(self, settings: LLMSettings) -> None:
+        super().__init__(settings)
+        self.provider, self.model = "uninformed", "nearest-first"
+
+
 def model_identity(model: str) -> tuple[str, str]:
     """Return (provider, model name) of a litellm model string, as the cache keys them."""
     if not model:
@@ -266,6 +276,7 @@ class ReplayBackend:
 
 BACKENDS: Registry = Registry("llm backend", "llm", entry_point_group="epog.llm_backends")
 BACKENDS.register("offline", OfflineBackend)
+BACKENDS.register("uninformed", UninformedBackend)
 BACKENDS.register("litellm", LiteLLMBackend)
 BACKENDS.register("replay", ReplayBackend)
 BACKENDS.register("local", "epog_cli.llm.local:LocalBackend")

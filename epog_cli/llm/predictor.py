@@ -3,24 +3,25 @@
 * :class:`LLMLocationPredictor` and :class:`LLMRepairPlanner` implement the protocols of
   :mod:`epog_cli.planning.interfaces` with a generative model.
 * :class:`OfflineLocationPredictor` (ProcTHOR placement statistics) and :class:`RuleRepairPlanner`
-  (the rule set of :mod:`epog_cli.planning.rules`) serve ``llm=offline``.
+  (the rule set of :mod:`epog_cli.planning.rules`) serve ``llm=offline``;
+  :class:`UninformedLocationPredictor` (nearest unexplored first) serves ``llm=uninformed``.
 * :class:`LLMActionPlanner` serves the LLM-only baselines (``offline`` cannot).
 * :func:`make_agents` is the runner's factory.
 """
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Callable, Sequence
 
 from epog_cli.llm.backends import needs_generative_model
 from epog_cli.llm.client import LLMCallError, LLMClient
 from epog_cli.llm.local import PROVIDER as LOCAL_PROVIDER
 from epog_cli.llm.parsing import (CALL_FAILED, NEXT_ACTIONS, NO_OPTIONS, REPAIR_ACTIONS, keep_raw,
                                   parse_action_list, parse_choice)
-from epog_cli.llm.priors import rank_receptacles, rank_rooms
+from epog_cli.llm.priors import rank_nearest, rank_receptacles, rank_rooms
 from epog_cli.llm.prompts import (NextActionContext, Prompt, render_next_action_prompt, render_receptacle_prompt,
                                   render_repair_prompt, render_room_prompt)
-from epog_cli.llm.settings import LLMSettings
+from epog_cli.llm.settings import LLMSettings, is_generative
 from epog_cli.planning.interfaces import (LocationPredictor, PlaceOption, Prediction, RepairContext,
                                           RepairPlanner, RepairProposal, Usage)
 from epog_cli.planning.primitives import MotionException
@@ -158,6 +159,40 @@ class OfflineLocationPredictor:
         return self._best(rank_receptacles(category, receptacles, excluded))
 
 
+class UninformedLocationPredictor:
+    """``llm=uninformed``: the nearest unexplored room, then the nearest receptacle in it, from
+    where the robot stands (no calls, no statistics) — the lower bound a commonsense prior must beat.
+
+    :meth:`situate` gives it the robot's position and the travel distances; unsituated it keeps
+    the order the options are offered in.
+    """
+
+    def __init__(self, usage: Usage | None = None) -> None:
+        self.usage = usage if usage is not None else Usage()
+        self._here: Callable[[], str] | None = None
+        self._dist: Callable[[str, str], float] | None = None
+
+    def situate(self, here: Callable[[], str], dist: Callable[[str, str], float]) -> None:
+        """Tell the predictor where the robot is (``here()``) and how far places are (``dist``)."""
+        self._here, self._dist = here, dist
+
+    def _rank(self, options: Sequence[PlaceOption], excluded: frozenset[str]) -> Prediction:
+        here = self._here() if self._here is not None else None
+        ranked = rank_nearest(options, excluded, here, self._dist)
+        if not ranked:
+            return Prediction(None, "", NO_OPTIONS)
+        return Prediction(ranked[0].option.id, f"uninformed: {ranked[0].reason}", None)
+
+    def predict_room(self, category: str, rooms: Sequence[PlaceOption], excluded: frozenset[str]) -> Prediction:
+        """Return the nearest room not yet excluded for ``category`` (whatever the category)."""
+        return self._rank(rooms, excluded)
+
+    def predict_receptacle(self, category: str, room: PlaceOption, receptacles: Sequence[PlaceOption],
+                           excluded: frozenset[str]) -> Prediction:
+        """Return the receptacle of ``room`` nearest to the robot, not yet excluded."""
+        return self._rank(receptacles, excluded)
+
+
 class RuleRepairPlanner:
     """Repairs from the rule set of DESIGN §8 (:func:`epog_cli.planning.rules.rule_repair`)."""
 
@@ -176,15 +211,17 @@ def make_agents(settings: LLMSettings, **client_kwargs) -> tuple[LocationPredict
 
     ``client_kwargs`` go to :class:`LLMClient` (``backend``, ``cache``, ``sleep``, ``check``).
     """
-    if settings.backend == "offline" and "backend" not in client_kwargs:
+    if not is_generative(settings.backend) and "backend" not in client_kwargs:
         usage = Usage()
-        return OfflineLocationPredictor(usage), RuleRepairPlanner(usage), usage
+        predictor = UninformedLocationPredictor(usage) if settings.backend == "uninformed" \
+            else OfflineLocationPredictor(usage)
+        return predictor, RuleRepairPlanner(usage), usage
     client = LLMClient(settings, **client_kwargs)
     return LLMLocationPredictor(client), LLMRepairPlanner(client), client.usage
 
 
 def make_action_planner(settings: LLMSettings, **client_kwargs) -> LLMActionPlanner:
     """Return the next-action planner of the LLM-only baselines; ``llm=offline`` → UserError."""
-    if settings.backend == "offline":
+    if not is_generative(settings.backend):
         raise needs_generative_model("method llm")
     return LLMActionPlanner(LLMClient(settings, **client_kwargs))

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Sequence
+from typing import Callable, Sequence
 
 from epog_cli.planning.interfaces import PlaceOption
 from epog_cli.scene.assets import load_database
@@ -74,4 +74,18 @@ def rank_receptacles(category: str, receptacles: Sequence[PlaceOption], excluded
         total = totals.get(r.category, 0)
         out.append(Ranked(r, (p, float(count), float(total), -float(i)),
                           f"receptacles[{r.category}][{category}]: p={p:.4f} count={count}; holds {total} objects"))
+    return sorted(out, key=lambda x: x.score, reverse=True)
+
+
+def rank_nearest(options: Sequence[PlaceOption], excluded: frozenset[str], here: str | None,
+                 dist: Callable[[str, str], float] | None) -> list[Ranked]:
+    """Return the options not in ``excluded``, nearest to ``here`` first (travel distance ``dist``;
+    ties and no position: the order offered) — the uninformed predictor's ranking: it knows
+    nothing of what is usually where, only where the robot stands."""
+    out = []
+    for i, o in enumerate(options):
+        if o.id in excluded:
+            continue
+        d = float(dist(here, o.id)) if here is not None and dist is not None and here != o.id else 0.0
+        out.append(Ranked(o, (-d, -float(i)), f"nearest unexplored: {d:.2f} m from {here}"))
     return sorted(out, key=lambda x: x.score, reverse=True)

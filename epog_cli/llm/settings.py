@@ -8,14 +8,24 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-BACKEND_NAMES: tuple[str, ...] = ("offline", "local", "litellm", "replay")
+BACKEND_NAMES: tuple[str, ...] = ("offline", "uninformed", "local", "litellm", "replay")
+
+#: Backends with no generative model: locations from a fixed rule (``offline``: ProcTHOR's placement
+#: statistics, the upper bound of a commonsense prior; ``uninformed``: nearest unexplored first, the
+#: lower bound), repairs by the world-checked search. They cannot serve the LLM-only baselines.
+NON_GENERATIVE: tuple[str, ...] = ("offline", "uninformed")
+
+
+def is_generative(backend: str | None) -> bool:
+    """Return whether ``backend`` (an ``llm=`` name; ``None`` = the default, offline) has a model."""
+    return (backend or "offline") not in NON_GENERATIVE
 
 
 @dataclass(frozen=True)
 class LLMSettings:
     """How to reach a model.
 
-    ``backend``: ``offline`` | ``local`` | ``litellm`` | ``replay``; ``model``: a litellm provider
+    ``backend``: ``offline`` | ``uninformed`` | ``local`` | ``litellm`` | ``replay``; ``model``: a litellm provider
     string (``openai/gpt-4o-mini``, ``ollama/llama3``, ``hosted_vllm/<name>`` with ``api_base``);
     ``timeout_s`` bounds each attempt; ``max_retries`` counts retries after the first attempt
     (only for rate limits, 5xx and timeouts), spaced ``backoff_s * 2**i`` seconds;
