@@ -93,7 +93,8 @@ class FakeWorld:
             hidden = any(s.node(c).open is False for c in _enclosers(s, nid))
             hidden = hidden or self.b.holding in (nid, *s.ancestors(nid))
             if not hidden:
-                seen.append(SeenNode(nid, n.category, s.parent(nid), s.relation(nid), n.open))
+                seen.append(SeenNode(nid, n.category, s.parent(nid), s.relation(nid), n.open, n.pickupable,
+                                     n.container))
         return Observation(place=self.b.robot_place, room=room, seen=tuple(seen),
                            searched=(room, *self.opened_now), holding=self.b.holding)
 

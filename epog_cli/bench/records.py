@@ -2,7 +2,8 @@
 
 A record is one JSON file per episode with the field names of DESIGN.md §9 (scripts read them),
 plus ``schema`` (the record format version) and ``path`` (the robot's path as [x, y] points, for
-figures). Reading never trusts a file: a truncated, corrupt or mismatched record reads as ``None``
+figures). ``missing_categories`` names the task categories an infeasible episode found no usable
+instance of (empty unless ``failure_reason`` is ``object_not_found``). Reading never trusts a file: a truncated, corrupt or mismatched record reads as ``None``
 so the sweep re-runs just that cell.
 """
 
@@ -77,6 +78,7 @@ class Record(BaseModel):
     versions: dict[str, str]
     git_commit: str
     path: list[tuple[float, float]] = Field(default_factory=list)
+    missing_categories: list[str] = Field(default_factory=list)
 
     @field_validator("travel_distance_m", "cost_usd", "planner_time_s", "wall_time_s")
     @classmethod
@@ -96,6 +98,8 @@ class Record(BaseModel):
             raise ValueError("a successful episode has failure_reason null")
         if not self.success and self.failure_reason is None:
             raise ValueError("a failed episode needs a failure_reason")
+        if self.missing_categories and self.failure_reason != "object_not_found":
+            raise ValueError("missing_categories is empty unless failure_reason is object_not_found")
         return self
 
     def to_dict(self) -> dict[str, Any]:

@@ -373,3 +373,100 @@ def add_ci_columns(text: str, table: Table, spreads: Mapping[tuple[str, str], Sp
         vals += [sp.p_sr, sp.p_en, sp.p_td]
         out.append(line + "," + ",".join(_num(v) for v in vals))
     return "\n".join(out) + "\n"
+
+
+# ------------------------------------------------------------------------------ failure breakdown
+@dataclass(frozen=True)
+class FailureBreakdown:
+    """Why episodes failed, per method: ``reasons[(method, reason)]`` episodes and
+    ``missing[(method, category)]`` episodes naming that category in ``missing_categories``."""
+
+    methods: tuple[str, ...]
+    reasons: dict[tuple[str, str], int]
+    missing: dict[tuple[str, str], int]
+    failed: dict[str, int]
+
+    def reason_columns(self) -> list[str]:
+        """Return the failure reasons that occur, in the vocabulary's order."""
+        from epog_cli.vocabulary import FAILURE_REASONS
+
+        seen = {r for _, r in self.reasons}
+        return [r for r in FAILURE_REASONS if r in seen] + sorted(seen - set(FAILURE_REASONS))
+
+    def missing_text(self, method: str) -> str:
+        """Return the missing categories of ``method`` as ``"Fork 12, Desk 3"`` (most often first)."""
+        cats = sorted(((n, c) for (m, c), n in self.missing.items() if m == method), key=lambda x: (-x[0], x[1]))
+        return ", ".join(f"{c} {n}" for n, c in cats)
+
+
+def failure_breakdown(records: Sequence[Record], methods: Sequence[str] | None = None) -> FailureBreakdown:
+    """Return the failure breakdown of ``records`` (methods in ``methods`` order, else sorted)."""
+    reasons: dict[tuple[str, str], int] = {}
+    missing: dict[tuple[str, str], int] = {}
+    failed: dict[str, int] = {}
+    for r in records:
+        if r.success:
+            continue
+        failed[r.method] = failed.get(r.method, 0) + 1
+        key = (r.method, str(r.failure_reason))
+        reasons[key] = reasons.get(key, 0) + 1
+        for c in r.missing_categories:
+            missing[(r.method, c)] = missing.get((r.method, c), 0) + 1
+    order = list(methods) if methods is not None else sorted({r.method for r in records})
+    return FailureBreakdown(tuple(order), reasons, missing, failed)
+
+
+def breakdown_rows(fb: FailureBreakdown) -> tuple[list[str], list[list[str]]]:
+    """Return (header, rows) of the breakdown: method, failed episodes, one column per reason,
+    the missing categories."""
+    cols = fb.reason_columns()
+    head = ["Method", "Failed", *cols, "Missing categories"]
+    rows = [[method_title(m), str(fb.failed.get(m, 0)), *(str(fb.reasons.get((m, c), 0)) for c in cols),
+             fb.missing_text(m) or DASH] for m in fb.methods]
+    return head, rows
+
+
+def render_breakdown_markdown(fb: FailureBreakdown) -> str:
+    """Return the breakdown as a Markdown table with a heading line (empty when nothing failed)."""
+    if not fb.failed:
+        return ""
+    head, rows = breakdown_rows(fb)
+    lines = ["Failures by reason (episodes), and the categories infeasible episodes named missing:", "",
+             "| " + " | ".join(head) + " |", "|---" + "|---:" * (len(head) - 2) + "|---|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def render_breakdown_latex(fb: FailureBreakdown) -> str:
+    """Return the breakdown as LaTeX comment lines (the table stays the paper's)."""
+    if not fb.failed:
+        return ""
+    head, rows = breakdown_rows(fb)
+    return "\n".join(["% Failures by reason: " + " | ".join(head)] + ["% " + " | ".join(r) for r in rows]) + "\n"
+
+
+def rich_breakdown(fb: FailureBreakdown):
+    """Return the breakdown as a ``rich.table.Table`` (``None`` when nothing failed)."""
+    from rich.table import Table as RichTable
+
+    if not fb.failed:
+        return None
+    head, rows = breakdown_rows(fb)
+    rt = RichTable(title="Failures by reason (episodes) and missing categories")
+    for i, h in enumerate(head):
+        rt.add_column(h, justify="right" if 0 < i < len(head) - 1 else "left")
+    for r in rows:
+        rt.add_row(*r)
+    return rt
+
+
+def breakdown_text(records: Sequence[Record], methods: Sequence[str], fmt: str) -> str:
+    """Return the text the report prints below a ``markdown`` or ``latex`` table (nothing for
+    ``csv``, whose rows stay the table's)."""
+    fb = failure_breakdown(records, methods)
+    if fmt == "markdown":
+        md = render_breakdown_markdown(fb)
+        return "\n" + md if md else ""
+    if fmt == "latex":
+        return render_breakdown_latex(fb)
+    return ""

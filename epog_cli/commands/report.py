@@ -43,14 +43,15 @@ def load_groups(directory: str | Path, allow_mixed: bool = False, warn: bool = T
 def render_groups(groups: Sequence, fmt: str, compare_paper: bool = False, total: str = "scenes",
                   ci: bool = False) -> str:
     """Return ``markdown``, ``latex`` or ``csv`` text with one table per record group (``ci``:
-    with bootstrap intervals and paired-test marks)."""
-    from epog_cli.bench.report import group_heading, render_text, spreads_of, table_of
+    with bootstrap intervals and paired-test marks), each followed by its failure breakdown."""
+    from epog_cli.bench.report import breakdown_text, group_heading, render_text, spreads_of, table_of
 
     parts = []
     for i, g in enumerate(groups):
         table = table_of(g.records, total)
         spreads = spreads_of(g.records, table) if ci else None
         text = render_text(table, fmt, compare_paper, fp=g.fingerprint, header=i == 0, spreads=spreads)
+        text += breakdown_text(g.records, table.methods, fmt)
         if len(groups) > 1 and fmt != "csv":
             text = f"{'%' if fmt == 'latex' else '###'} {group_heading(g)}\n\n{text}"
         parts.append(text)
@@ -67,7 +68,8 @@ def print_rich(groups: Sequence, compare_paper: bool = False, total: str = "scen
     """Print one rich table per record group on stdout."""
     from rich.console import Console
 
-    from epog_cli.bench.report import group_heading, rich_table, spreads_of, table_of
+    from epog_cli.bench.report import (failure_breakdown, group_heading, rich_breakdown, rich_table, spreads_of,
+                                       table_of)
 
     console = Console()
     for g in groups:
@@ -75,6 +77,9 @@ def print_rich(groups: Sequence, compare_paper: bool = False, total: str = "scen
         table = table_of(g.records, total)
         spreads = spreads_of(g.records, table) if ci else None
         console.print(rich_table(table, compare_paper, title=title, spreads=spreads))
+        below = rich_breakdown(failure_breakdown(g.records, table.methods))
+        if below is not None:
+            console.print(below)
 
 
 def report_command(directory: str | Path, fmt: str = "rich", compare_paper: bool = False,

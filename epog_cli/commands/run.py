@@ -96,6 +96,8 @@ def print_summary(record: dict, path: Path) -> None:
 
     c = Console()
     ok = "[green]success[/green]" if record["success"] else f"[red]failure[/red] ({record['failure_reason']})"
+    if record.get("missing_categories"):
+        ok += f": the house has no usable {', '.join(record['missing_categories'])}"
     c.print(f"[bold]{record['method']}[/bold] on [bold]{record['scene']}[/bold], task {record['task']}, "
             f"llm {record['llm']}, seed {record['seed']}: {ok}")
     plan = Table(title="Actions executed", show_lines=False)

@@ -45,7 +45,8 @@ def seen_node(scene: Scene, node_id: str) -> SeenNode:
     """Return the :class:`SeenNode` of ``node_id`` as it stands in ``scene``."""
     n = scene.node(node_id)
     return SeenNode(id=n.id, category=n.category, parent=scene.parent(node_id) or "",
-                    relation=scene.relation(node_id) or "on", open=n.open)
+                    relation=scene.relation(node_id) or "on", open=n.open, pickupable=n.pickupable,
+                    container=n.container)
 
 
 def searched_places(scene: Scene, visible: list[str]) -> tuple[str, ...]:

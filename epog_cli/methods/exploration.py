@@ -1,7 +1,10 @@
 """Full exploration, for the exploration-first baselines (paper §V: "Exp. + LLM", "Exp. + PoG").
 
 The robot tours every room along the shortest open tour from where it stands, and in each room
-opens every closed container (nearest first), so that afterwards the whole house is observed.
+opens every closed container it sees (nearest first): the closed receptacles (Fridge, Cabinet...)
+and the closed object-level containers (a Box on a counter), again and again until none is left,
+so a Box revealed inside another Box (any depth) is opened too. Afterwards the whole house is
+observed.
 """
 
 from __future__ import annotations
@@ -10,7 +13,7 @@ import itertools
 from typing import Callable, Sequence
 
 from epog_cli.planning.interfaces import Environment
-from epog_cli.planning.primitives import Action, StepResult
+from epog_cli.planning.primitives import Action, Observation, SeenNode, StepResult
 from epog_cli.scene.model import Scene
 
 Dist = Callable[[str, str], float]
@@ -42,22 +45,63 @@ def nearest_first(start: str, places: Sequence[str], dist: Dist) -> list[str]:
     return out
 
 
-def closed_containers(knowledge: Scene, room: str) -> list[str]:
-    """Return the ids of the closed openable receptacles of ``room`` that the robot knows of."""
-    return [n.id for n in knowledge.receptacles(room) if n.open is False]
+def _opens_to_search(s: SeenNode, knowledge: Scene) -> bool:
+    """Return whether seen node ``s`` is closed and worth opening: a receptacle that opens, or an
+    object-level container (a closed Laptop hides nothing)."""
+    if s.open is not False:
+        return False
+    if s.id in knowledge and knowledge.node(s.id).kind == "receptacle":
+        return True
+    return bool(s.container)
+
+
+def seen_place(obs: Observation, node: str, knowledge: Scene) -> str:
+    """Return the place (receptacle or room) where seen node ``node`` is acted on: its first
+    ancestor, along the observed parents, that the robot knows as a receptacle or room."""
+    parents = {s.id: s.parent for s in obs.seen}
+    cur, hops = node, 0
+    while cur in parents and hops < 64:
+        if cur in knowledge and knowledge.node(cur).kind in ("receptacle", "room"):
+            return cur
+        cur, hops = parents[cur], hops + 1
+    return cur if cur in knowledge else obs.room
+
+
+def open_room(env: Environment, knowledge: Scene, dist: Dist, obs: Observation) -> list[StepResult]:
+    """Open every closed container seen in the robot's room, nearest first, including those that
+    opening others reveals; return the steps. A container the executor refuses to open (a motion
+    exception or an invalid action) is left closed and not tried again."""
+    steps: list[StepResult] = []
+    tried: set[str] = set()
+    while True:
+        todo = [s.id for s in obs.seen if s.id not in tried and _opens_to_search(s, knowledge)]
+        if not todo:
+            return steps
+        here = env.robot_place
+        nxt = min(todo, key=lambda c: (_d(dist, here, seen_place(obs, c, knowledge)), c))
+        tried.add(nxt)
+        res = env.step(Action("Open", nxt))
+        steps.append(res)
+        obs = res.observation
+
+
+def _d(dist: Dist, a: str, b: str) -> float:
+    return 0.0 if a == b else float(dist(a, b))
 
 
 def explore_house(env: Environment, knowledge: Scene, start_room: str, dist: Dist) -> list[StepResult]:
-    """Walk the shortest room tour, opening every closed container in each room; return the steps.
+    """Walk the shortest room tour, opening every closed container seen in each room (object-level
+    ones and those inside them too); return the steps.
 
-    The start room is explored first (its containers opened), then the tour. A container the
-    executor refuses to open (a motion exception or an invalid action) is left closed.
+    The start room is explored first (its containers opened), then the tour.
     """
     steps: list[StepResult] = []
     rooms = [r.id for r in knowledge.rooms()]
     for room in [start_room, *shortest_room_tour(start_room, rooms, dist)]:
         if room != env.robot_place:
             steps.append(env.step(Action("Walk", room)))
-        for c in nearest_first(env.robot_place, closed_containers(knowledge, room), dist):
-            steps.append(env.step(Action("Open", c)))
+            obs = steps[-1].observation
+        else:
+            obs = env.observe()
+        steps += open_room(env, knowledge, dist, obs)
     return steps

@@ -1,6 +1,11 @@
 """Exploration + PoG (paper §V): explore the whole house first (shortest room tour, every container
-opened), then plan on the fully observed graph by edit operations and ordering search, handling
-exceptions by the rule set (DESIGN.md §8)."""
+opened, object-level ones included), then plan on the fully observed graph by edit operations and
+ordering search, handling exceptions by the rule set (DESIGN.md §8).
+
+An infeasible task ends as early as the robot can know: a furniture category the house lacks
+before any step (the initial graph shows it), a small object after the tour found none it could
+pick up — ``object_not_found`` naming them either way.
+"""
 
 from __future__ import annotations
 
@@ -9,10 +14,12 @@ from dataclasses import replace
 from epog_cli.methods.base import EpisodeContext
 from epog_cli.methods.common import epog_config
 from epog_cli.methods.exploration import explore_house
-from epog_cli.planning.belief import initial_belief, update_belief
-from epog_cli.planning.loop import EpisodeOutcome, run_epog
+from epog_cli.planning.belief import absent_furniture, initial_belief, update_belief
+from epog_cli.planning.loop import EpisodeOutcome, infeasible_outcome, run_epog
 from epog_cli.planning.rules import RuleRepairer
-from epog_cli.scene.tasks import start_room
+from epog_cli.scene.assets import furniture_types
+from epog_cli.scene.model import Scene
+from epog_cli.scene.tasks import Task, start_room
 
 
 def explored_knowledge(ctx: EpisodeContext):
@@ -23,6 +30,14 @@ def explored_knowledge(ctx: EpisodeContext):
     for s in steps:
         b = update_belief(b, s.observation, ctx.task).belief
     return b.scene, steps
+
+
+def unfound_categories(known: Scene, task: Task) -> tuple[str, ...]:
+    """Return the task categories with no usable node in ``known`` (task order): none at all, or,
+    for a category that must be moved, none that can be picked up."""
+    movable = set(task.movable())
+    return tuple(c for c in task.categories()
+                 if not any(n.pickupable or c not in movable for n in known.by_category(c)))
 
 
 def with_prefix(out: EpisodeOutcome, steps) -> EpisodeOutcome:
@@ -39,8 +54,16 @@ class ExplorePogMethod:
     needs_true_scene = False
 
     def run(self, ctx: EpisodeContext) -> EpisodeOutcome:
-        """Return the outcome: the exploration steps followed by the PoG episode."""
+        """Return the outcome: the exploration steps followed by the PoG episode (or the
+        infeasibility the initial graph or the tour showed)."""
+        furniture = furniture_types()
+        absent = absent_furniture(ctx.knowledge, ctx.task, furniture)
+        if absent:
+            return infeasible_outcome(absent)
         knowledge, steps = explored_knowledge(ctx)
+        missing = unfound_categories(knowledge, ctx.task)
+        if missing and all(s.ok for s in steps if s.action.kind == "Open"):
+            return with_prefix(infeasible_outcome(missing), steps)
         out = run_epog(ctx.env, knowledge, ctx.task, ctx.predictor, RuleRepairer(), ctx.dist,
-                       epog_config(ctx.method_cfg))
+                       epog_config(ctx.method_cfg), furniture=furniture)
         return with_prefix(out, steps)

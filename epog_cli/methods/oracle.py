@@ -1,10 +1,20 @@
 """Oracle: the true scene is known from the start (every object and its place), the order is
-optimal, exceptions are handled by the rule set. Closed containers still have to be opened to act
-inside them. Its travel distance is the lower bound the other methods are measured against.
+optimal, exceptions are handled by the rule set. Closed containers (object-level ones too: a Box
+on a counter) still have to be opened to act inside them.
+
+The oracle knows whether the task can succeed: when a task category has no usable instance in the
+true scene (none at all; for a goal child, none that can be picked up; none whose place can be
+walked to) it fails ``object_not_found`` naming them, before any step.
 
 With several instances of a goal category (two Plates, three CounterTops) the oracle also
-chooses *which* ones to use: every combination of goal-object instances (up to
+chooses *which* ones to use: every combination of usable goal-object instances (up to
 :data:`MAX_BINDINGS`, nearest first) is planned and the cheapest is executed.
+
+What its travel distance is: the least walk of an exception-free plan over those bindings, plus
+the walks its rule-based repairs add when an exception fires. Repairs are reactive (it does not
+foresee where an obstacle blocks), so its TD is a full-knowledge reference, not a strict lower
+bound: on the offline paper set it walked more than EPoG in 5 of 44 paired scenes, by at most
+3.5 m, each time because of the repairs' walks to a parking place.
 """
 
 from __future__ import annotations
@@ -16,23 +26,40 @@ from epog_cli.methods.base import EpisodeContext
 from epog_cli.methods.common import epog_config
 from epog_cli.planning.belief import goal_object_categories, initial_belief
 from epog_cli.planning.edits import UnboundGoal, bind_goal
-from epog_cli.planning.loop import EpisodeOutcome, run_epog
+from epog_cli.planning.loop import EpisodeOutcome, infeasible_outcome, run_epog
 from epog_cli.planning.rules import RuleRepairer
 from epog_cli.planning.search import plan_order
-from epog_cli.scene.model import Scene
+from epog_cli.scene.model import Node, Scene
 from epog_cli.scene.navigation import place_of
 from epog_cli.scene.tasks import Task
 
 MAX_BINDINGS = 64
 
 
+def usable(scene: Scene, node: Node, movable: bool, here: str, dist) -> bool:
+    """Return whether ``node`` can serve its goal category for a robot at ``here``: pickupable
+    when it must be moved, and at a place a finite walk away."""
+    if movable and not node.pickupable:
+        return False
+    there = place_of(scene, node.id)
+    return there == here or math.isfinite(float(dist(here, there)))
+
+
+def missing_categories(scene: Scene, task: Task, here: str, dist) -> tuple[str, ...]:
+    """Return the task categories with no usable instance in the true ``scene`` (task order)."""
+    movable = set(task.movable())
+    return tuple(c for c in task.categories()
+                 if not any(usable(scene, n, c in movable, here, dist) for n in scene.by_category(c)))
+
+
 def candidate_bindings(scene: Scene, task: Task, here: str, dist) -> list[dict[str, str]]:
-    """Return up to MAX_BINDINGS {category: node id} assignments of distinct goal-object nodes,
-    candidates of each category taken nearest to ``here`` first."""
+    """Return up to MAX_BINDINGS {category: node id} assignments of distinct usable goal-object
+    nodes, candidates of each category taken nearest to ``here`` first."""
     cats = goal_object_categories(scene, task)
+    movable = set(task.movable())
     pools = []
     for c in cats:
-        ids = [n.id for n in scene.by_category(c) if n.kind == "object"]
+        ids = [n.id for n in scene.by_category(c) if n.kind == "object" and usable(scene, n, c in movable, here, dist)]
         pools.append(sorted(ids, key=lambda i: (dist(here, place_of(scene, i)), i)))
     out = []
     for combo in itertools.product(*pools):
@@ -65,8 +92,13 @@ class OracleMethod:
     needs_true_scene = True
 
     def run(self, ctx: EpisodeContext) -> EpisodeOutcome:
-        """Return the outcome of an episode planned on the true scene graph."""
+        """Return the outcome of an episode planned on the true scene graph (or, for a task the
+        true scene cannot satisfy, ``object_not_found`` before any step)."""
         cfg = epog_config(ctx.method_cfg)
         knowledge = ctx.true_scene.copy()
-        binding = cheapest_binding(knowledge, ctx.task, ctx.env.robot_place, ctx.dist, cfg)
+        here = ctx.env.robot_place
+        missing = missing_categories(knowledge, ctx.task, here, ctx.dist)
+        if missing:
+            return infeasible_outcome(missing)
+        binding = cheapest_binding(knowledge, ctx.task, here, ctx.dist, cfg)
         return run_epog(ctx.env, knowledge, ctx.task, ctx.predictor, RuleRepairer(), ctx.dist, cfg, binding)

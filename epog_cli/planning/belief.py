@@ -7,14 +7,23 @@ one node per goal-object category. A category the robot has not seen yet is repr
 when a node of that category is observed, the placeholder is replaced by the real node (bound).
 Each goal category keeps the set of places excluded for it (searched without finding it).
 
+Places an unseen object may be predicted in are a room's receptacles and the object-level
+containers seen there (a Box on a counter, a Box in that Box: any depth), so an object hidden in
+a closed object-level container is searched for by opening it; a room counts as searched only when
+no closed candidate place is left in it.
+
 Beliefs are values: every function here returns a new Belief and never mutates its argument's
 scene (scenes are copied before a change).
 
 Binding rules (documented, deterministic):
 
 * a goal-object category binds to the first observed node of that category whose parent has the
-  category of its goal parent (it already satisfies its goal), else to the first by id; once bound
-  to a real node the binding does not change;
+  category of its goal parent (it already satisfies its goal), else to the first by id; only nodes
+  that can serve count: not marked ``unusable`` (an action on it was invalid or its exception could
+  not be repaired, or its place cannot be walked to) and, for a category that must be moved,
+  pickupable (what the robot sees the object is). Once bound to a real node the binding does not
+  change unless that node is marked unusable (:func:`mark_unusable`), which re-binds the category
+  to another known node or sends the search on;
 * receptacle categories (DiningTable, CounterTop...) are bound per plan in
   :func:`epog_cli.planning.edits.bind_goal`.
 """
@@ -52,7 +61,8 @@ class Belief:
     from it has no node yet (not estimated, or the house is exhausted). ``predicted`` holds node
     ids whose parent edge is a prediction. ``excluded`` maps a category to the place ids (rooms,
     receptacles) known not to hold it. ``opened`` holds containers the robot opened and has not
-    closed. ``observed`` holds every node id the robot has seen (explored nodes).
+    closed. ``observed`` holds every node id the robot has seen (explored nodes). ``unusable``
+    holds real nodes the planner gave up on (never bound again).
     """
 
     scene: Scene = field(compare=False)
@@ -65,6 +75,7 @@ class Belief:
     opened: frozenset[str] = frozenset()
     observed: frozenset[str] = frozenset()
     goal_categories: tuple[str, ...] = ()
+    unusable: frozenset[str] = frozenset()
 
     def bound_id(self, category: str) -> str | None:
         """Return the node bound to goal category ``category`` (placeholder or real), if any."""
@@ -120,6 +131,13 @@ def goal_object_categories(knowledge: Scene, task: Task) -> tuple[str, ...]:
     return tuple(c for c in task.categories() if c not in fixed)
 
 
+def absent_furniture(knowledge: Scene, task: Task, furniture: frozenset[str]) -> tuple[str, ...]:
+    """Return the task categories that are furniture (in ``furniture``) with no node in
+    ``knowledge``, in the task's order: the house lacks them, as its initial graph already shows."""
+    present = {n.category for n in knowledge.nodes()}
+    return tuple(c for c in task.categories() if c in furniture and c not in present)
+
+
 def goal_parent_category(task: Task, category: str) -> str | None:
     """Return the goal parent category of ``category`` (first goal naming it as child)."""
     for g in task.goals:
@@ -150,7 +168,8 @@ def _bind_observed(b: Belief, task: Task, candidates: Sequence[str]) -> Belief:
         if cur is not None and not is_placeholder(cur):
             continue
         taken = {v for v in bound.values() if not is_placeholder(v)}
-        pool = sorted(c for c in candidates if c in scene and scene.node(c).category == cat and c not in taken)
+        pool = sorted(c for c in candidates if c in scene and c not in taken
+                      and can_serve(b, scene.node(c), cat in task.movable()) and scene.node(c).category == cat)
         if not pool:
             continue
         gp = goal_parent_category(task, cat)
@@ -171,26 +190,60 @@ def _bind_observed(b: Belief, task: Task, candidates: Sequence[str]) -> Belief:
     return replace(b, scene=scene, bound=tuple(sorted(bound.items())), predicted=predicted)
 
 
+def can_serve(b: Belief, node: Node, movable: bool) -> bool:
+    """Return whether real node ``node`` may be bound to its goal category: not a placeholder, not
+    given up on (``unusable``), and pickupable when the category must be moved."""
+    return not is_placeholder(node.id) and node.id not in b.unusable and (node.pickupable or not movable)
+
+
+def mark_unusable(b: Belief, node_id: str, task: Task) -> Belief:
+    """Return ``b`` with ``node_id`` given up on: a goal category bound to it is re-bound to
+    another known node that can serve, else left unbound with every place searched so far
+    excluded for it (so it is estimated again where the robot has not looked)."""
+    b = replace(b, unusable=b.unusable | {node_id})
+    cats = [c for c, n in b.bound if n == node_id]
+    if not cats:
+        return b
+    b = replace(b, bound=tuple((c, n) for c, n in b.bound if n != node_id))
+    b = _bind_observed(b, task, [n.id for n in b.scene.objects()])
+    for cat in cats:
+        if b.bound_id(cat) is None:
+            b = exclude(b, cat, b.searched)
+    return b
+
+
 # ---- exclusion ------------------------------------------------------------------------------
 def candidate_receptacles(scene: Scene, room: str) -> list[Node]:
     """Return the receptacles of ``room`` an unseen object may be predicted on (not parking)."""
     return [r for r in scene.receptacles(room) if r.category != PARKING_CATEGORY]
 
 
+def object_containers(scene: Scene, room: str) -> list[Node]:
+    """Return the object-level containers known in ``room`` (a Box on a counter, a Box in a Box),
+    in id order: places an unseen object may be hidden in."""
+    return [n for n in scene.objects() if n.container and not is_placeholder(n.id) and scene.room_of(n.id) == room]
+
+
+def candidate_places(scene: Scene, room: str) -> list[Node]:
+    """Return the places of ``room`` an unseen object may be predicted in: its receptacles (not
+    parking) and its object-level containers."""
+    return candidate_receptacles(scene, room) + object_containers(scene, room)
+
+
 def effective_excluded(b: Belief, category: str) -> frozenset[str]:
     """Return the places excluded for ``category``: the explicit set plus every room whose
-    candidate receptacles are all excluded (or that was searched and has none)."""
+    candidate places are all excluded (or that was searched and has none)."""
     ex = set(b.excluded_for(category))
     for room in b.scene.rooms():
-        recs = candidate_receptacles(b.scene, room.id)
-        if all(r.id in ex for r in recs) and (recs or room.id in ex):
+        places = candidate_places(b.scene, room.id)
+        if all(r.id in ex for r in places) and (places or room.id in ex):
             ex.add(room.id)
     return frozenset(ex)
 
 
 def _searched_places(scene: Scene, ids: Iterable[str]) -> set[str]:
-    """Expand searched ids: a room covers its receptacles that are not closed (and itself when
-    it has no closed one)."""
+    """Expand searched ids: a room covers its candidate places that are not closed (and itself
+    when it has no closed one)."""
     out: set[str] = set()
     for i in ids:
         if i not in scene:
@@ -199,9 +252,9 @@ def _searched_places(scene: Scene, ids: Iterable[str]) -> set[str]:
         if n.kind != "room":
             out.add(i)
             continue
-        recs = scene.receptacles(i)
-        out.update(r.id for r in recs if r.open is not False)
-        if all(r.open is not False for r in recs):
+        places = [r for r in scene.receptacles(i) if r.category == PARKING_CATEGORY] + candidate_places(scene, i)
+        out.update(r.id for r in places if r.open is not False)
+        if all(r.open is not False for r in places):
             out.add(i)
     return out
 
@@ -262,7 +315,7 @@ def _estimate_one(b: Belief, cat: str, predictor: LocationPredictor,
     p = predictor.predict_room(cat, rooms, ex)
     room, why = _choose(p, rooms)
     records.append(PredictionRecord(cat, "room", p.node, room, p.raw, why, tuple(sorted(ex))))
-    recs = [PlaceOption(r.id, r.category) for r in candidate_receptacles(b.scene, room) if r.id not in ex]
+    recs = [PlaceOption(r.id, r.category) for r in candidate_places(b.scene, room) if r.id not in ex]
     if not recs:  # a room with no candidate receptacle: searching the room is the only option
         return exclude(b, cat, [room])
     roomnode = b.scene.node(room)
@@ -357,9 +410,10 @@ def _merge_seen(scene: Scene, seen: Sequence[SeenNode]) -> list[str]:
             if s.id not in scene:
                 pn = scene.node(s.parent)
                 kind: Kind = "receptacle" if pn.kind in ("house", "room") else "object"
+                pick = kind == "object" if s.pickupable is None else bool(s.pickupable)
                 scene.add(Node(id=s.id, category=s.category, kind=kind, level=pn.level + 1,
-                               room=scene.room_of(s.parent), pickupable=kind == "object", supports=True,
-                               open=s.open), s.parent, s.relation)
+                               room=scene.room_of(s.parent), pickupable=pick, supports=True,
+                               container=bool(s.container), open=s.open), s.parent, s.relation)
                 continue
             node = scene.node(s.id)
             if s.open is not None and node.open != s.open:

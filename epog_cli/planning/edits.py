@@ -5,7 +5,8 @@ edit set is a set of actions plus static precedence constraints; the ordering se
 state-dependent ones (one hand, closed containers at the moment of acting).
 
 Goal binding rule for receptacle categories with several instances (CounterTop, Desk...): one
-instance per category (a task binds each category once), the one that already holds the most of
+instance per category (a task binds each category once), never one the planner gave up on
+(``Belief.unusable``), the one that already holds the most of
 its goal children, then the one with the least summed travel distance from the children's
 current places, then the smallest id.
 """
@@ -55,7 +56,7 @@ def bind_goal(b: Belief, task: Task, dist: Dist) -> tuple[GoalEdge, ...]:
 
 
 def _bind_receptacle(b: Belief, task: Task, cat: str, binding: dict[str, str], dist: Dist) -> str:
-    insts = [n.id for n in b.scene.by_category(cat) if n.kind in ("receptacle", "room")]
+    insts = [n.id for n in b.scene.by_category(cat) if n.kind in ("receptacle", "room") and n.id not in b.unusable]
     if not insts:
         raise UnboundGoal(cat)
     kids = [binding[g.child] for g in task.goals if g.parent == cat and g.child in binding]

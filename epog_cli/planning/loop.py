@@ -3,12 +3,24 @@ one by one, update the belief from each observation, replan when it changed, and
 exceptions to the local planner.
 
 Every episode terminates: steps, repair requests and replans are budgeted (:class:`EpogConfig`),
-each exclusion shrinks a finite set of places, and the local planner recurses to a fixed depth.
-Failure reasons are the record's own (``epog_cli.vocabulary.FAILURE_REASONS``): ``step_limit``,
-``repair_budget``, ``replan_budget``, ``unresolved_exception``, ``invalid_action``, ``no_plan``,
-``object_not_found`` and ``llm_error``; none when the plan ran out because the belief holds the
-goal. The loop never asks the true world whether it is done: the episode runner does
-(``epog_cli.methods.base.judge``: success, or ``goal_not_reached``).
+each exclusion shrinks a finite set of places, each instance given up on shrinks a finite set of
+nodes, and the local planner recurses to a fixed depth. Failure reasons are the record's own
+(``epog_cli.vocabulary.FAILURE_REASONS``): ``step_limit``, ``repair_budget``, ``replan_budget``,
+``unresolved_exception``, ``invalid_action``, ``no_plan``, ``object_not_found`` and ``llm_error``;
+none when the plan ran out because the belief holds the goal. The loop never asks the true world
+whether it is done: the episode runner does (``epog_cli.methods.base.judge``: success, or
+``goal_not_reached``).
+
+Infeasible tasks end as soon as the robot can know (DESIGN.md §5): a furniture category the task
+needs and the house lacks (the initial graph shows every receptacle) fails before any step; a
+category the search covered the house without finding (or found only in instances that cannot be
+picked up or walked to) fails ``object_not_found`` when no place is left to look. Either way the
+outcome names them (``missing_categories``).
+
+Instance choice: when an action on a goal instance is invalid (e.g. out of reach) or its motion
+exception cannot be repaired, the planner gives that instance up and re-binds the category to
+another known instance, or searches on for one; only when none is left does the episode fail,
+with that instance's reason.
 """
 
 from __future__ import annotations
@@ -19,9 +31,9 @@ from dataclasses import dataclass, field, replace
 from typing import Mapping
 
 from epog_cli.planning import local
-from epog_cli.planning.belief import (Belief, PredictionRecord, apply_action, estimate_belief, exclude,
-                                      initial_belief, is_placeholder, location, needs_estimate,
-                                      update_belief)
+from epog_cli.planning.belief import (Belief, PredictionRecord, absent_furniture, apply_action,
+                                      estimate_belief, exclude, initial_belief, is_placeholder, location,
+                                      mark_unusable, needs_estimate, update_belief)
 from epog_cli.planning.edits import UnboundGoal, bind_goal
 from epog_cli.planning.interfaces import Environment, LocationPredictor, RepairPlanner
 from epog_cli.planning.primitives import Action, MotionException, StepResult
@@ -68,14 +80,23 @@ class EpisodeOutcome:
     steps: int
     repairs: int
     invalid: tuple[str, ...] = ()
+    missing_categories: tuple[str, ...] = ()
+
+
+def infeasible_outcome(missing: tuple[str, ...], explored_nodes: int = 0) -> EpisodeOutcome:
+    """Return the outcome of an episode that ends before any step: ``object_not_found`` naming
+    the ``missing`` categories."""
+    return EpisodeOutcome("object_not_found", (), (), 0, (), 0.0, 0.0, explored_nodes, 0, 0,
+                          missing_categories=tuple(missing))
 
 
 class Stop(Exception):
-    """Ends an episode with a failure reason."""
+    """Ends an episode with a failure reason (and, for ``object_not_found``, the categories)."""
 
-    def __init__(self, reason: str) -> None:
+    def __init__(self, reason: str, missing: tuple[str, ...] = ()) -> None:
         super().__init__(reason)
         self.reason = reason
+        self.missing = tuple(missing)
 
 
 @dataclass
@@ -98,6 +119,7 @@ class EpisodeState:
     invalid: int = 0
     errors: list[str] = field(default_factory=list)
     pending: tuple[str, ...] = ()
+    failed: dict[str, str] = field(default_factory=dict)
 
     def execute(self, action: Action) -> StepResult:
         """Step the environment; on success apply the action to the belief; always fold in the
@@ -111,10 +133,7 @@ class EpisodeState:
             self.actions.append(str(action))
             self.belief = apply_action(self.belief, action)
         elif res.error is not None:
-            self.invalid += 1
             self.errors.append(f"{action}: {res.error}")
-            if self.invalid > self.config.max_invalid:
-                raise Stop("invalid_action")
         upd = update_belief(self.belief, res.observation, self.task)
         # the environment is the authority on the hand and the robot's place
         self.belief = replace(upd.belief, holding=self.env.holding, robot_place=self.env.robot_place)
@@ -135,6 +154,20 @@ class EpisodeState:
         """Mark exception ``index`` resolved."""
         self.exceptions[index]["resolved"] = True
 
+    def give_up(self, node: str, why: str | None) -> None:
+        """Give instance ``node`` up (re-bind its category); ``why`` is the failure reason it
+        leaves for its category (``None``: it could never serve, e.g. not reachable)."""
+        if why is not None:
+            self.failed[self.belief.scene.node(node).category] = why
+        self.belief = mark_unusable(self.belief, node, self.task)
+        self.pending += (f"gave up {node}",)
+
+    def count_invalid(self) -> None:
+        """Count an invalid action no re-binding answered; raises Stop past the budget."""
+        self.invalid += 1
+        if self.invalid > self.config.max_invalid:
+            raise Stop("invalid_action")
+
     def count_repair(self) -> None:
         """Count a repair request; raises Stop when the repair budget is spent."""
         if self.repairs >= self.config.max_repairs:
@@ -144,21 +177,27 @@ class EpisodeState:
 
 def run_epog(env: Environment, knowledge: Scene, task: Task, predictor: LocationPredictor,
              repairer: RepairPlanner, dist: Dist, config: EpogConfig,
-             binding: Mapping[str, str] | None = None) -> EpisodeOutcome:
+             binding: Mapping[str, str] | None = None, furniture: frozenset[str] = frozenset()) -> EpisodeOutcome:
     """Run one EPoG episode in ``env`` from ``knowledge`` (what the robot knows at the start);
     return its outcome. ``dist(a, b)`` is the travel distance between two places; ``binding``
-    optionally fixes which known node serves each goal category ({category: node id})."""
+    optionally fixes which known node serves each goal category ({category: node id});
+    ``furniture`` names the categories that are furniture (a house lacking one shows it in
+    ``knowledge``: the episode then fails at once, walking nothing)."""
     obs = env.observe()
+    absent = absent_furniture(knowledge, task, furniture)
+    if absent:
+        return infeasible_outcome(absent, len({s.id for s in obs.seen}))
     st = EpisodeState(env, task, config, initial_belief(knowledge, task, obs.place, binding))
     st.belief = update_belief(st.belief, obs, task).belief
     reason: str | None = None
+    missing: tuple[str, ...] = ()
     try:
         _global_loop(st, predictor, repairer, dist)
     except Stop as s:
-        reason = s.reason
+        reason, missing = s.reason, s.missing
     return EpisodeOutcome(reason, tuple(st.actions), tuple(st.exceptions), st.replans,
                           tuple(p.to_dict() for p in st.predictions), st.planner_time, st.travel,
-                          len(st.belief.observed), st.steps, st.repairs, tuple(st.errors))
+                          len(st.belief.observed), st.steps, st.repairs, tuple(st.errors), missing)
 
 
 def _global_loop(st: EpisodeState, predictor: LocationPredictor, repairer: RepairPlanner, dist: Dist) -> None:
@@ -191,14 +230,14 @@ def _plan(st: EpisodeState, predictor: LocationPredictor, dist: Dist) -> SearchR
         st.belief, recs = estimate_belief(st.belief, st.task, predictor)
         st.predictions += recs
         if needs_estimate(st.belief):
-            raise Stop("object_not_found")
+            raise _not_found(st, needs_estimate(st.belief))
         if not _exclude_unreachable(st, dist):
             break
     t0 = time.perf_counter()
     try:
         goal = bind_goal(st.belief, st.task, dist)
-    except UnboundGoal:
-        raise Stop("object_not_found") from None
+    except UnboundGoal as e:
+        raise _not_found(st, (e.category,)) from None
     result = plan_order(st.belief, goal, dist, st.config.search, st.config.close_after, st.config.max_expansions)
     st.planner_time += time.perf_counter() - t0
     st.pending = ()
@@ -207,8 +246,17 @@ def _plan(st: EpisodeState, predictor: LocationPredictor, dist: Dist) -> SearchR
     return result if result.plan else None
 
 
+def _not_found(st: EpisodeState, cats: tuple[str, ...]) -> Stop:
+    """Return the Stop for goal categories no node is left for: ``object_not_found`` naming those
+    never found usable (absent, or only in instances that cannot be picked up or walked to);
+    when every one of them had an instance that failed, that failure's reason."""
+    missing = tuple(c for c in cats if c not in st.failed)
+    return Stop("object_not_found", missing) if missing else Stop(st.failed[cats[0]])
+
+
 def _follow(st: EpisodeState, plan: SearchResult, repairer: RepairPlanner) -> None:
-    """Roll out ``plan`` until it ends, the belief changed, or an exception was handled."""
+    """Roll out ``plan`` until it ends, the belief changed, or an exception was handled; an
+    instance whose action was invalid or whose exception could not be repaired is given up."""
     for action in plan.plan:
         if _exclude_unbound(st, action):
             return
@@ -217,22 +265,55 @@ def _follow(st: EpisodeState, plan: SearchResult, repairer: RepairPlanner) -> No
             return
         if res.exception is not None:
             why = local.resolve(st, res.exception, repairer, st.config.repair_depth)
-            if why is not None:
+            if why is None:
+                return
+            node = _failed_instance(st, action) if why == "unresolved_exception" else None
+            if node is None:
                 raise Stop(why)
+            st.give_up(node, why)
             return
         if res.error is not None:
+            node = _failed_instance(st, action)
+            if node is None:
+                st.count_invalid()
+            else:
+                st.give_up(node, "invalid_action")
             return
+
+
+def _failed_instance(st: EpisodeState, action: Action) -> str | None:
+    """Return the goal instance a failed ``action`` is about, if any: Pick → the goal object
+    picked; Place → the goal parent placed on (a receptacle or a goal object), else the placed
+    goal object."""
+    b = st.belief
+    bound = {n for _, n in b.bound if not is_placeholder(n)}
+    parents = {g.parent for g in st.task.goals}
+    if action.kind == "Pick":
+        return action.obj if action.obj in bound else None
+    if action.kind == "Place":
+        t = action.target
+        if t in b.scene and not is_placeholder(t) and b.scene.node(t).category in parents:
+            return t
+        return action.obj if action.obj in bound else None
+    return None
 
 
 def _exclude_unreachable(st: EpisodeState, dist: Dist) -> bool:
-    """Exclude predicted places the robot cannot walk to; return whether any was excluded."""
-    b, changed = st.belief, False
-    for cat, node in b.bound:
-        if is_placeholder(node) and node in b.scene:
-            there = location(b, node)
-            if there != b.robot_place and math.isinf(float(dist(b.robot_place, there))):
-                b, changed = exclude(b, cat, [b.scene.parent(node)]), True
-    st.belief = b
+    """Exclude predicted places the robot cannot walk to, and give up bound instances there;
+    return whether the belief changed."""
+    changed = False
+    for cat, node in st.belief.bound:
+        b = st.belief
+        if node not in b.scene:
+            continue
+        there = location(b, node)
+        if there == b.robot_place or not math.isinf(float(dist(b.robot_place, there))):
+            continue
+        if is_placeholder(node):
+            st.belief = exclude(b, cat, [b.scene.parent(node)])
+        else:
+            st.give_up(node, None)
+        changed = True
     return changed
 
 

@@ -84,13 +84,16 @@ class MotionException:
 
 @dataclass(frozen=True)
 class SeenNode:
-    """What the robot saw of one node: its parent, the relation and (for containers) open state."""
+    """What the robot saw of one node: its parent, the relation and (for containers) open state;
+    ``pickupable`` and ``container`` say what the object is (``None``: not reported)."""
 
     id: str
     category: str
     parent: str
     relation: Literal["on", "in"]
     open: bool | None = None
+    pickupable: bool | None = None
+    container: bool | None = None
 
 
 @dataclass(frozen=True)

@@ -110,3 +110,14 @@ def pickupable_types() -> frozenset[str]:
     ``CanPickup`` (Fork, RemoteControl, Laptop, Pencil, Plate, ...). ``RoboTHOR_*`` assets do not
     count: the database marks all of them Static or Moveable, a fork as much as a sofa."""
     return frozenset(a.object_type for a in assets().values() if a.ithor and a.marked_pickup)
+
+
+@lru_cache(maxsize=1)
+def furniture_types() -> frozenset[str]:
+    """Return the object types that are furniture: ProcTHOR stands them on the floor (``onFloor``
+    in ``placement-annotations.json``) and they cannot be picked up (``isPickupable`` false) —
+    DiningTable, Sofa, Desk, CounterTop... A house's initial graph (rooms and receptacles) shows
+    whether it has one; a Faucet or a Box may sit on other things, so they are not furniture."""
+    table = load_database("placement-annotations.json")
+    floor, pick = table.get("onFloor") or {}, table.get("isPickupable") or {}
+    return frozenset(t for t, v in floor.items() if v is True and pick.get(t) is False)
