@@ -157,3 +157,13 @@ def test_exploration_opens_nested_object_containers():
     seen = {s.id for st in steps for s in st.observation.seen}
     assert "Apple|1" in seen
     assert {"Open(Box|1)", "Open(Box|2)", "Open(Fridge|1)"} <= set(env.log)
+
+
+def test_non_pickupable_instance_already_on_its_goal_parent_still_serves():
+    scene = house([("Plate|1", "CounterTop|1"), ("Bread|1", "CounterTop|2")])
+    pn = scene.node("Plate|1")
+    scene.add(Node(id="Apple|1", category="Apple", kind="object", level=pn.level + 1, room="Kitchen|1",
+                   pickupable=False, supports=True), "Plate|1", "on")
+    env, out = run(scene)
+    assert out.success and env.scene.parent("Apple|1") == "Plate|1"
+    assert env.scene.parent("Plate|1") == "DiningTable|1"

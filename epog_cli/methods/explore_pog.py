@@ -14,7 +14,8 @@ from dataclasses import replace
 from epog_cli.methods.base import EpisodeContext
 from epog_cli.methods.common import epog_config
 from epog_cli.methods.exploration import explore_house
-from epog_cli.planning.belief import absent_furniture, initial_belief, update_belief
+from epog_cli.planning.belief import (Belief, absent_furniture, can_serve, goal_parent_category, initial_belief,
+                                      update_belief)
 from epog_cli.planning.loop import EpisodeOutcome, infeasible_outcome, run_epog
 from epog_cli.planning.rules import RuleRepairer
 from epog_cli.scene.assets import furniture_types
@@ -34,10 +35,12 @@ def explored_knowledge(ctx: EpisodeContext):
 
 def unfound_categories(known: Scene, task: Task) -> tuple[str, ...]:
     """Return the task categories with no usable node in ``known`` (task order): none at all, or,
-    for a category that must be moved, none that can be picked up."""
+    for a category that must be moved, none that can be picked up or already sits on its goal
+    parent's category."""
+    b = Belief(scene=known, robot_place="")
     movable = set(task.movable())
     return tuple(c for c in task.categories()
-                 if not any(n.pickupable or c not in movable for n in known.by_category(c)))
+                 if not any(can_serve(b, n, c in movable, goal_parent_category(task, c)) for n in known.by_category(c)))
 
 
 def with_prefix(out: EpisodeOutcome, steps) -> EpisodeOutcome:

@@ -24,7 +24,7 @@ import math
 
 from epog_cli.methods.base import EpisodeContext
 from epog_cli.methods.common import epog_config
-from epog_cli.planning.belief import goal_object_categories, initial_belief
+from epog_cli.planning.belief import goal_object_categories, goal_parent_category, initial_belief
 from epog_cli.planning.edits import UnboundGoal, bind_goal
 from epog_cli.planning.loop import EpisodeOutcome, infeasible_outcome, run_epog
 from epog_cli.planning.rules import RuleRepairer
@@ -36,30 +36,31 @@ from epog_cli.scene.tasks import Task
 MAX_BINDINGS = 64
 
 
-def usable(scene: Scene, node: Node, movable: bool, here: str, dist) -> bool:
-    """Return whether ``node`` can serve its goal category for a robot at ``here``: pickupable
-    when it must be moved, and at a place a finite walk away."""
-    if movable and not node.pickupable:
-        return False
+def usable(scene: Scene, node: Node, task: Task, here: str, dist) -> bool:
+    """Return whether ``node`` can serve its goal category for a robot at ``here``: when the
+    category must be moved, pickupable or already on a node of its goal parent category; and at a
+    place a finite walk away."""
+    if node.category in task.movable() and not node.pickupable:
+        p = scene.parent(node.id)
+        if p is None or scene.node(p).category != goal_parent_category(task, node.category):
+            return False
     there = place_of(scene, node.id)
     return there == here or math.isfinite(float(dist(here, there)))
 
 
 def missing_categories(scene: Scene, task: Task, here: str, dist) -> tuple[str, ...]:
     """Return the task categories with no usable instance in the true ``scene`` (task order)."""
-    movable = set(task.movable())
     return tuple(c for c in task.categories()
-                 if not any(usable(scene, n, c in movable, here, dist) for n in scene.by_category(c)))
+                 if not any(usable(scene, n, task, here, dist) for n in scene.by_category(c)))
 
 
 def candidate_bindings(scene: Scene, task: Task, here: str, dist) -> list[dict[str, str]]:
     """Return up to MAX_BINDINGS {category: node id} assignments of distinct usable goal-object
     nodes, candidates of each category taken nearest to ``here`` first."""
     cats = goal_object_categories(scene, task)
-    movable = set(task.movable())
     pools = []
     for c in cats:
-        ids = [n.id for n in scene.by_category(c) if n.kind == "object" and usable(scene, n, c in movable, here, dist)]
+        ids = [n.id for n in scene.by_category(c) if n.kind == "object" and usable(scene, n, task, here, dist)]
         pools.append(sorted(ids, key=lambda i: (dist(here, place_of(scene, i)), i)))
     out = []
     for combo in itertools.product(*pools):

@@ -168,11 +168,11 @@ def _bind_observed(b: Belief, task: Task, candidates: Sequence[str]) -> Belief:
         if cur is not None and not is_placeholder(cur):
             continue
         taken = {v for v in bound.values() if not is_placeholder(v)}
-        pool = sorted(c for c in candidates if c in scene and c not in taken
-                      and can_serve(b, scene.node(c), cat in task.movable()) and scene.node(c).category == cat)
+        gp = goal_parent_category(task, cat)
+        pool = sorted(c for c in candidates if c in scene and c not in taken and scene.node(c).category == cat
+                      and can_serve(replace(b, scene=scene), scene.node(c), cat in task.movable(), gp))
         if not pool:
             continue
-        gp = goal_parent_category(task, cat)
 
         def rank(c: str) -> tuple[int, str]:
             p = scene.parent(c)
@@ -190,10 +190,16 @@ def _bind_observed(b: Belief, task: Task, candidates: Sequence[str]) -> Belief:
     return replace(b, scene=scene, bound=tuple(sorted(bound.items())), predicted=predicted)
 
 
-def can_serve(b: Belief, node: Node, movable: bool) -> bool:
+def can_serve(b: Belief, node: Node, movable: bool, goal_parent: str | None = None) -> bool:
     """Return whether real node ``node`` may be bound to its goal category: not a placeholder, not
-    given up on (``unusable``), and pickupable when the category must be moved."""
-    return not is_placeholder(node.id) and node.id not in b.unusable and (node.pickupable or not movable)
+    given up on (``unusable``), and, when the category must be moved, pickupable or already
+    on a node of its goal parent category ``goal_parent``."""
+    if is_placeholder(node.id) or node.id in b.unusable:
+        return False
+    if node.pickupable or not movable:
+        return True
+    p = b.scene.parent(node.id)
+    return goal_parent is not None and p is not None and b.scene.node(p).category == goal_parent
 
 
 def mark_unusable(b: Belief, node_id: str, task: Task) -> Belief:
