@@ -78,7 +78,9 @@ def test_epog_run_against_a_vllm_server_end_to_end(tmp_path, monkeypatch):
     assert p.returncode == 0, p.stderr
     rec = json.loads(p.stdout)
     assert rec["llm_calls"] >= 1 and rec["cost_usd"] == 0.0 and rec["tokens_in"] == 120 * rec["llm_calls"]
-    assert sum(path.endswith("/chat/completions") for path, _ in srv.requests) == rec["llm_calls"]
+    # a question asked again with the same options (the room of a category after one of its Boxes was
+    # searched) is answered from the response cache: no second request
+    assert 1 <= sum(path.endswith("/chat/completions") for path, _ in srv.requests) <= rec["llm_calls"]
     assert f"model: litellm hosted_vllm/Qwen/Qwen2.5-7B-Instruct at {srv.base}/v1 (self-hosted" in p.stderr
 
 
