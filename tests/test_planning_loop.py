@@ -262,13 +262,33 @@ def test_the_replan_budget_ends_the_episode_with_replan_budget():
     assert out.success and out.replans >= 1
 
 
-def test_repeated_invalid_actions_end_the_episode_with_invalid_action():
+class StuckFridge(FakeWorld):
+    """Rejects every Open of the fridge as invalid (no goal instance to give up)."""
+
+    def step(self, action):
+        if action.kind == "Open" and action.obj == "Fridge|1":
+            res = super().step(Action("Walk", self.robot_place))
+            return replace(res, action=action, error="Fridge|1 is stuck")
+        return super().step(action)
+
+
+def test_an_invalid_action_on_the_only_instance_is_tried_once_then_fails_invalid_action():
     for limit in (0, 3):
         env = OutOfReach(house(OBJECTS), "Bedroom|3")
         out = judged(env, BREAKFAST, run_epog(env, initial_knowledge(env.scene), BREAKFAST, GOOD, NoRepair(),
                                               dist, planner_config(max_invalid=limit)))
         assert (out.success, out.failure_reason) == (False, "invalid_action")
-        assert out.invalid == ("Pick(Apple|1, Fridge|1): Apple|1 is out of reach",) * (limit + 1)
+        # given up at once (no other Apple to re-bind to, none elsewhere): not retried limit+1 times
+        assert out.invalid == ("Pick(Apple|1, Fridge|1): Apple|1 is out of reach",)
+
+
+def test_repeated_invalid_actions_with_no_instance_to_give_up_end_with_invalid_action():
+    for limit in (0, 3):
+        env = StuckFridge(house(OBJECTS), "Bedroom|3")
+        out = run_epog(env, initial_knowledge(env.scene), BREAKFAST, GOOD, NoRepair(), dist,
+                       planner_config(max_invalid=limit))
+        assert (out.success, out.failure_reason) == (False, "invalid_action")
+        assert out.invalid == ("Open(Fridge|1): Fridge|1 is stuck",) * (limit + 1)
 
 
 def test_a_goal_with_no_valid_order_ends_with_no_plan():
