@@ -7,7 +7,7 @@ from dataclasses import replace
 
 from schema_defaults import planner_config
 from test_planning_loop import GOOD, ListPredictor, NoRepair
-from test_planning_world import BREAKFAST, FakeWorld, dist, house
+from test_planning_world import BREAKFAST, FakeWorld, dist, house, judged
 
 from epog_cli.planning.belief import initial_knowledge
 from epog_cli.planning.interfaces import RepairProposal
@@ -27,7 +27,7 @@ def run(scene, task=BREAKFAST, predictor=GOOD, repairer=None, script=None, env=N
     env = env or FakeWorld(scene, start, script)
     out = run_epog(env, initial_knowledge(scene), task, predictor, repairer or NoRepair(), dist, planner_config(),
                    furniture=furniture)
-    return env, out
+    return env, judged(env, task, out)
 
 
 def walked_rooms(env: FakeWorld, start: str = "Bedroom|3") -> set[str]:

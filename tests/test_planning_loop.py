@@ -285,8 +285,8 @@ def test_an_invalid_action_on_the_only_instance_is_tried_once_then_fails_invalid
 def test_repeated_invalid_actions_with_no_instance_to_give_up_end_with_invalid_action():
     for limit in (0, 3):
         env = StuckFridge(house(OBJECTS), "Bedroom|3")
-        out = run_epog(env, initial_knowledge(env.scene), BREAKFAST, GOOD, NoRepair(), dist,
-                       planner_config(max_invalid=limit))
+        out = judged(env, BREAKFAST, run_epog(env, initial_knowledge(env.scene), BREAKFAST, GOOD, NoRepair(), dist,
+                                              planner_config(max_invalid=limit)))
         assert (out.success, out.failure_reason) == (False, "invalid_action")
         assert out.invalid == ("Open(Fridge|1): Fridge|1 is stuck",) * (limit + 1)
 
