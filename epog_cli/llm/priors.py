@@ -86,6 +86,7 @@ def rank_nearest(options: Sequence[PlaceOption], excluded: frozenset[str], here:
     for i, o in enumerate(options):
         if o.id in excluded:
             continue
-        d = float(dist(here, o.id)) if here is not None and dist is not None and here != o.id else 0.0
+        there = o.place or o.id
+        d = float(dist(here, there)) if here is not None and dist is not None and here != there else 0.0
         out.append(Ranked(o, (-d, -float(i)), f"nearest unexplored: {d:.2f} m from {here}"))
     return sorted(out, key=lambda x: x.score, reverse=True)

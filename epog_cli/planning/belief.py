@@ -321,7 +321,8 @@ def _estimate_one(b: Belief, cat: str, predictor: LocationPredictor,
     p = predictor.predict_room(cat, rooms, ex)
     room, why = _choose(p, rooms)
     records.append(PredictionRecord(cat, "room", p.node, room, p.raw, why, tuple(sorted(ex))))
-    recs = [PlaceOption(r.id, r.category) for r in candidate_places(b.scene, room) if r.id not in ex]
+    recs = [PlaceOption(r.id, r.category, None if is_place(r) else location(b, r.id))
+            for r in candidate_places(b.scene, room) if r.id not in ex]
     if not recs:  # a room with no candidate receptacle: searching the room is the only option
         return exclude(b, cat, [room])
     roomnode = b.scene.node(room)

@@ -16,10 +16,12 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class PlaceOption:
-    """A candidate answer offered to a predictor: a node id and its category."""
+    """A candidate answer offered to a predictor: a node id and its category; ``place`` is where
+    it is acted on when that is not the node itself (a Box: the receptacle it stands on)."""
 
     id: str
     category: str
+    place: str | None = None
 
 
 @dataclass(frozen=True)
