@@ -1,5 +1,6 @@
-"""Success is decided once, by the true world (``methods.base.judge``), and the true scene reaches
-only a method that declares it needs it (the oracle)."""
+"""Success is decided once, by the true world (``methods.base.judge``); the true scene reaches
+only a method that declares it needs it (the oracle); the record is built once, with the cell's
+identity."""
 
 from __future__ import annotations
 
@@ -43,7 +44,9 @@ def test_the_true_world_decides_success_once(holds, stopped, verdict):
 def test_only_a_method_that_needs_it_gets_the_true_scene(monkeypatch):
     pytest.importorskip("pybullet")
     from epog_cli import methods
+    from epog_cli.bench.cells import cell_from_config, cell_id
     from epog_cli.bench.episode import run_episode
+    from epog_cli.bench.records import validate_record
     from epog_cli.config import load_config, to_container
 
     seen = []
@@ -64,5 +67,10 @@ def test_only_a_method_that_needs_it_gets_the_true_scene(monkeypatch):
         monkeypatch.setattr(methods.METHODS, "get", lambda name, cls=cls: cls)
         rec = run_episode(cfg)
         assert (rec["success"], rec["failure_reason"], rec["actions"]) == (False, "goal_not_reached", [])
+        # the record is built once, its identity the cell's (as `epog run` and a sweep name it)
+        cell = cell_from_config(cfg)
+        assert rec["cell_id"] == cell_id(cell) and validate_record(rec, expected_id=cell_id(cell))
+        assert (rec["scene"], rec["task"], rec["method"], rec["llm"], rec["seed"]) == \
+            (cell.scene, cell.task, cell.method, cell.llm, cell.seed)
     assert seen[0] is None
     assert seen[1] is not None and {n.category for n in seen[1].objects()} >= {"Apple", "Bread", "Fork", "Plate"}

@@ -82,12 +82,14 @@ def scene_work(cfg: Mapping[str, Any], scene, task, ex_cfg, folder: str | None) 
 
 
 def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = None,
-                snapshot: str | None = None, scene_cache: str | None = None) -> dict:
+                snapshot: str | None = None, scene_cache: str | None = None, cell: Any = None) -> dict:
     """Play one episode for the composed config ``cfg``; return its record (a JSON-ready dict).
 
-    ``on_step`` is called with every executor StepResult (for progress displays); ``snapshot``
-    names a PNG to receive a top-down picture of the final world with the walked path;
-    ``scene_cache`` the folder of the per-scene work cache (None: in memory only).
+    ``cell`` is the episode's identity (``bench.cells.Cell``; default: the one ``cfg`` names, as
+    ``epog run`` and a sweep compute it alike); the record carries its id. ``on_step`` is called
+    with every executor StepResult (for progress displays); ``snapshot`` names a PNG to receive a
+    top-down picture of the final world with the walked path; ``scene_cache`` the folder of the
+    per-scene work cache (None: in memory only).
     Raises UserError for bad input (unknown scene, a method the backend cannot serve, ...).
     """
     from epog_cli.llm.predictor import make_agents
@@ -97,7 +99,10 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
     from epog_cli.planning.belief import initial_knowledge
     from epog_cli.plugins import check_stamps, make_predictor, play
 
+    from epog_cli.bench.cells import cell_from_config
+
     t0 = time.perf_counter()
+    cell = cell if cell is not None else cell_from_config(cfg)
     method_cls = METHODS.get(str(cfg["method"]["name"]))
     check_stamps(cfg)
     settings = settings_from(dict(cfg["llm"]))
@@ -134,15 +139,16 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
         outcome = play(str(cfg["method"]["name"]), method_cls, ctx)
         if snapshot:
             ep.world.snapshot_png(snapshot)
-        return build_record(cfg, ep, outcome, usage, time.perf_counter() - t0)
+        return build_record(cell, cfg, ep, outcome, usage, time.perf_counter() - t0)
     finally:
         ep.world.close()
 
 
-def build_record(cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, wall_s: float) -> dict:
+def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, wall_s: float) -> dict:
     """Return the episode's record (DESIGN.md §9 fields, plus path, predictions and what was
-    injected); success is the true world's (``methods.base.judge``), never the planner's belief."""
-    from epog_cli.bench.cells import llm_label, strip_config
+    injected), built once from the cell (identity), the outcome (what the method did) and the
+    world (the scene, what was walked and seen, the judge of success: ``methods.base.judge``)."""
+    from epog_cli.bench.cells import cell_id, strip_config
     from epog_cli.bench.records import SCHEMA, provenance
     from epog_cli.methods.base import judge
     from epog_cli.plugins import provenance as plugin_provenance
@@ -152,9 +158,8 @@ def build_record(cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, 
     plugins = plugin_provenance(cfg)
     return {
         "schema": SCHEMA,
-        "cell_id": "0" * 16,  # the caller (run command or sweep) fills in the identity
-        "scene": ep.scene.id, "task": ep.task.name, "method": str(cfg["method"]["name"]),
-        "llm": llm_label(cfg.get("llm")), "seed": int(cfg.get("seed", 0)),
+        "cell_id": cell_id(cell),
+        "scene": ep.scene.id, "task": cell.task, "method": cell.method, "llm": cell.llm, "seed": cell.seed,
         "success": success, "failure_reason": reason,
         "missing_categories": [] if success else list(getattr(outcome, "missing_categories", ())),
         "explored_nodes": int(ep.world.explored_nodes),
@@ -195,4 +200,4 @@ class _Observed:
 def run_cell(cell, scene_cache: str | None = None) -> dict:
     """Return the record of sweep cell ``cell`` (its composed settings travel with it);
     ``scene_cache``: the folder of the per-scene work cache."""
-    return run_episode(cell.settings(), scene_cache=scene_cache)
+    return run_episode(cell.settings(), scene_cache=scene_cache, cell=cell)

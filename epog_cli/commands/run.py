@@ -37,7 +37,7 @@ def record_file(out: Path, record: dict) -> Path:
 def run_command(overrides: list[str], *, json_out: bool = False, out: Path | None = None,
                 snapshot: Path | None = None) -> dict:
     """Compose the run config, play the episode, print and write its record; return the record."""
-    from epog_cli.bench.cells import cell_from_config, cell_id
+    from epog_cli.bench.cells import cell_from_config
     from epog_cli.bench.records import validate_record, write_record
     from epog_cli.config import load_config, to_container
 
@@ -45,11 +45,9 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
     out_dir = Path(out) if out is not None else Path(cfg["out"])
     print_model_line(cfg.get("llm"))
     cell = cell_from_config(cfg)
-    cid = cell_id(cell)
     with stdout_to_stderr():
-        record = _play(cfg, show_progress=not json_out and sys.stderr.isatty(),
+        record = _play(cfg, cell, show_progress=not json_out and sys.stderr.isatty(),
                        snapshot=str(snapshot) if snapshot else None)
-    record["cell_id"] = cid
     record = validate_record(record).to_dict()
     path = write_record(record_file(out_dir, record), record)
     if json_out:
@@ -67,11 +65,11 @@ def print_model_line(llm_conf: Any) -> None:
     print(f"epog: model: {describe_model(settings_from(dict(llm_conf or {})))}", file=sys.stderr)
 
 
-def _play(cfg: dict, show_progress: bool, snapshot: str | None) -> dict:
+def _play(cfg: dict, cell: Any, show_progress: bool, snapshot: str | None) -> dict:
     from epog_cli.bench.episode import run_episode
 
     if not show_progress:
-        return run_episode(cfg, snapshot=snapshot)
+        return run_episode(cfg, snapshot=snapshot, cell=cell)
     from rich.console import Console
     from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
@@ -86,7 +84,7 @@ def _play(cfg: dict, show_progress: bool, snapshot: str | None) -> dict:
             mark = "ok" if res.ok else (res.exception.type if res.exception else "invalid")
             bar.update(t, advance=1, last=f"{res.action} [{mark}]")
 
-        return run_episode(cfg, on_step=on_step, snapshot=snapshot)
+        return run_episode(cfg, on_step=on_step, snapshot=snapshot, cell=cell)
 
 
 def print_summary(record: dict, path: Path) -> None:
