@@ -194,3 +194,11 @@ def test_generate_refuses_a_folder_with_other_scenes(tmp_path):
     res = run("generate", "--count", "1", "--seed", "2", "--out", str(out))
     assert isinstance(res.exception, UserError) and "house_0001.json" in str(res.exception)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # nothing written
+    # the library says it in its own terms; only the command turns it into the one-line error
+    import inspect
+
+    from epog_cli.scene import generator as gen
+    with pytest.raises(gen.SetFolderTaken) as e:
+        gen.write_scene_set(gen.generate_houses(1, 2, "set"), out, "set", "cmd", {}, [None])
+    assert not isinstance(e.value, UserError) and e.value.others == ("house_0001.json",)
+    assert "UserError" not in inspect.getsource(gen)

@@ -150,14 +150,18 @@ def generate_cmd(out: Path = typer.Option(..., "--out", help="folder for the sce
 
     name = set_name or out.resolve().name
     _check_set_name(name)
-    if paper_set:
-        if count is not None or task is not None:
-            raise UserError("--paper-set", "takes no --count or --task", "the paper set fixes both (10/10/10/10/6)")
-        manifest = gen.build_paper_set(out, seed, name, command_out=str(out))
-    else:
-        if count is None:
-            raise UserError("epog scenes generate", "missing --count", "e.g. --count 10 --seed 0 --out DIR")
-        manifest = _generate_plain(gen, out, count, seed, task, name)
+    if paper_set and (count is not None or task is not None):
+        raise UserError("--paper-set", "takes no --count or --task", "the paper set fixes both (10/10/10/10/6)")
+    if not paper_set and count is None:
+        raise UserError("epog scenes generate", "missing --count", "e.g. --count 10 --seed 0 --out DIR")
+    try:
+        if paper_set:
+            manifest = gen.build_paper_set(out, seed, name, command_out=str(out))
+        else:
+            manifest = _generate_plain(gen, out, count, seed, task, name)
+    except gen.SetFolderTaken as e:
+        raise UserError(str(e.folder), f"holds other scene files ({e.listing()}) that would join the set",
+                        "use an empty folder, or delete them first") from None
     n = len(json.loads(manifest.read_text(encoding="utf-8"))["scenes"])
     typer.echo(f"wrote {n} scenes and {manifest}")
 

@@ -718,19 +718,30 @@ def sha256_file(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+class SetFolderTaken(ValueError):
+    """A scene set's folder already holds scene files of another set (``others``, sorted); nothing
+    was written."""
+
+    def __init__(self, folder: Path, others: Sequence[str]) -> None:
+        self.folder, self.others = Path(folder), tuple(others)
+        super().__init__(f"{self.folder} holds other scene files ({self.listing()})")
+
+    def listing(self) -> str:
+        """Return the first three other files, comma-separated (``...`` when there are more)."""
+        return ", ".join(self.others[:3]) + (", ..." if len(self.others) > 3 else "")
+
+
 def write_scene_set(scenes: Sequence[Scene], out_dir: Path, set_name: str, command: str,
                     params: dict, tasks: Sequence[str | None]) -> Path:
     """Write each scene as ``<out_dir>/<name>.json`` and a ``manifest.json``; return the manifest path.
 
     Scenes are validated (a round trip through the strict reader, then the geometry checks of
-    :func:`epog_cli.scene.validate.validate_scene`) before anything is written.
+    :func:`epog_cli.scene.validate.validate_scene`) before anything is written; a folder holding
+    other scene files raises :class:`SetFolderTaken`.
     """
     from epog_cli.atomic import write_json_atomic
     from epog_cli.scene.io import dumps_scene, loads_scene, save_scene
-
     from epog_cli.scene.validate import validate_scene
-
-    from epog_cli.errors import UserError
 
     for s in scenes:
         validate_scene(loads_scene(dumps_scene(s), s.id), s.id)
@@ -738,9 +749,7 @@ def write_scene_set(scenes: Sequence[Scene], out_dir: Path, set_name: str, comma
     names = {f"{s.id.split('/')[-1]}.json" for s in scenes} | {"manifest.json"}
     stale = sorted(p.name for p in out_dir.glob("*.json") if p.name not in names) if out_dir.is_dir() else []
     if stale:
-        raise UserError(str(out_dir), f"holds other scene files ({', '.join(stale[:3])}"
-                        f"{', ...' if len(stale) > 3 else ''}) that would join the set",
-                        "use an empty folder, or delete them first")
+        raise SetFolderTaken(out_dir, stale)
     entries = []
     for s, task in zip(scenes, tasks):
         name = s.id.split("/")[-1]
