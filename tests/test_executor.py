@@ -242,6 +242,18 @@ def test_lift_that_drops_an_object_fails(scene, nav):
         assert w.step(Action("Pick", PLATE, COUNTER)).ok
 
 
+def test_a_tilt_alone_counts_as_a_fall(scene, nav):
+    """The lift check's tilt branch: with displacement ruled out (a 100 m threshold) only the
+    book's tilt can make the lift unstable; allow any tilt and the same lift passes."""
+    add_object(scene, "Book|x|1", PLATE, (0.97, 3.6, 0.935), (0.25, 0.2, 0.03))
+    only_tilt = replace(ExecutorConfig(), fall_threshold_m=100.0)
+    with world(scene, nav, config=only_tilt) as w:
+        exc = w.check(Action("Pick", PLATE, COUNTER))
+        assert exc is not None and exc.type == "unstable" and exc.objects == ("Book|x|1",)
+    with world(scene, nav, config=replace(only_tilt, fall_tilt_deg=180.0)) as w:
+        assert w.check(Action("Pick", PLATE, COUNTER)) is None
+
+
 def test_near_edge_but_supported_is_decided_by_simulation(scene, nav):
     # centre of mass 5 mm inside the rim: outside the secure margin (so simulated), yet it stays
     add_object(scene, "Book|x|1", PLATE, (0.905, 3.6, 0.935), (0.2, 0.2, 0.03))

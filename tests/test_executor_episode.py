@@ -152,4 +152,7 @@ def test_same_seed_same_episode(house_11):
     a = _episode(scene, nav, task, HOUSE_11_PLAN, 5)
     b = _episode(scene, nav, task, HOUSE_11_PLAN, 5)
     assert a == b
-    assert a[0] != _episode(scene, nav, task, HOUSE_11_PLAN, 0)[0] or a[1] != []
+    other = _episode(scene, nav, task, HOUSE_11_PLAN, 0)
+    assert [o.node.id for o in a[0]] != [o.node.id for o in other[0]]  # the seed decides what is injected
+    for obs, excs in ((a[0], a[1]), (other[0], other[1])):  # what is raised is what was injected
+        assert excs and {e["type"] for e in excs} <= {o.purpose for o in obs}
