@@ -1,11 +1,11 @@
 """Ordering search: time and nodes expanded for ``exact`` vs ``dfs`` (uncapped and capped) as
-the number of objects to move grows from 2 to 12.
+the number of objects to move grows from 2 to 16 (uncapped dfs only while it stays feasible).
 
 Instances: a 4-room house with 12 receptacles (two of them closed containers), ``n`` objects all
 to be moved, about a third of them onto another moved object (nested carry, like fruit onto a
 plate that goes to the table); travel distance = Euclidean between random place positions. The
 same seeded instances are given to every search. Uncapped dfs is stopped at ``--dfs-limit``
-expansions (then reported as infeasible). Run: ``.venv/bin/python benchmarks/bench_search.py``.
+expansions (then reported as infeasible). Times are CPU time of this process. Run: ``.venv/bin/python benchmarks/bench_search.py``.
 """
 
 from __future__ import annotations
@@ -53,23 +53,24 @@ def instance(rng: random.Random, n: int):
 
 
 def timed(fn):
-    t = time.perf_counter()
+    """Return (fn(), CPU seconds it took): CPU time, so other processes on the machine do not count."""
+    t = time.process_time()
     r = fn()
-    return r, time.perf_counter() - t
+    return r, time.process_time() - t
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--instances", type=int, default=5)
-    ap.add_argument("--max-objects", type=int, default=12)
+    ap.add_argument("--sizes", default="2,4,6,7,8,10,12,14,16", help="numbers of objects, comma-separated")
     ap.add_argument("--cap", type=int, default=1000, help="expansion cap of the capped dfs")
     ap.add_argument("--dfs-limit", type=int, default=200_000, help="give up uncapped dfs after this many expansions")
     args = ap.parse_args()
     print(f"{'n':>3} {'acts':>5} | {'exact ms':>9} {'exact exp':>10} | {'dfs ms':>9} {'dfs exp':>10} | "
           f"{'dfs@cap ms':>10} {'dfs@cap exp':>11} {'gap %':>6} {'opt':>4}")
     dfs_dead = False
-    for n in range(2, args.max_objects + 1):
+    for n in [int(x) for x in args.sizes.split(",")]:
         rows = []
         for k in range(args.instances):
             b, goal, dist = instance(random.Random(args.seed * 1000 + n * 37 + k), n)

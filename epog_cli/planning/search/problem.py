@@ -112,11 +112,20 @@ class OrderingProblem:
         if self.preds[i] & ~mask:
             return False
         a = self.actions[i]
+        if (a.kind == "Pick" and hand is not None) or (a.kind == "Place" and hand != a.obj):
+            return False
+        return self.state_allows(i, mask)
+
+    def state_allows(self, i: int, mask: int) -> bool:
+        """Return whether action ``i`` passes the rules that depend on where nodes hang and which
+        containers are open in ``mask`` (no closed container in the way, a Place not into its own
+        subtree; Open needs it closed, Close open) — :meth:`applicable` without precedences and
+        hand. Only the Place, Open and Close bits of ``mask`` matter."""
+        a = self.actions[i]
         if a.kind == "Pick":
-            return hand is None and not self.closed_around(a.obj, mask, False)
+            return not self.closed_around(a.obj, mask, False)
         if a.kind == "Place":
-            return (hand == a.obj and not self._inside(a.target, a.obj, mask)
-                    and not self.closed_around(a.target, mask, True))
+            return not self._inside(a.target, a.obj, mask) and not self.closed_around(a.target, mask, True)
         if a.kind == "Open":
             return not self.is_open(a.obj, mask)
         return self.is_open(a.obj, mask)

@@ -1,0 +1,151 @@
+"""The offline paper sweep, this code beside the code before the performance work, in one run.
+
+Usage: ``python benchmarks/bench_paper_sweep.py [--base 96dd2a0] [--scenes N] [--skip-parallel]``.
+The base commit is checked out as a detached ``git worktree`` in a temporary folder (removed at the
+end); both trees run with this Python and their own package on ``PYTHONPATH``, the same command:
+
+    epog ablate ablation=paper llm=offline ablation.seeds=[0] [workers=2] --out DIR
+
+(seed 0 only: the base's paper ablation has one seed). Per tree it prints the wall time of a fresh
+sweep serially and with ``workers=2``, the peak resident memory of the largest process (sampled
+every 50 ms over the process tree; serially that process is the worker), and the median of 7
+``epog --help`` runs. For this tree it also times a second serial sweep into a new folder that
+holds the first one's scene cache (later sweeps), and it compares the two trees' records field by
+field (timings, identity and provenance left out).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import psutil
+
+ROOT = Path(__file__).resolve().parents[1]
+SWEEP = ["ablate", "ablation=paper", "llm=offline", "ablation.seeds=[0]"]
+SKIP = ("wall_time_s", "planner_time_s", "cell_id", "versions", "git_commit", "config")
+
+
+def epog(tree: Path, args: list[str], out: Path | None = None) -> tuple[float, float, float]:
+    """Run ``epog ARGS`` from ``tree``; return (wall s, peak RSS MiB of the largest process, CPU s
+    of the processes it waited for)."""
+    env = dict(os.environ, PYTHONPATH=str(tree), LITELLM_LOCAL_MODEL_COST_MAP="True")
+    cmd = [sys.executable, "-c", "from epog_cli.cli import main; main()", *args]
+    if out is not None:
+        cmd += ["--out", str(out)]
+    peak: dict[int, int] = {}
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = psutil.Popen(cmd, cwd=tree, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    while proc.poll() is None:
+        try:
+            for p in [proc, *proc.children(recursive=True)]:
+                try:
+                    peak[p.pid] = max(peak.get(p.pid, 0), p.memory_info().rss)
+                except psutil.Error:
+                    pass
+        except psutil.Error:
+            pass
+        time.sleep(0.05)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise SystemExit(f"{tree}: epog {' '.join(args)} exited {proc.returncode}: {proc.stderr.read().decode()[-800:]}")
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime)
+    return wall, max(peak.values(), default=0) / 2**20, cpu
+
+
+def help_time(tree: Path, n: int = 7) -> float:
+    """Return the median wall time (s) of ``epog --help`` from ``tree``."""
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "from epog_cli.cli import main; main()", "--help"], cwd=tree, env=env,
+                       stdout=subprocess.DEVNULL, check=True)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def records(out: Path) -> dict[tuple, dict]:
+    """Return {(scene, task, method, seed): record without timings, identity, provenance}."""
+    got = {}
+    for p in (out / "records").glob("*.json"):
+        r = json.loads(p.read_text())
+        got[(r["scene"], r["task"], r["method"], r["seed"])] = {k: v for k, v in r.items() if k not in SKIP}
+    return got
+
+
+def compare(old: dict, new: dict) -> str:
+    """Return a sentence: how many records match, and which fields differ elsewhere."""
+    if old.keys() != new.keys():
+        return f"different cells: {len(old)} old, {len(new)} new"
+    fields: dict[str, int] = {}
+    for k in old:
+        for f in set(old[k]) | set(new[k]):
+            if old[k].get(f) != new[k].get(f):
+                fields[f] = fields.get(f, 0) + 1
+    same = sum(old[k] == new[k] for k in old)
+    diff = ", ".join(f"{f} in {n}" for f, n in sorted(fields.items())) or "none"
+    return f"{same} of {len(old)} records equal in every field; fields that differ: {diff}"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--base", default="96dd2a0", help="the commit before the performance work")
+    ap.add_argument("--scenes", type=int, default=0, help="only the first N paper scenes (0: all 46)")
+    ap.add_argument("--skip-parallel", action="store_true")
+    args = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="epog-bench-paper-"))
+    base = tmp / "base"
+    subprocess.run(["git", "worktree", "add", "--detach", str(base), args.base], cwd=ROOT, check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sweep = list(SWEEP)
+    if args.scenes:
+        from epog_cli.scene.catalog import list_scenes
+
+        ids = sorted(e["id"] for e in list_scenes() if e["set"] == "paper")[: args.scenes]
+        sweep.append(f"ablation.scenes=[{','.join(ids)}]")
+    trees = {"before": base, "now": ROOT}
+    rows: dict[str, dict[str, float]] = {k: {} for k in trees}
+    try:
+        for name, tree in trees.items():  # one after the other, same machine, same command
+            rows[name]["help"] = help_time(tree)
+            rows[name]["serial"], rows[name]["mem"], rows[name]["cpu"] = epog(tree, sweep, tmp / f"{name}-serial")
+            if not args.skip_parallel:
+                rows[name]["w2"], rows[name]["mem2"], _ = epog(tree, [*sweep, "workers=2"], tmp / f"{name}-w2")
+        shutil.copytree(tmp / "now-serial" / "scene-cache", tmp / "now-later" / "scene-cache")
+        rows["now"]["later"], _, _ = epog(ROOT, sweep, tmp / "now-later")
+        n = len(records(tmp / "now-serial"))
+        print(f"offline paper sweep, {n} episodes (seed 0), {os.cpu_count()} cores; before = {args.base}")
+        print(f"{'':<28}{'before':>10}{'now':>10}{'ratio':>9}")
+        b, a = rows["before"], rows["now"]
+        print(f"{'serial wall s':<28}{b['serial']:>10.1f}{a['serial']:>10.1f}{b['serial'] / a['serial']:>8.2f}x")
+        print(f"{'serial CPU s':<28}{b['cpu']:>10.1f}{a['cpu']:>10.1f}{b['cpu'] / a['cpu']:>8.2f}x")
+        if not args.skip_parallel:
+            print(f"{'workers=2 wall s':<28}{b['w2']:>10.1f}{a['w2']:>10.1f}{b['w2'] / a['w2']:>8.2f}x")
+            print(f"{'  speed-up over serial':<28}{b['serial'] / b['w2']:>9.2f}x{a['serial'] / a['w2']:>9.2f}x")
+            print(f"{'peak RSS MiB, workers=2':<28}{b['mem2']:>10.0f}{a['mem2']:>10.0f}")
+        print(f"{'peak RSS MiB, serial':<28}{b['mem']:>10.0f}{a['mem']:>10.0f}")
+        print(f"{'epog --help s (median of 7)':<28}{b['help']:>10.3f}{a['help']:>10.3f}")
+        print(f"{'later sweep, warm cache s':<28}{'':>10}{a['later']:>10.1f}")
+        print("records, serial before vs now:", compare(records(tmp / "before-serial"), records(tmp / "now-serial")))
+        if not args.skip_parallel:
+            print("records, now serial vs now workers=2:", compare(records(tmp / "now-serial"), records(tmp / "now-w2")))
+    finally:
+        subprocess.run(["git", "worktree", "remove", "--force", str(base)], cwd=ROOT, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL)
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
