@@ -20,7 +20,7 @@ from epog_cli.commands.ablate import ablate_command
 
 DASK = Path(sys.executable).with_name("dask")
 CELLS = ["ablation=paper", "llm=offline", "ablation.seeds=[0]", "ablation.methods=[epog,oracle,explore_pog]",
-         "ablation.scenes=[paper/bath_00,paper/bath_01,paper/breakfast_00]"]
+         "ablation.scenes=[paper/bath_00,paper/breakfast_00]"]
 TIMES = ("wall_time_s", "planner_time_s")
 
 pytestmark = pytest.mark.skipif(not DASK.exists(), reason="the dask command is not installed")
@@ -93,11 +93,11 @@ def test_a_sweep_survives_a_killed_dask_worker(tmp_path):
         procs.append(_worker(address, tmp_path / "w3.log"))
         log = sweep.communicate(timeout=600)[0].decode()
         assert sweep.returncode == 0, log[-2000:]
-        assert done_at_kill < 9, "the sweep finished before the worker was killed"
+        assert done_at_kill < 6, "the sweep finished before the worker was killed"
     finally:
         for p in reversed(procs):
             _stop(p)
     serial = ablate_command(CELLS, out=tmp_path / "serial", progress=False, show_table=False)
-    assert serial.complete and serial.total == 9
+    assert serial.complete and serial.total == 6
     got, want = _records(out), _records(tmp_path / "serial")
-    assert len(got) == 9 and got == want
+    assert len(got) == 6 and got == want

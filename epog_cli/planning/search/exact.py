@@ -41,7 +41,8 @@ def exact_search(problem: OrderingProblem) -> SearchResult | None:
     best: dict[tuple[int, str], float] = {start: 0.0}
     back: dict[tuple[int, str], tuple[tuple[int, str], int]] = {}
     heap = [(bounds.h(0, problem.start, bounds.arrangement(0)), 0, 0.0, 0, problem.start, problem.holding)]
-    tick, expanded, dcache = 1, 0, {}
+    tick, expanded = 1, 0
+    dcache: dict[tuple[str, str], float] = {}
     while heap:
         _, _, cost, mask, here, hand = heapq.heappop(heap)
         if cost > best[(mask, here)]:
