@@ -131,8 +131,11 @@ class GreedyPlanner:
             known=known, depth=depth))
         if proposal.failure or not proposal.actions:
             raise Stop("unresolved_exception")
-        for a in proposal.actions:
-            self.act(a, depth + 1)
+        try:
+            for a in proposal.actions:
+                self.act(a, depth + 1)
+        except Invalid:  # the repair asked for something impossible: the exception stays unrepaired
+            raise Stop("unresolved_exception") from None
         return exc.action in proposal.actions
 
     # ---- searching ----------------------------------------------------------------------
