@@ -67,3 +67,16 @@ def test_pointless_walking_ends_on_the_step_limit(tmp_path, answers):
     rec = _episode(tmp_path, "llm", "method.max_steps=5")
     assert (rec["success"], rec["failure_reason"]) == (False, "step_limit")
     assert rec["actions"] and len(rec["actions"]) <= 5 and all(a.startswith("Walk(") for a in rec["actions"])
+
+
+def test_rejected_actions_are_failed_attempts_and_named_in_the_record(tmp_path, answers):
+    """The LLM planners keep the episode's tally with EPoG (``planning.loop.EpisodeState``): an
+    action the executor rejects counts as a failed attempt and is kept with its reason."""
+    def pick_a_room(text):
+        room = ROOM.findall(text)[0]
+        return f"[Pick({room}, {room})]"
+
+    answers.policy = staticmethod(pick_a_room)
+    rec = _episode(tmp_path, "llm", "method.max_failed_attempts=3")
+    assert (rec["success"], rec["failure_reason"], rec["actions"]) == (False, "attempt_limit", [])
+    assert len(rec["invalid_actions"]) == 3 and all(a.startswith("Pick(") for a in rec["invalid_actions"])

@@ -12,9 +12,10 @@ import time
 from dataclasses import dataclass, field
 
 from epog_cli.methods.base import EpisodeContext
+from epog_cli.methods.common import epog_config
 from epog_cli.methods.explore_pog import explored_knowledge, with_prefix
-from epog_cli.planning.belief import Belief, apply_action, initial_belief, known_nodes, update_belief
-from epog_cli.planning.loop import EpisodeOutcome
+from epog_cli.planning.belief import Belief, initial_belief, known_nodes, update_belief
+from epog_cli.planning.loop import EpisodeOutcome, EpisodeState
 from epog_cli.planning.primitives import Action, StepResult
 from epog_cli.scene.tasks import goal_satisfied
 
@@ -23,36 +24,28 @@ FEEDBACK_LINES = 6
 
 @dataclass
 class _Attempts:
-    """The running tally of one LLM-planned episode."""
+    """The LLM planner's own bookkeeping beside the episode's tally (``planning.loop.EpisodeState``,
+    shared with EPoG): the feedback for the next prompt, the failed attempts, the model's time."""
 
-    belief: Belief
-    actions: list[str] = field(default_factory=list)
-    exceptions: list[dict] = field(default_factory=list)
     feedback: list[str] = field(default_factory=list)
     failed: int = 0
-    steps: int = 0
-    travel: float = 0.0
     llm_time: float = 0.0
 
-    def record(self, action: Action, res: StepResult, ctx: EpisodeContext) -> bool:
-        """Fold one executed step in; return whether it succeeded."""
-        self.steps += 1
-        self.travel += float(res.travel_m)
+    def record(self, st: EpisodeState, action: Action, res: StepResult) -> bool:
+        """Fold the planner's view of one executed step in (``st`` has already counted it: steps,
+        travel, actions, belief); return whether it succeeded."""
         if res.ok:
-            self.actions.append(str(action))
-            self.belief = apply_action(self.belief, action)
-            for e in self.exceptions:
+            for i, e in enumerate(st.exceptions):
                 if e["action"] == str(action):
-                    e["resolved"] = True
+                    st.mark_resolved(i)
+            return True
+        self.failed += 1
+        if res.exception is not None:
+            st.record_exception(res.exception)
+            self.feedback.append(f"{action} failed: {res.exception.sentence()}.")
         else:
-            self.failed += 1
-            if res.exception is not None:
-                self.exceptions.append({**res.exception.to_dict(), "resolved": False})
-                self.feedback.append(f"{action} failed: {res.exception.sentence()}.")
-            else:
-                self.feedback.append(f"{action} is not possible: {res.error}")
-        self.belief = update_belief(self.belief, res.observation, ctx.task).belief
-        return res.ok
+            self.feedback.append(f"{action} is not possible: {res.error}")
+        return False
 
 
 def goal_triples(ctx: EpisodeContext) -> tuple[tuple[str, str, str], ...]:
@@ -73,37 +66,37 @@ def play_llm(ctx: EpisodeContext, knowledge) -> EpisodeOutcome:
     from epog_cli.llm.prompts import NextActionContext
 
     planner = make_action_planner(ctx.llm_settings)
-    cfg = ctx.method_cfg
-    max_failed, max_steps = int(cfg["max_failed_attempts"]), int(cfg["max_steps"])
+    cfg = epog_config(ctx.method_cfg)
+    max_failed = int(ctx.method_cfg["max_failed_attempts"])
     b = initial_belief(knowledge, ctx.task, ctx.env.robot_place)
-    st = _Attempts(update_belief(b, ctx.env.observe(), ctx.task).belief)
+    st = EpisodeState(ctx.env, ctx.task, cfg, update_belief(b, ctx.env.observe(), ctx.task).belief)
+    at = _Attempts()
     reason = None
     while not believed_done(st.belief, ctx.task):
-        if st.failed >= max_failed:
+        if at.failed >= max_failed:
             reason = "attempt_limit"
             break
-        if st.steps >= max_steps:
+        if st.steps >= cfg.max_steps:
             reason = "step_limit"
             break
         t0 = time.perf_counter()
         prop = planner.next_actions(NextActionContext(
             goal=goal_triples(ctx), known=known_nodes(st.belief), robot_place=ctx.env.robot_place,
-            holding=ctx.env.holding, feedback=tuple(st.feedback[-FEEDBACK_LINES:])))
-        st.llm_time += time.perf_counter() - t0
+            holding=ctx.env.holding, feedback=tuple(at.feedback[-FEEDBACK_LINES:])))
+        at.llm_time += time.perf_counter() - t0
         if not prop.actions:
-            st.failed += 1
-            st.feedback.append(f"Your last answer could not be used ({prop.failure or 'no actions'}); "
+            at.failed += 1
+            at.feedback.append(f"Your last answer could not be used ({prop.failure or 'no actions'}); "
                                "answer with one list of actions over the given ids.")
             continue
         for a in prop.actions:
-            if not st.record(a, ctx.env.step(a), ctx) or st.steps >= max_steps:
+            if not at.record(st, a, st.execute(a)) or st.steps >= cfg.max_steps:
                 break
             if believed_done(st.belief, ctx.task):
                 break
     _merge_usage(ctx, planner.usage)
-    return EpisodeOutcome(reason, tuple(st.actions),
-                          tuple(st.exceptions), 0, (), st.llm_time, st.travel,
-                          len(st.belief.observed), st.steps, 0)
+    return EpisodeOutcome(reason, tuple(st.actions), tuple(st.exceptions), 0, (), at.llm_time, st.travel,
+                          len(st.belief.observed), st.steps, 0, tuple(st.errors))
 
 
 def _merge_usage(ctx: EpisodeContext, usage) -> None:
