@@ -27,7 +27,7 @@ bench: install
 	$(BIN)/python benchmarks/run_all.py
 
 lint: install  ## ruff (rules explained in pyproject.toml), then mypy on the pure packages
-	$(BIN)/ruff check epog_cli tests benchmarks
+	$(BIN)/ruff check epog_cli tests benchmarks examples
 	$(BIN)/mypy
 
 clean:

@@ -1,6 +1,6 @@
 """The linters of ``make lint`` pass, with the settings of pyproject.toml: ruff on the code, the
-tests and the benchmarks, mypy on the pure packages (so a change that breaks them fails here,
-before CI)."""
+tests, the benchmarks and the examples, mypy on the pure packages (so a change that breaks them
+fails here, before CI)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,8 @@ def test_ruff_is_clean():
     exe = str(ruff) if ruff.exists() else shutil.which("ruff")
     if exe is None:
         pytest.skip("ruff is not installed (make install brings it: the lint extra)")
-    p = subprocess.run([exe, "check", "--no-cache", "--output-format", "concise", "epog_cli", "tests", "benchmarks"],
+    p = subprocess.run([exe, "check", "--no-cache", "--output-format", "concise",
+                        "epog_cli", "tests", "benchmarks", "examples"],
                        cwd=REPO, capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stdout + p.stderr
 
