@@ -130,6 +130,8 @@ def test_skip_invalid_reports_every_skipped_house_and_why(houses, tmp_path):
     assert "not valid JSON" in report.skipped[1][1]
     m = _manifest(tmp_path / "out")
     assert [s["id"] for s in m["skipped"]] == ["out/train_3", "out/train_6"]
+    text = (tmp_path / "out" / "manifest.json").read_text()
+    assert text == dumps_canonical(json.loads(text))
     assert not (tmp_path / "out" / "train_3.json").exists() and (tmp_path / "out" / "train_4.json").exists()
 
 
@@ -174,6 +176,9 @@ def test_bad_names_and_filters_are_user_errors(train_gz, tmp_path):
     with pytest.raises(UserError, match="both would write"):
         import_sources([train_gz, train_gz], tmp_path / "out")
     _nothing_left(tmp_path, tmp_path / "out")
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(UserError, match="is a file, not a folder"):
+        import_sources([train_gz], tmp_path / "afile")
 
 
 # ---- the paper filter -----------------------------------------------------------------------------
@@ -273,3 +278,5 @@ def test_a_second_import_keeps_the_first_ones_manifest_entries(train_gz, tmp_pat
     import_sources([train_gz], tmp_path / "mix", limit=2)
     ids = [e["id"] for e in _manifest(tmp_path / "mix")["scenes"]]
     assert ids == ["mix/ai2thor_train_4", "mix/train_0", "mix/train_1"]
+    text = (tmp_path / "mix" / "manifest.json").read_text()
+    assert text == dumps_canonical(json.loads(text))

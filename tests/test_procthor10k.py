@@ -181,3 +181,30 @@ def test_limits_on_cells_nodes_and_segments():
     assert "walls and doors" in limits.size_problem(10.0, 10.0, 1600, 100, limits.MAX_SEGMENTS + 1)
     assert limits.plan_size([[(0, 0), (12.33, 0), (12.33, 10.27)]]) == (12.33, 10.27, 50 * 42)
     assert limits.count_objects([{"children": [{"children": [{}]}, {}]}, {}]) == 5
+
+
+def test_scaled_house_exits_2_with_one_line_on_import_and_run(tmp_path):
+    """The CLI: `scenes import` of a 1000x house and `run` on a 100x scene file exit 2, one line each."""
+    import subprocess
+    import sys
+
+    raw = json.loads((TENK / "ai2thor_train_4.json").read_text())
+    big = tmp_path / "big.json"
+    big.write_text(json.dumps(_scaled(raw, 1000)))
+    env = {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(Path(__file__).resolve().parents[1]),
+           "LITELLM_LOCAL_MODEL_COST_MAP": "True"}
+    p = subprocess.run([sys.executable, "-m", "epog_cli.cli", "scenes", "import", str(big), "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "beyond the 60 m limit" in p.stderr
+    assert not (tmp_path / "o").exists()
+    data = json.loads(dumps_scene(checked_scene(raw, "t/s", "s.json")))
+    for n in data["nodes"]:
+        if n["polygon"]:
+            n["polygon"] = [[x * 100, y * 100] for x, y in n["polygon"]]
+    scaled = tmp_path / "scaled.json"
+    scaled.write_text(json.dumps(data))
+    p = subprocess.run([sys.executable, "-m", "epog_cli.cli", "run", f"scene.id={scaled}", "--out", str(tmp_path / "r")],
+                       capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path)
+    errors = [line for line in p.stderr.splitlines() if line.startswith("epog: error:")]
+    assert p.returncode == 2 and len(errors) == 1 and "beyond the 60 m limit" in errors[0]
+    assert not (tmp_path / "r").exists()

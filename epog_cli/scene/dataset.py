@@ -236,18 +236,22 @@ class Staging:
     def commit(self, head: dict) -> Path:
         """Sync the staged files, move them into ``out_dir``, write the manifest (``head`` plus the
         staged entries, merged with those of an existing manifest for other files); return its path."""
-        from epog_cli.atomic import write_text_atomic
-
         self.entries.close()
         self.skips.close()
+        old = _read_manifest(self.out_dir / MANIFEST)
+        new_files = set(self.names)
+        kept = [e for e in old.get("scenes", []) if isinstance(e, dict) and e.get("file") not in new_files]
+        staged_manifest = self.dir / ".manifest.json"
+        with staged_manifest.open("w", encoding="utf-8") as f:
+            for piece in _manifest_pieces(head, kept, self.dir):
+                f.write(piece)
         os.sync()  # every staged byte on disk before any rename makes it visible
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        new_files = set(self.names)
         for name in self.names:
             os.replace(self.dir / name, self.out_dir / name)
-        old = _read_manifest(self.out_dir / MANIFEST)
-        kept = [e for e in old.get("scenes", []) if isinstance(e, dict) and e.get("file") not in new_files]
-        path = write_text_atomic(self.out_dir / MANIFEST, _manifest_text(head, kept, self.dir))
+        path = self.out_dir / MANIFEST
+        os.replace(staged_manifest, path)
+        _fsync_dir(self.out_dir)
         self.discard(keep_parents=True)
         return path
 
@@ -279,29 +283,51 @@ def _indent(text: str, pad: str) -> str:
     return "\n".join(pad + line for line in text.splitlines())
 
 
-def _manifest_text(head: dict, kept: list[dict], staging: Path) -> str:
-    """Return the manifest as canonical JSON (the bytes :func:`epog_cli.atomic.dumps_canonical`
-    gives), streaming the staged entries instead of holding them all."""
+def _fsync_dir(folder: Path) -> None:
+    """Make the renames into ``folder`` durable (best effort where directories cannot be opened)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _manifest_pieces(head: dict, kept: list[dict], staging: Path) -> Iterator[str]:
+    """Yield the manifest's text piece by piece: canonical JSON (the bytes
+    :func:`epog_cli.atomic.dumps_canonical` gives), the staged entries streamed from disk."""
     def dump(obj: Any) -> str:
         return json.dumps(obj, sort_keys=True, indent=2, ensure_ascii=True)
 
-    def items(rows: Iterator[str]) -> str:
-        parts = [_indent(r, "    ") for r in rows]
-        return "[]" if not parts else "[\n" + ",\n".join(parts) + "\n  ]"
-
-    def staged(name: str) -> Iterator[str]:
+    def staged(name: str) -> Iterator[dict]:
         with (staging / name).open(encoding="utf-8") as f:
             for line in f:
-                yield dump(json.loads(line))
+                yield json.loads(line)
 
-    lists = {"scenes": lambda: items(iter([*(dump(e) for e in kept), *staged(".entries.jsonl")])),
+    def items(rows: Iterator[dict]) -> Iterator[str]:
+        first = True
+        for row in rows:
+            yield ("[\n" if first else ",\n") + _indent(dump(row), "    ")
+            first = False
+        yield "[]" if first else "\n  ]"
+
+    lists = {"scenes": lambda: items(_chain(kept, staged(".entries.jsonl"))),
              "skipped": lambda: items(staged(".skipped.jsonl"))}
-    keys = sorted([*head, *lists])
-    body = []
-    for k in keys:
-        value = lists[k]() if k in lists else _indent(dump(head[k]), "  ").lstrip()
-        body.append(f"  {json.dumps(k)}: {value}")
-    return "{\n" + ",\n".join(body) + "\n}\n"
+    yield "{\n"
+    for i, k in enumerate(sorted([*head, *lists])):
+        yield ("" if i == 0 else ",\n") + f"  {json.dumps(k)}: "
+        if k in lists:
+            yield from lists[k]()
+        else:
+            yield _indent(dump(head[k]), "  ").lstrip()
+    yield "\n}\n"
+
+
+def _chain(first: list, rest: Iterator) -> Iterator:
+    yield from first
+    yield from rest
 
 
 # ------------------------------------------------------------------------------------ import
@@ -382,6 +408,8 @@ def import_sources(paths: Sequence[Path], out_dir: Path, filter: str | None = No
 
     out_dir = Path(out_dir)
     prefix = scene_prefix(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UserError(str(out_dir), "is a file, not a folder", "choose a folder for --out")
     if limit is not None and limit < 1:
         raise UserError(f"--limit {limit}", "must be at least 1")
     if tasks is None:
