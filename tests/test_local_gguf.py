@@ -204,3 +204,12 @@ def test_the_shipped_file_given_by_path_gives_the_same_records_as_llm_local(tmp_
     same = ("cell_id", "llm", "success", "failure_reason", "actions", "explored_nodes", "travel_distance_m",
             "tokens_in", "tokens_out")
     assert {k: a[k] for k in same} == {k: b[k] for k in same}
+
+
+def test_replay_composes_the_cache_key_settings_of_a_local_recording():
+    """``llm=replay llm.model_path=FILE`` must key its lookups as ``llm=local`` recorded them."""
+    from epog_cli.config import load_config
+
+    keyed = ("temperature", "max_tokens", "api_base")
+    rec, rep = load_config("run", ["llm=local"]).llm, load_config("run", ["llm=replay"]).llm
+    assert {k: rec[k] for k in keyed} == {k: rep[k] for k in keyed}
