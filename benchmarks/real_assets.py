@@ -1,10 +1,13 @@
 """Real-asset audit of the shared ProcTHOR houses: what a robot meets picking each object.
 
-For every house: objects (level 3+), how many are not pickupable (and how many of those are of a
-category that is pickupable among the iTHOR assets), L/U counters, receptacle pairs whose bodies
-interpenetrate in the PyBullet world (false collisions from overlapping source boxes), and for
+For every house: objects (level 3+), how many are not pickupable (``not_pick``; ``misjudged``: of
+a category that is pickupable among the iTHOR assets), L/U counters, the surfaces on which a 6 cm probe collides with *other
+furniture* somewhere on a 9 × 9 grid of the top face (false collisions: real furniture does not
+reach into another's top; a chair tucked under a table does it in box form), and for
 every pickupable object not inside a closed container the outcome of ``Pick(object, parent)``:
-out of reach, blocked (by another object, between the approach pose and it), unstable, or ok.
+out of reach from every approach pose (``no_reach``), blocked from every pose in reach
+(``blocked``; ``blk_nearest``: from the nearest pose alone), unstable, or ok (``enclosed``: inside a
+closed container, not tried).
 Run with ``.venv/bin/python benchmarks/real_assets.py [--houses N]``.
 """
 
@@ -24,8 +27,8 @@ from epog_cli.scene.navigation import build_navmap
 from epog_cli.scene.procthor import house_to_scene
 
 HOUSES = Path(__file__).resolve().parents[2] / "shared" / "data" / "procthor-houses"
-COLUMNS = ("objects", "not_pickupable", "misjudged", "enclosed", "out_of_reach", "blocked", "unstable",
-           "ok", "overlaps")
+COLUMNS = ("objects", "not_pick", "misjudged", "enclosed", "no_reach", "blk_nearest", "blocked", "unstable",
+           "ok", "false_surf")
 
 
 def _ithor_pickupable() -> set[str]:
@@ -33,17 +36,29 @@ def _ithor_pickupable() -> set[str]:
             if not a.asset_id.startswith("RoboTHOR") and a.primary == "CanPickup"}
 
 
-def _penetrating_receptacles(w: World) -> int:
-    """Return how many pairs of receptacle bodies interpenetrate by more than 1 cm."""
-    import pybullet as p
-    recs = [n.id for n in w.scene.receptacles() if n.id in w.bodies and n.category != "ParkingArea"]
-    pairs = 0
-    for i, a in enumerate(recs):
-        for b in recs[i + 1:]:
-            pts = p.getClosestPoints(w.bodies[a], w.bodies[b], 0.0, physicsClientId=w.cid)
-            if any(pt[8] < -0.01 for pt in pts):
-                pairs += 1
-    return pairs
+def _false_surfaces(w: World) -> int:
+    """Return how many supporting surfaces have a grid point where a small probe object put on the
+    surface penetrates a piece of furniture other than the surface's own (see the module doc)."""
+    from epog_cli.executor.geometry import grid_points, top_face
+    from epog_cli.executor.inject import Obstacle
+    from epog_cli.scene.model import Box, Node
+    probe = Node(id="Probe|audit", category="Box", kind="object", level=3, box=Box((0, 0, -5), (0.06, 0.06, 0.06)),
+                 pickupable=True)
+    w.add_obstacle(Obstacle(probe, w.scene.house, "in"))
+    furniture = {n.id for n in w.scene.receptacles()}
+    bad = 0
+    for y in w.scene.receptacles():
+        if not y.supports or y.container or y.category == "ParkingArea" or y.box is None:
+            continue
+        ignore = checks._place_ignore(w, y.id) if hasattr(checks, "_place_ignore") else {w.bodies[y.id], w.robot, w.floor}
+        for x, yy in grid_points(top_face(y.box, 0.03), 9):
+            box = Box((x, yy, y.box.top + 0.031), (0.06, 0.06, 0.06))
+            w.pose_bodies({probe.id: box})
+            if checks.colliding(w, {probe.id: box}, ignore) & furniture:
+                bad += 1
+                break
+    w.remove_node(probe.id)
+    return bad
 
 
 def audit_house(path: Path) -> dict:
@@ -58,7 +73,7 @@ def audit_house(path: Path) -> dict:
         for n in w.scene.objects():
             kinds["objects"] += 1
             if not n.pickupable:
-                kinds["not_pickupable"] += 1
+                kinds["not_pick"] += 1
                 kinds["misjudged"] += n.category in pick_types
                 continue
             if closed_enclosure(w.scene, n.id):
@@ -67,11 +82,13 @@ def audit_house(path: Path) -> dict:
             a = Action("Pick", n.id, w.scene.parent(n.id))
             why = checks.invalid(w, a)
             if why:
-                kinds["out_of_reach" if "reach" in why else "invalid"] += 1
+                kinds["no_reach" if "reach" in why else "invalid"] += 1
                 continue
+            near = checks.blocked(w, a, n.box, set(w.scene.subtree(n.id)), n.id)  # the nearest pose only
+            kinds["blk_nearest"] += near is not None
             exc = w.check(a)
             kinds[exc.type if exc else "ok"] += 1
-        kinds["overlaps"] = _penetrating_receptacles(w)
+        kinds["false_surface"] = _false_surfaces(w)
     return {"house": path.stem, "counts": kinds, "counters": counters}
 
 
@@ -81,12 +98,12 @@ def main() -> None:
     args = ap.parse_args()
     files = sorted(HOUSES.glob("house_*.json"), key=lambda p: int(p.stem.split("_")[1]))[: args.houses]
     rows = [audit_house(f) for f in files]
-    print(f"{'house':<10}" + "".join(f"{c:>15}" for c in COLUMNS) + "  L/U counters")
+    print(f"{'house':<10}" + "".join(f"{c:>12}" for c in COLUMNS) + "  L/U counters")
     total: Counter = Counter()
     for r in rows:
         total += r["counts"]
-        print(f"{r['house']:<10}" + "".join(f"{r['counts'][c]:>15}" for c in COLUMNS) + "  " + " ".join(r["counters"]))
-    print(f"{'all':<10}" + "".join(f"{total[c]:>15}" for c in COLUMNS)
+        print(f"{r['house']:<10}" + "".join(f"{r['counts'][c]:>12}" for c in COLUMNS) + "  " + " ".join(r["counters"]))
+    print(f"{'all':<10}" + "".join(f"{total[c]:>12}" for c in COLUMNS)
           + f"  {sum(1 for r in rows if r['counters'])} houses")
 
 

@@ -162,12 +162,21 @@ def _statue(s: Scene, dy: float) -> None:
     add_object(s, "Statue|x|1", COUNTER, (1.5, 3.6 + dy, 1.005), (0.27, 0.13, 0.21))
 
 
+def _screens(s: Scene) -> None:
+    # low walls on the counter cutting off every other approach pose's view of the bread: along
+    # the front to its left, along the front to its right, and across the counter's east end
+    add_object(s, "Box|x|1", COUNTER, (0.75, 3.365, 1.075), (1.1, 0.13, 0.35))
+    add_object(s, "Box|x|2", COUNTER, (1.95, 3.365, 1.075), (0.5, 0.13, 0.35))
+    add_object(s, "Box|x|3", COUNTER, (2.1, 3.7, 1.075), (0.2, 0.4, 0.35))
+
+
 def test_blocked_fires_when_obstacle_in_front(scene, nav):
     _statue(scene, -0.235)
+    _screens(scene)
     with world(scene, nav) as w:
         exc = w.check(Action("Pick", BREAD, COUNTER))
+        # blocked from every pose; named: what blocks the nearest pose (the statue)
         assert exc is not None and exc.type == "blocked" and exc.objects == ("Statue|x|1",)
-        assert w.check(Action("Pick", FORK, COUNTER)) is None  # not in front of the fork
 
 
 def test_blocked_does_not_fire_when_obstacle_behind(scene, nav):

@@ -17,7 +17,7 @@ from epog_cli.planning.primitives import Action
 from epog_cli.executor.world import World
 from epog_cli.scene.navigation import build_navmap
 
-from test_executor import APPLE, BREAD, BREAKFAST, COUNTER, FRIDGE, PLATE, add_object, two_rooms
+from test_executor import APPLE, BREAD, BREAKFAST, COUNTER, FRIDGE, PLATE, _screens, add_object, two_rooms
 
 
 BOOK_ON_RIM = ((0.97, 3.6, 0.935), (0.25, 0.2, 0.03))  # centre of mass beyond the plate's rim
@@ -30,6 +30,7 @@ def scenario(kind: str):
         return s, [], Action("Pick", APPLE, FRIDGE)
     if kind == "blocked":
         add_object(s, "Statue|x|1", COUNTER, (1.5, 3.365, 1.005), (0.27, 0.13, 0.21))
+        _screens(s)  # every other approach pose's view is cut off: only the statue is in the way
         return s, [], Action("Pick", BREAD, COUNTER)
     if kind == "collision":
         add_object(s, "Box|x|1", PLATE, (0.8, 3.6, 1.08), (0.44, 0.5, 0.32))

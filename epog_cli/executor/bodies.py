@@ -1,4 +1,5 @@
-"""PyBullet bodies for the scene's boxes: floor, solid boxes, open-top containers, lids, robot.
+"""PyBullet bodies for the scene's boxes: floor, solid boxes, furniture of several oriented parts,
+open-top containers, lids, robot.
 
 Every body gets a collision group so that ray tests can see only movable objects:
 ``OBJECT`` (pickupable things), ``RECEPTACLE`` (furniture), ``ROBOT``, ``FLOOR``, ``LID``,
@@ -46,6 +47,24 @@ def solid_box(cid: int, center, size, mass: float, group: int) -> int:
     """Return the id of a solid box body of full ``size`` centred at ``center``."""
     shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half_extents(size), physicsClientId=cid)
     body = p.createMultiBody(mass, shape, basePosition=center, physicsClientId=cid)
+    _group(cid, body, group)
+    return body
+
+
+def yaw_quat(deg: float) -> tuple[float, float, float, float]:
+    """Return the quaternion of a turn by ``deg`` degrees counter-clockwise about z."""
+    h = math.radians(deg) / 2
+    return (0.0, 0.0, math.sin(h), math.cos(h))
+
+
+def parts_body(cid: int, center, parts, group: int) -> int:
+    """Return the id of a static body made of oriented boxes (``Part`` values: an L-shaped
+    counter's arms, a turned chair), its base at ``center`` unturned."""
+    shape = p.createCollisionShapeArray(
+        [p.GEOM_BOX] * len(parts), halfExtents=[half_extents(q.size) for q in parts],
+        collisionFramePositions=[[q.center[i] - center[i] for i in range(3)] for q in parts],
+        collisionFrameOrientations=[list(yaw_quat(q.yaw)) for q in parts], physicsClientId=cid)
+    body = p.createMultiBody(0.0, shape, basePosition=center, physicsClientId=cid)
     _group(cid, body, group)
     return body
 

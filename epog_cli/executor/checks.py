@@ -10,11 +10,17 @@ Validity (:func:`invalid`) comes first: unknown nodes, one hand (Pick needs an e
 true parent; Place needs the object in the hand and a target that supports or contains),
 Open/Close only on openable nodes in the other state (a full hand may open and close), and
 reach: a Pick or Place target farther than ``reach_m`` from every approach cell of its place is
-an error.
+an error (distance to its footprint: for furniture with ``parts``, to the nearest arm).
+
+Like a mobile manipulator, a Pick or Place is tried from every *approach pose* in reach — the
+centres of its place's approach cells, nearest to the target first (``geometry.approach_poses``)
+— before a ``blocked`` or ``collision`` exception is raised; the exception is the one seen from
+the nearest pose (for Place: the nearest with a spot in reach), naming its offending body. The
+other checks (inaccessible, unstable) do not depend on where the base stands.
 
 * **inaccessible** — picking something enclosed by a closed container, or placing into (or onto
   something inside) one; opening/closing a container that sits inside a closed one.
-* **blocked** — from the approach point (``geometry.approach_point``, ``arm_rise_m`` above the
+* **blocked** — from the approach pose (``arm_rise_m`` above the
   aim, clamped to the arm's range) five rays go to the target (centre, ±35 % of its half-width
   across the line of sight, ±35 % of its half-height); the rays see only movable objects
   (receptacles, robot and the hand's load are ignored), and the target's ancestors are hidden.
@@ -24,10 +30,12 @@ an error.
 * **collision** — candidate poses for the placed object (with its carried subtree): a
   ``place_grid``² grid of centres over the target's top face shrunk by ``secure_margin_m``
   (inside an open container: its interior, keeping the footprint inside the walls), at yaw 0°
-  and 90°, within reach of the approach point, tried farthest from the robot first (a surface
+  and 90°, within reach of the approach pose, tried farthest from the robot first (a surface
   fills from the back, so what is put down first does not stand in the way of what comes next).
-  A pose is free when no body of the subtree penetrates another body (``getClosestPoints``
-  deeper than ``penetration_tol_m``), the target, its ancestors, the robot and the floor aside.
+  On furniture with ``parts`` (an L/U counter) only centres on a part count. A pose is free when
+  no body of the subtree penetrates another body (``getClosestPoints`` deeper than
+  ``penetration_tol_m``), the target, its ancestors, furniture overlapping them in the source
+  house (``World.overlapping``: a chair tucked under the table), the robot and the floor aside.
   The first free pose that is not blocked (rays as above, to the pose) is used. Free poses but
   all blocked → blocked by the object that blocked most of them; no free pose → collision with
   the body that spoiled most candidates (the target itself when nothing fits at all).
@@ -53,8 +61,8 @@ from collections import Counter
 import pybullet as p
 
 from epog_cli.executor import bodies as B
-from epog_cli.executor.geometry import (approach_point, dist_xy, face_overlap, grid_points, in_face,
-                                        nearest_point_of_face, subtree_boxes, top_face)
+from epog_cli.executor.geometry import (approach_point, approach_poses, dist_xy, face_overlap, footprint_gap,
+                                        grid_points, in_face, nearest_point_of_face, subtree_boxes, top_face)
 from epog_cli.executor.observe import closed_enclosure
 from epog_cli.planning.primitives import Action, MotionException
 from epog_cli.scene.navigation import place_of
@@ -114,14 +122,19 @@ def _precondition(w, a: Action) -> str | None:
 
 
 def _reach(w, a: Action) -> str | None:
-    s = w.scene
     node = a.obj if a.kind == "Pick" else a.target
-    box = s.node(node).box
-    place = place_of(s, node)
-    ap = approach_point(w.nav, place, box.center[:2])
-    if dist_xy(ap, nearest_point_of_face(ap, top_face(box))) > w.cfg.reach_m:
-        return f"{node} is out of reach from every side of {place}"
+    if not poses_in_reach(w, node):
+        return f"{node} is out of reach from every side of {place_of(w.scene, node)}"
     return None
+
+
+def poses_in_reach(w, node: str) -> list[tuple[float, float]]:
+    """Return the approach poses (base positions) of ``node``'s place from which the arm reaches
+    its footprint (an L-shaped counter: the nearest of its arms), nearest to it first."""
+    n = w.scene.node(node)
+    parts = n.solid_parts()
+    poses = approach_poses(w.nav, place_of(w.scene, node), n.box.center[:2])
+    return [ap for ap in poses if footprint_gap(parts, ap) <= w.cfg.reach_m]
 
 
 # ---- dispatch ---------------------------------------------------------------------------------
@@ -133,7 +146,7 @@ def motion(w, a: Action) -> tuple[MotionException | None, dict | None]:
         c = closed_enclosure(s, a.obj)
         if c:
             return MotionException("inaccessible", a, (c,)), None
-        exc = blocked(w, a, s.node(a.obj).box, set(s.subtree(a.obj)), a.obj)
+        exc = pick_blocked(w, a)
         return (exc or unstable(w, a)), {}
     if a.kind == "Place":
         y = s.node(a.target)
@@ -161,14 +174,28 @@ def _aim_points(origin, box) -> list[tuple[float, float, float]]:
             (cx, cy, cz + up), (cx, cy, cz - up)]
 
 
-def blocked(w, a: Action, aim_box, goal: set[str], anchor: str) -> MotionException | None:
+def pick_blocked(w, a: Action) -> MotionException | None:
+    """Return a ``blocked`` exception if ``a.obj`` is blocked from every approach pose in reach
+    (tried nearest first), naming the blocker seen from the nearest; None once one pose is clear."""
+    s = w.scene
+    box, goal = s.node(a.obj).box, set(s.subtree(a.obj))
+    first = None
+    for ap in poses_in_reach(w, a.obj) or [approach_point(w.nav, place_of(s, a.obj), box.center[:2])]:
+        exc = blocked(w, a, box, goal, a.obj, ap)
+        if exc is None:
+            return None
+        first = first or exc
+    return first
+
+
+def blocked(w, a: Action, aim_box, goal: set[str], anchor: str, origin=None) -> MotionException | None:
     """Return a ``blocked`` exception if objects stand between the robot and ``aim_box``.
 
-    ``goal``: node ids whose hit means the ray arrived; ``anchor``: the node whose place and
-    ancestors define the approach point and the hidden bodies.
+    ``goal``: node ids whose hit means the ray arrived; ``anchor``: the node whose ancestors are
+    hidden (and whose place gives the approach point when ``origin``, the base position, is None).
     """
     s, cfg = w.scene, w.cfg
-    ox, oy = approach_point(w.nav, place_of(s, anchor), aim_box.center[:2])
+    ox, oy = origin if origin is not None else approach_point(w.nav, place_of(s, anchor), aim_box.center[:2])
     oz = min(max(aim_box.center[2] + cfg.arm_rise_m, cfg.arm_height_min_m), cfg.arm_height_max_m)
     ends = _aim_points((ox, oy), aim_box)
     hidden = [w.bodies[i] for i in [anchor, *s.ancestors(anchor)]
@@ -204,6 +231,8 @@ def _surface(w, y: str):
 def _candidates(w, x: str, y: str, approach) -> list[tuple[float, bool, tuple[float, float]]]:
     z0, face, inside = _surface(w, y)
     xb = w.scene.node(x).box
+    yn = w.scene.node(y)
+    parts = yn.parts if (yn.parts and not inside) else None
     out = []
     for yaw90 in (False, True):
         hx, hy = (xb.size[1] / 2, xb.size[0] / 2) if yaw90 else (xb.size[0] / 2, xb.size[1] / 2)
@@ -217,11 +246,22 @@ def _candidates(w, x: str, y: str, approach) -> list[tuple[float, bool, tuple[fl
             continue
         pts = set(grid_points(cf, w.cfg.place_grid))
         pts.add(tuple(round(v, 6) for v in nearest_point_of_face(approach, cf)))
+        if parts:  # an L/U counter, a turned table: only points on its parts, plus each one's nearest
+            m = w.cfg.secure_margin_m
+            pts = {pt for pt in pts if any(q.contains_xy(pt, m) for q in parts)}
+            pts |= {tuple(round(v, 6) for v in _nearest_inside(q, approach, m)) for q in parts}
         for pt in pts:
             d = dist_xy(pt, approach)
             if d <= w.cfg.reach_m:
                 out.append((-round(d, 6), yaw90, pt))
     return sorted(out)
+
+
+def _nearest_inside(part, p, inset: float) -> tuple[float, float]:
+    """Return the point of ``part``'s footprint shrunk by ``inset`` nearest to ``p``."""
+    u, v = part.local(p)
+    hx, hy = max(part.size[0] / 2 - inset, 0.0), max(part.size[1] / 2 - inset, 0.0)
+    return part.world((min(max(u, -hx), hx), min(max(v, -hy), hy)))
 
 
 def colliding(w, boxes: dict, ignore: set[int]) -> set[str]:
@@ -248,37 +288,65 @@ def colliding(w, boxes: dict, ignore: set[int]) -> set[str]:
     return out
 
 
+def _place_ignore(w, y: str) -> set[int]:
+    """Return the bodies a thing put on ``y`` may touch: ``y``, its ancestors (and their lids),
+    furniture overlapping them in the source house (a chair tucked under the table), robot, floor."""
+    s = w.scene
+    chain = [y, *s.ancestors(y)]
+    near = {o for i in chain for o in w.overlapping.get(i, ())}
+    ignore = {w.bodies[i] for i in [*chain, *near] if i in w.bodies} | {w.robot, w.floor}
+    return ignore | {w.lids[i] for i in chain if i in w.lids}
+
+
 def place_pose(w, a: Action) -> tuple[dict | None, MotionException | None]:
-    """Return (the chosen pose ``{"center", "yaw90"}``, None) or (None, a collision exception)."""
+    """Return (the chosen pose ``{"center", "yaw90"}``, None) or (None, the exception of the
+    nearest approach pose). Every approach pose in reach of the target is tried, nearest first;
+    at each, its candidate spots farthest first (module doc)."""
     s = w.scene
     x, y = a.obj, a.target
     ybox = s.node(y).box
-    approach = approach_point(w.nav, place_of(s, y), ybox.center[:2])
-    cands = _candidates(w, x, y, approach)
-    if not cands:
-        return None, MotionException("collision", a, (y,))
+    poses = poses_in_reach(w, y) or [approach_point(w.nav, place_of(s, y), ybox.center[:2])]
     z0, _, _ = _surface(w, y)
     cz = z0 + s.node(x).box.size[2] / 2 + 0.001
-    ignore = {w.bodies[i] for i in [y, *s.ancestors(y)] if i in w.bodies} | {w.robot, w.floor}
-    ignore |= {w.lids[i] for i in [y, *s.ancestors(y)] if i in w.lids}
-    spoiled: Counter = Counter()
-    blockers: Counter = Counter()
+    ignore = _place_ignore(w, y)
+    hits_at: dict = {}  # (yaw90, point) -> the bodies the placed subtree penetrates there
+    first: MotionException | None = None
     state = p.saveState(physicsClientId=w.cid)
     try:
-        for _, yaw90, (px, py) in cands:
-            boxes = subtree_boxes(s, x, (px, py, cz), yaw90)
-            w.pose_bodies(boxes)
-            hits = colliding(w, boxes, ignore)
-            if hits:
-                spoiled.update(hits)
-                continue
-            exc = blocked(w, a, boxes[x], set(boxes), y)
-            if exc is None:
-                return {"center": (px, py, cz), "yaw90": yaw90}, None
-            blockers[exc.objects[0]] += 1
+        for ap in poses:
+            plan, exc = _place_from(w, a, ap, cz, ignore, hits_at)
+            if plan is not None:
+                return plan, None
+            if first is None or (first.objects == (y,) and exc.objects != (y,)):
+                first = exc  # the nearest pose that had spots in reach names the offender
     finally:
         p.restoreState(stateId=state, physicsClientId=w.cid)
         p.removeState(state, physicsClientId=w.cid)
+    return None, first
+
+
+def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict):
+    """Return (pose, None) for the first free, unblocked spot reachable from base position ``ap``,
+    else (None, the blocked or collision exception seen from there)."""
+    s, x, y = w.scene, a.obj, a.target
+    cands = _candidates(w, x, y, ap)
+    if not cands:
+        return None, MotionException("collision", a, (y,))
+    spoiled: Counter = Counter()
+    blockers: Counter = Counter()
+    for _, yaw90, (px, py) in cands:
+        boxes = subtree_boxes(s, x, (px, py, cz), yaw90)
+        w.pose_bodies(boxes)
+        key = (yaw90, px, py)
+        if key not in hits_at:
+            hits_at[key] = colliding(w, boxes, ignore)
+        if hits_at[key]:
+            spoiled.update(hits_at[key])
+            continue
+        exc = blocked(w, a, boxes[x], set(boxes), y, ap)
+        if exc is None:
+            return {"center": (px, py, cz), "yaw90": yaw90}, None
+        blockers[exc.objects[0]] += 1
     kind, count = ("blocked", blockers) if blockers else ("collision", spoiled)
     worst = sorted(count.items(), key=lambda kv: (-kv[1], kv[0]))[0][0]
     return None, MotionException(kind, a, (worst,))

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-from epog_cli.scene.model import Box
+from epog_cli.scene.model import Box, Part
 
 Face = tuple[float, float, float, float]
 XY = tuple[float, float]
@@ -70,6 +70,33 @@ def approach_point(nav, place: str, target: XY) -> XY:
         if d < best_d - 1e-12:
             best, best_d = c, d
     return best if best is not None else nav.point(place)
+
+
+def approach_poses(nav, place: str, target: XY) -> list[XY]:
+    """Return the centres of every approach cell of ``place``, nearest to ``target`` first (ties:
+    cell order); the first is :func:`approach_point`. A mobile manipulator tries them in turn."""
+    cells = sorted(nav.approach_cells(place), key=lambda rc: (round(dist_xy(nav.center(rc), target), 9), rc))
+    return [nav.center(rc) for rc in cells] or [nav.point(place)]
+
+
+def footprint_gap(parts: Sequence[Part], p: XY) -> float:
+    """Return the horizontal distance from ``p`` to the nearest point of the union of ``parts``'
+    footprints (0 on them)."""
+    return min((dist_xy(p, q.nearest_xy(p)) for q in parts), default=math.inf)
+
+
+def parts_overlap(a: Part, b: Part, tol: float = 0.0) -> bool:
+    """Return whether two oriented boxes interpenetrate by more than ``tol`` (vertical extents,
+    then separating axes of the two footprints)."""
+    if min(a.top, b.top) - max(a.bottom, b.bottom) <= tol:
+        return False
+    for base, other in ((a, b), (b, a)):
+        hx, hy = base.size[0] / 2, base.size[1] / 2
+        uv = [base.local(c) for c in other.corners()]
+        if (min(u for u, _ in uv) >= hx - tol or max(u for u, _ in uv) <= -hx + tol
+                or min(v for _, v in uv) >= hy - tol or max(v for _, v in uv) <= -hy + tol):
+            return False
+    return True
 
 
 def grid_points(face: Face, n: int) -> list[XY]:

@@ -31,7 +31,7 @@ from typing import Sequence
 from epog_cli.executor import bodies as B
 from epog_cli.executor import checks
 from epog_cli.executor.config import ExecutorConfig
-from epog_cli.executor.geometry import subtree_boxes
+from epog_cli.executor.geometry import boxes_overlap, parts_overlap, subtree_boxes
 from epog_cli.executor.observe import counted, observation
 from epog_cli.executor.parking import add_parking
 from epog_cli.planning.primitives import Action, MotionException, Observation, StepResult
@@ -71,6 +71,7 @@ class World:
         self._path: list[tuple[float, float]] = [nav.point(start_room)]
         self._explored: set[str] = set()
         self.floor = B.floor(self.cid)
+        self.overlapping = overlapping_furniture(self.scene)
         for n in self.scene.nodes():
             if n.box is not None and n.kind in ("receptacle", "object"):
                 self._add_body(n.id)
@@ -87,6 +88,8 @@ class World:
         group = B.OBJECT if obj else B.RECEPTACLE
         if n.container:
             body = B.open_box(self.cid, box.center, box.size, cfg.wall_m, mass, group)
+        elif n.parts and not obj:
+            body = B.parts_body(self.cid, box.center, n.parts, group)
         else:
             body = B.solid_box(self.cid, box.center, box.size, mass, group)
         self.bodies[nid], self.node_at[body], self.masses[body] = body, nid, mass
@@ -305,6 +308,23 @@ class World:
             self.close()
         except Exception:
             pass
+
+
+def overlapping_furniture(scene: Scene, tol: float = 0.01) -> dict[str, frozenset[str]]:
+    """Return, per receptacle, the other receptacles whose solid parts interpenetrate its own by
+    more than ``tol`` in the scene as given (a chair tucked under a table). Their boxes overlap
+    only because a box is coarser than the furniture; what is put on one never collides with the
+    other (ParkingArea mats aside)."""
+    recs = [n for n in scene.receptacles() if n.box is not None and n.category != "ParkingArea"]
+    out: dict[str, set[str]] = {}
+    for i, a in enumerate(recs):
+        for b in recs[i + 1:]:
+            if not boxes_overlap(a.box, b.box, tol):
+                continue
+            if any(parts_overlap(pa, pb, tol) for pa in a.solid_parts() for pb in b.solid_parts()):
+                out.setdefault(a.id, set()).add(b.id)
+                out.setdefault(b.id, set()).add(a.id)
+    return {k: frozenset(v) for k, v in out.items()}
 
 
 def _with_box(node, box: Box):

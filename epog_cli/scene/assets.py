@@ -7,6 +7,7 @@ through ``importlib.metadata`` and parsed once per process.
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import metadata
@@ -121,3 +122,29 @@ def furniture_types() -> frozenset[str]:
     table = load_database("placement-annotations.json")
     floor, pick = table.get("onFloor") or {}, table.get("isPickupable") or {}
     return frozenset(t for t, v in floor.items() if v is True and pick.get(t) is False)
+
+
+#: L- and U-shaped counters: ``Countertop_L_<W>x<D>`` / ``Countertop_C_<W>x<D>``, W × D in feet.
+COUNTER_NAME = re.compile(r"^Countertop_([LC])_(\d+)x(\d+)$")
+ARM_UNITS = 2  # every arm of a kitchen counter is 2 ft deep, as the straight Countertop_I_<W>x2
+
+
+def counter_arms(asset: Asset) -> tuple[tuple[float, float, float, float], ...] | None:
+    """Return the arms of an L- or U-shaped counter as rectangles (x0, z0, x1, z1) in the asset's
+    own ProcTHOR frame (x, z horizontal, origin at the bounding box centre), or None for any other
+    asset. Each arm is :data:`ARM_UNITS` of the name's W × D grid deep. An ``L`` runs along its
+    back (-z) edge and its +x edge; a ``C`` (a U) runs along its back and both x edges, open
+    towards +z, the floor in the middle free. (Where ProcTHOR's houses put things on these
+    counters shows the layout: every object on one of the 10 counters of the shared houses stands
+    on these arms.)"""
+    m = COUNTER_NAME.match(asset.asset_id)
+    if m is None:
+        return None
+    shape, w, d = m.group(1), int(m.group(2)), int(m.group(3))
+    sx, _, sz = asset.size_xyz
+    ax, az = sx * ARM_UNITS / w, sz * ARM_UNITS / d
+    x0, x1, z0, z1 = -sx / 2, sx / 2, -sz / 2, sz / 2
+    back = (x0, z0, x1, z0 + az)
+    if shape == "L":
+        return (back, (x1 - ax, z0 + az, x1, z1))
+    return (back, (x0, z0 + az, x0 + ax, z1), (x1 - ax, z0 + az, x1, z1))

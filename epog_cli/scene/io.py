@@ -4,7 +4,8 @@ Format ``epog-scene/1``::
 
     {"format": "epog-scene/1", "id": ..., "source": {...},
      "nodes": [{"id", "category", "kind", "level", "room", "box": {"center", "size", "yaw"},
-                "pickupable", "supports", "container", "open", "asset_id", "polygon"}],
+                "pickupable", "supports", "container", "open", "asset_id", "polygon",
+                "parts" (optional: [{"center", "size", "yaw"}], oriented boxes of the true shape)}],
      "links": [{"source": parent, "target": child, "relation": "on" | "in"}],
      "doors": [{"id", "room0", "room1", "p0", "p1"}],
      "walls": [{"id", "room", "p0", "p1"}]}
@@ -27,7 +28,7 @@ from epog_cli.atomic import dumps_canonical, write_text_atomic
 from epog_cli.errors import SceneFormatError
 from epog_cli.scene.labels import is_safe_category, is_safe_id
 from epog_cli.scene.limits import SCALE_FIX, scene_size_problem
-from epog_cli.scene.model import LEVEL, Box, Door, Node, Scene, Wall
+from epog_cli.scene.model import LEVEL, Box, Door, Node, Part, Scene, Wall
 
 FORMAT = "epog-scene/1"
 
@@ -54,6 +55,9 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
                 "yaw": _r(n.box.yaw)},
             "polygon": None if n.polygon is None else [_pt(p) for p in n.polygon],
         }
+        if n.parts:  # written only when set, so scenes without parts keep their bytes
+            d["parts"] = [{"center": [_r(c) for c in q.center], "size": [_r(v) for v in q.size], "yaw": _r(q.yaw)}
+                          for q in n.parts]
         nodes.append(d)
     links = [{"source": u, "target": v, "relation": r} for u, v, r in scene.iter_edges()]
     return {
@@ -132,6 +136,25 @@ def _read_box(rd: _Reader, nd: dict, nid: str, kind: str) -> Box | None:
                float(rd.get(bd, "yaw", float, nid, optional=True) or 0.0))
 
 
+def _read_parts(rd: _Reader, nd: dict, nid: str) -> tuple[Part, ...] | None:
+    raw = rd.get(nd, "parts", list, nid, optional=True)
+    if raw is None:
+        return None
+    if not raw:
+        rd.fail(nid, "parts", "an empty list of parts", "leave the field out")
+    out = []
+    for i, pd in enumerate(raw):
+        fld = f"parts[{i}]"
+        if not isinstance(pd, dict):
+            rd.fail(nid, fld, "expected an object")
+        size = rd.vec(pd.get("size"), 3, nid, f"{fld}.size")
+        if min(size) <= 0:
+            rd.fail(nid, f"{fld}.size", "sizes must be positive")
+        out.append(Part(rd.vec(pd.get("center"), 3, nid, f"{fld}.center"), size,  # type: ignore[arg-type]
+                        float(rd.get(pd, "yaw", float, nid, optional=True) or 0.0)))
+    return tuple(out)
+
+
 def _read_polygon(rd: _Reader, nd: dict, nid: str, kind: str):
     poly = rd.get(nd, "polygon", list, nid, optional=True)
     if poly is None:
@@ -165,7 +188,7 @@ def _read_node(rd: _Reader, nd: Any, i: int) -> Node:
     return Node(id=nid, category=cat, kind=kind, level=level, room=rd.get(nd, "room", str, nid, optional=True),
                 box=_read_box(rd, nd, nid, kind), pickupable=flag("pickupable"), supports=flag("supports"),
                 container=flag("container"), open=rd.get(nd, "open", bool, nid, optional=True), asset_id=asset,
-                polygon=_read_polygon(rd, nd, nid, kind))  # type: ignore[arg-type]
+                polygon=_read_polygon(rd, nd, nid, kind), parts=_read_parts(rd, nd, nid))  # type: ignore[arg-type]
 
 
 def _read_links(rd: _Reader, data: dict, g: nx.DiGraph) -> None:

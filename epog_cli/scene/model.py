@@ -7,6 +7,8 @@ Nodes are frozen :class:`Node` values held in a :class:`networkx.DiGraph` under 
 Frame: metres, x east, y north (ProcTHOR's z), z up (ProcTHOR's y). Floor plans live in (x, y).
 ``Box.center`` is the centre of the axis-aligned box; ``Box.size`` is its full extent after
 ``yaw`` (degrees about z, kept for information: boxes are axis-aligned in the world frame).
+A node whose shape is not its box (furniture turned by an odd angle, an L- or U-shaped counter)
+also carries ``parts``: oriented boxes (:class:`Part`) whose union is its shape.
 
 The relative pose t_ij of an edge is the offset of the child's centre from the parent's centre,
 derived by :meth:`Scene.relative_pose` rather than stored, so it can never go stale.
@@ -15,6 +17,7 @@ derived by :meth:`Scene.relative_pose` rather than stored, so it can never go st
 from __future__ import annotations
 
 import copy as _copy
+import math
 from dataclasses import dataclass, field, replace
 from typing import Iterator, Literal
 
@@ -57,11 +60,79 @@ class Box:
 
 
 @dataclass(frozen=True)
+class Part:
+    """One solid piece of a node's shape: an oriented box. ``center`` (x, y, z), ``size`` its full
+    extents along its own axes (dx, dy, dz) and ``yaw`` its turn about z in degrees,
+    counter-clockwise in the scene frame. A node's ``box`` is the axis-aligned hull of its parts."""
+
+    center: Vec3
+    size: Vec3
+    yaw: float = 0.0
+
+    @property
+    def top(self) -> float:
+        """Return the z of the part's top face."""
+        return self.center[2] + self.size[2] / 2
+
+    @property
+    def bottom(self) -> float:
+        """Return the z of the part's underside."""
+        return self.center[2] - self.size[2] / 2
+
+    def _axes(self) -> tuple[Point, Point]:
+        a = math.radians(self.yaw)
+        return (math.cos(a), math.sin(a)), (-math.sin(a), math.cos(a))
+
+    def local(self, p: Point) -> Point:
+        """Return floor-plan point ``p`` in the part's own (u, v) axes, origin at its centre."""
+        (ux, uy), (vx, vy) = self._axes()
+        dx, dy = p[0] - self.center[0], p[1] - self.center[1]
+        return (dx * ux + dy * uy, dx * vx + dy * vy)
+
+    def world(self, uv: Point) -> Point:
+        """Return the floor-plan point at (u, v) in the part's own axes."""
+        (ux, uy), (vx, vy) = self._axes()
+        return (self.center[0] + uv[0] * ux + uv[1] * vx, self.center[1] + uv[0] * uy + uv[1] * vy)
+
+    def corners(self) -> tuple[Point, Point, Point, Point]:
+        """Return the four corners of the part's footprint, counter-clockwise."""
+        hx, hy = self.size[0] / 2, self.size[1] / 2
+        return tuple(self.world(uv) for uv in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)))  # type: ignore[return-value]
+
+    def contains_xy(self, p: Point, inset: float = 0.0) -> bool:
+        """Return whether ``p`` lies on the footprint shrunk by ``inset`` (never past its centre line)."""
+        u, v = self.local(p)
+        hx = max(self.size[0] / 2 - inset, 0.0) + 1e-9
+        hy = max(self.size[1] / 2 - inset, 0.0) + 1e-9
+        return abs(u) <= hx and abs(v) <= hy
+
+    def nearest_xy(self, p: Point) -> Point:
+        """Return the point of the footprint closest to ``p``."""
+        u, v = self.local(p)
+        hx, hy = self.size[0] / 2, self.size[1] / 2
+        return self.world((min(max(u, -hx), hx), min(max(v, -hy), hy)))
+
+    def hull(self) -> Box:
+        """Return the axis-aligned box around the part."""
+        xs = [c[0] for c in self.corners()]
+        ys = [c[1] for c in self.corners()]
+        return Box(((min(xs) + max(xs)) / 2, (min(ys) + max(ys)) / 2, self.center[2]),
+                   (max(xs) - min(xs), max(ys) - min(ys), self.size[2]))
+
+
+def box_part(box: Box) -> Part:
+    """Return ``box`` as one axis-aligned part."""
+    return Part(box.center, box.size, 0.0)
+
+
+@dataclass(frozen=True)
 class Node:
     """One entity of the scene graph.
 
     ``open`` is ``None`` for nodes that cannot be opened, else whether the container is open.
     ``polygon`` is the floor polygon of a room (x, y vertices), ``None`` for other kinds.
+    ``parts`` is the node's true shape when its ``box`` (the axis-aligned hull) is not: furniture
+    turned by an angle that is no quarter turn, or made of several arms; ``None`` otherwise.
     """
 
     id: str
@@ -76,11 +147,19 @@ class Node:
     open: bool | None = None
     asset_id: str | None = None
     polygon: tuple[Point, ...] | None = None
+    parts: tuple[Part, ...] | None = None
 
     @property
     def openable(self) -> bool:
         """Return whether the node can be opened and closed."""
         return self.open is not None
+
+    def solid_parts(self) -> tuple[Part, ...]:
+        """Return the oriented boxes the node is made of: ``parts`` when set (an L-shaped counter's
+        arms, a chair turned 30°), else its ``box`` as one part (none without a box)."""
+        if self.parts:
+            return self.parts
+        return () if self.box is None else (box_part(self.box),)
 
 
 @dataclass(frozen=True)

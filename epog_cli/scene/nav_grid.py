@@ -1,7 +1,8 @@
 """The navigation grid's geometry (DESIGN.md §4): frame, cell centres, rooms and footprints.
 
 :func:`build_grid` rasterises a scene's floor polygons into square cells, blocks the cells that
-receptacle footprints overlap (ParkingAreas excepted) and links the free cells by the moves
+receptacle footprints overlap (ParkingAreas excepted; a node with ``parts`` blocks the cells its
+parts overlap, so the floor inside a U-shaped counter stays free) and links the free cells by the moves
 :mod:`.nav_moves` allows; :class:`Grid` holds the result. See :mod:`.navigation` for the rules.
 """
 
@@ -48,7 +49,7 @@ def build_grid(scene: Scene, cell: float):
     free = room_grid >= 0
     foot_cells: dict[str, list[Cell]] = {}
     for rec in recs:
-        foot_cells[rec.id] = _footprint_cells(rec.box, origin, shape, cell)
+        foot_cells[rec.id] = node_footprint_cells(rec, origin, shape, cell)
         if rec.category != PARKING:
             for r, c in foot_cells[rec.id]:
                 free[r, c] = False
@@ -100,6 +101,37 @@ def polygon_centroid(poly) -> Point:
     cx = ((p[:, 0] + q[:, 0]) * cross).sum() / (6 * area)
     cy = ((p[:, 1] + q[:, 1]) * cross).sum() / (6 * area)
     return (float(cx), float(cy))
+
+
+def node_footprint_cells(node, origin: Point, shape: tuple[int, int], cell: float) -> list[Cell]:
+    """Return the sorted cells a node's footprint overlaps: its box's, or for a node with
+    ``parts`` (an L-shaped counter's arms, a chair turned 30°) the union of its parts' cells."""
+    if not node.parts:
+        return _footprint_cells(node.box, origin, shape, cell)
+    out: set[Cell] = set()
+    for part in node.parts:
+        hull = _footprint_cells(part.hull(), origin, shape, cell)
+        if abs(math.sin(math.radians(2 * part.yaw))) < 1e-9:  # a quarter turn: the hull is exact
+            out.update(hull)
+        else:
+            out.update(rc for rc in hull if _square_meets_part(rc, part, origin, cell))
+    return sorted(out)
+
+
+def _square_meets_part(rc: Cell, part, origin: Point, cell: float) -> bool:
+    """Return whether the interior of cell ``rc``'s square overlaps a turned part's footprint
+    (separating axes: the square's two and the part's two)."""
+    x0, y0 = origin[0] + rc[1] * cell, origin[1] + rc[0] * cell
+    square = [(x0, y0), (x0 + cell, y0), (x0 + cell, y0 + cell), (x0, y0 + cell)]
+    rect = part.corners()
+    if max(p[0] for p in rect) <= x0 + 1e-9 or min(p[0] for p in rect) >= x0 + cell - 1e-9:
+        return False
+    if max(p[1] for p in rect) <= y0 + 1e-9 or min(p[1] for p in rect) >= y0 + cell - 1e-9:
+        return False
+    hx, hy = part.size[0] / 2, part.size[1] / 2
+    us = [part.local(p) for p in square]
+    return not (min(u for u, _ in us) >= hx - 1e-9 or max(u for u, _ in us) <= -hx + 1e-9
+                or min(v for _, v in us) >= hy - 1e-9 or max(v for _, v in us) <= -hy + 1e-9)
 
 
 def _footprint_cells(box, origin: Point, shape: tuple[int, int], cell: float) -> list[Cell]:

@@ -4,7 +4,8 @@ An occupancy grid of square cells (0.25 m by default) over the house's floor pol
 
 * a cell is *inside* a room when its centre lies in that room's floor polygon; cells outside every
   polygon are blocked;
-* every receptacle footprint (``Box.footprint()`` of a level-2 node) blocks the cells it overlaps,
+* every receptacle footprint (``Box.footprint()`` of a level-2 node, or the union of its ``parts``:
+  the arms of an L/U counter, a turned chair) blocks the cells it overlaps,
   except receptacles of category ``"ParkingArea"`` (floor areas added by the executor);
 * a move between two cells of *different* rooms is allowed only when the segment between their
   centres crosses a door hole joining those two rooms (``scene.doors`` p0/p1); any move whose segment

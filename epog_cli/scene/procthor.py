@@ -7,6 +7,8 @@ Frame change: ProcTHOR is (x, y up, z); the scene is (x, y = ProcTHOR z, z up = 
   polygon contains its position (the nearest room when it sits on a boundary); its ``children[]``
   become ``object`` nodes at parent level + 1, recursively, in the same room;
 * categories, box sizes and flags come from the asset database, never from the id;
+* furniture whose box is not its shape also gets ``parts`` (:func:`object_parts`): the arms of
+  L- and U-shaped counters, the turned box of things standing at an odd angle;
 * ``container`` = the asset opens and is a receptacle (Fridge, Microwave, Box, Safe...), except
   assets whose opening part does not enclose what stands on them (:data:`NOT_ENCLOSING`);
   every openable node starts closed (``open=False``); children of a container are ``in`` it;
@@ -30,10 +32,10 @@ from pathlib import Path
 from typing import Any
 
 from epog_cli.errors import UserError
-from epog_cli.scene.assets import Asset, assets
+from epog_cli.scene.assets import Asset, assets, counter_arms
 from epog_cli.scene.io import dumps_scene, loads_scene, save_scene
 from epog_cli.scene.labels import is_safe_id
-from epog_cli.scene.model import Box, Door, Node, Point, Scene, Wall
+from epog_cli.scene.model import Box, Door, Node, Part, Point, Scene, Wall
 from epog_cli.scene.validate import (EXTERIOR, HOUSE_ID, is_exterior_wall, point_in_polygon,
                                      polygon_distance, validate_house, validate_scene, wall_floor_segment)
 
@@ -97,6 +99,30 @@ def object_box(obj: dict, asset: Asset) -> Box:
     return Box(center=_vec(obj["position"]), size=aabb_size(asset.size_xyz, euler), yaw=euler[1])
 
 
+def object_parts(obj: dict, asset: Asset) -> tuple[Part, ...] | None:
+    """Return the oriented parts of a piece of furniture when its box is not its shape: the arms of
+    an L- or U-shaped counter (:func:`~epog_cli.scene.assets.counter_arms`), or the one turned
+    box of an asset standing at an angle that is no quarter turn (its rotated footprint); None
+    for everything else (upright quarter turns are their box; tilted things keep their hull)."""
+    rot = obj.get("rotation", {})
+    rx, ry, rz = (float(rot.get(k, 0.0)) for k in "xyz")
+    if abs(rx) % 360 > 1e-6 or abs(rz) % 360 > 1e-6:
+        return None
+    arms = counter_arms(asset)
+    if arms is None and _is_quarter(ry):
+        return None
+    sx, sup, sz = asset.size_xyz
+    rects = arms or ((-sx / 2, -sz / 2, sx / 2, sz / 2),)
+    px, py, pz = _vec(obj["position"])
+    c, s = math.cos(math.radians(ry)), math.sin(math.radians(ry))
+    yaw = (-ry) % 360.0  # Unity turns clockwise seen from above; the scene counts counter-clockwise
+    out = []
+    for x0, z0, x1, z1 in rects:
+        lx, lz = (x0 + x1) / 2, (z0 + z1) / 2
+        out.append(Part((px + lx * c + lz * s, py - lx * s + lz * c, pz), (x1 - x0, z1 - z0, sup), yaw))
+    return tuple(out)
+
+
 def room_node(room: dict) -> Node:
     """Return the room node of a ProcTHOR ``rooms[]`` entry (polygon in the scene's (x, y))."""
     poly = tuple((float(p["x"]), float(p["z"])) for p in room["floorPolygon"])
@@ -111,7 +137,8 @@ def object_node(obj: dict, level: int, room: str) -> Node:
         id=obj["id"], category=asset.object_type, kind="receptacle" if level == 2 else "object",
         level=level, room=room, box=object_box(obj, asset), pickupable=asset.pickupable,
         supports=asset.supports, container=is_container(asset),
-        open=False if asset.openable else None, asset_id=asset.asset_id)
+        open=False if asset.openable else None, asset_id=asset.asset_id,
+        parts=object_parts(obj, asset) if level == 2 else None)
 
 
 def room_containing(point: Point, rooms: list[Node]) -> Node:
