@@ -88,7 +88,7 @@ def audit_house(path: Path) -> dict:
             kinds["blk_nearest"] += near is not None
             exc = w.check(a)
             kinds[exc.type if exc else "ok"] += 1
-        kinds["false_surface"] = _false_surfaces(w)
+        kinds["false_surf"] = _false_surfaces(w)
     return {"house": path.stem, "counts": kinds, "counters": counters}
 
 

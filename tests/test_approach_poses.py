@@ -131,3 +131,76 @@ def test_parts_round_trip_and_absent_parts_keep_the_format():
     node["parts"][1]["size"] = [0.6, -1.0, 0.9]
     with pytest.raises(SceneFormatError, match=r"CounterTop\|1\|9.*parts\[1\]\.size"):
         loads_scene(json.dumps(data), "bad.json")
+
+
+# ---- blockers that cannot be picked up ---------------------------------------------------------
+def _ctx(known, holding=None):
+    from epog_cli.planning.interfaces import KnownNode, RepairContext
+    return RepairContext(holding=holding, parking="ParkingArea|1", robot_place="room|1",
+                         known=tuple(KnownNode(*k) for k in known))
+
+
+KNOWN = [("room|1", "Kitchen", "house"), ("room|2", "LivingRoom", "house"),
+         ("TVStand|1|0", "TVStand", "room|1"), ("Television|1|1", "Television", "TVStand|1|0"),
+         ("Watch|1|2", "Watch", "TVStand|1|0"), ("CounterTop|1|3", "CounterTop", "room|1"),
+         ("CounterTop|2|4", "CounterTop", "room|2"), ("CounterTop|1|5", "CounterTop", "room|1"),
+         ("Microwave|1|6", "Microwave", "CounterTop|1|3"), ("Book|1|7", "Book", "CounterTop|1|3")]
+
+
+@pytest.mark.parametrize("kind", ["blocked", "unstable"])
+def test_a_blocker_that_cannot_be_picked_is_never_picked(kind):
+    from epog_cli.planning.primitives import MotionException
+    from epog_cli.planning.rules import rule_repair
+    pick = Action("Pick", "Watch|1|2", "TVStand|1|0")
+    out = rule_repair(MotionException(kind, pick, ("Television|1|1",)), _ctx(KNOWN))
+    assert out.actions == () and out.failure == "not_pickupable"
+
+
+def test_a_place_spoiled_by_a_microwave_goes_to_another_counter_of_the_room():
+    from epog_cli.planning.primitives import MotionException
+    from epog_cli.planning.rules import rule_repair
+    place = Action("Place", "Apple|9", "CounterTop|1|3")
+    for kind in ("collision", "blocked"):
+        out = rule_repair(MotionException(kind, place, ("Microwave|1|6",)), _ctx(KNOWN, holding="Apple|9"))
+        assert out.actions == (Action("Place", "Apple|9", "CounterTop|1|5"),)  # same room before room|2
+    # nothing fits on the counter at all (the exception names the target): another counter too
+    out = rule_repair(MotionException("collision", place, ("CounterTop|1|3",)), _ctx(KNOWN, holding="Apple|9"))
+    assert out.actions == (Action("Place", "Apple|9", "CounterTop|1|5"),)
+    # no other instance known: the rules give up with the true reason
+    lone = [k for k in KNOWN if k[0] not in ("CounterTop|2|4", "CounterTop|1|5")]
+    out = rule_repair(MotionException("collision", place, ("Microwave|1|6",)), _ctx(lone, holding="Apple|9"))
+    assert out.actions == () and out.failure == "not_pickupable"
+
+
+def test_a_blocker_that_can_be_picked_is_cleared_as_before():
+    from epog_cli.planning.primitives import MotionException
+    from epog_cli.planning.rules import rule_repair
+    place = Action("Place", "Apple|9", "CounterTop|1|3")
+    out = rule_repair(MotionException("collision", place, ("Book|1|7",)), _ctx(KNOWN, holding="Apple|9"))
+    assert out.actions == (Action("Place", "Apple|9", "ParkingArea|1"), Action("Pick", "Book|1|7", "CounterTop|1|3"),
+                           Action("Place", "Book|1|7", "ParkingArea|1"), Action("Pick", "Apple|9", "ParkingArea|1"),
+                           place)
+
+
+def test_a_television_on_the_table_sends_the_bread_to_the_other_table():
+    from epog_cli.llm.predictor import make_agents
+    from epog_cli.llm.settings import LLMSettings
+    from epog_cli.planning import local
+    from epog_cli.planning.belief import initial_belief, initial_knowledge, update_belief
+    from epog_cli.planning.loop import EpisodeState, EpogConfig
+    from test_executor import BREAKFAST, TABLE
+    scene = two_rooms()
+    scene.add(Node("DiningTable|2|1", "DiningTable", "receptacle", 2, room="room|2",
+                   box=Box((6.0, 3.3, 0.375), (1.0, 0.6, 0.75)), supports=True), parent="room|2")
+    scene.add(Node("Television|2|2", "Television", "object", 3, room="room|2",
+                   box=Box((6.0, 2.0, 1.05), (1.4, 0.8, 0.6))), parent=TABLE)  # covers the whole table
+    _, repairer, _ = make_agents(LLMSettings(backend="offline"))
+    with World(scene, build_navmap(scene), start_room="room|1") as w:
+        b = initial_belief(initial_knowledge(w.scene), BREAKFAST, w.robot_place)
+        st = EpisodeState(w, BREAKFAST, EpogConfig(), update_belief(b, w.observe(), BREAKFAST).belief)
+        assert st.execute(Action("Pick", BREAD, COUNTER)).ok
+        res = st.execute(Action("Place", BREAD, TABLE))
+        assert res.exception is not None and res.exception.objects == ("Television|2|2",)
+        assert local.resolve(st, res.exception, repairer, max_depth=3) is None
+        assert w.scene.parent(BREAD) == "DiningTable|2|1"
+        assert not any(a.startswith("Pick(Television") for a in st.actions) and not st.errors

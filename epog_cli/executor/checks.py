@@ -335,9 +335,12 @@ def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict):
     spoiled: Counter = Counter()
     blockers: Counter = Counter()
     for _, yaw90, (px, py) in cands:
+        key = (yaw90, px, py)
+        if hits_at.get(key):  # seen from an earlier pose: it collides wherever the base stands
+            spoiled.update(hits_at[key])
+            continue
         boxes = subtree_boxes(s, x, (px, py, cz), yaw90)
         w.pose_bodies(boxes)
-        key = (yaw90, px, py)
         if key not in hits_at:
             hits_at[key] = colliding(w, boxes, ignore)
         if hits_at[key]:

@@ -124,6 +124,18 @@ def furniture_types() -> frozenset[str]:
     return frozenset(t for t, v in floor.items() if v is True and pick.get(t) is False)
 
 
+def category_pickupable(category: str) -> bool | None:
+    """Return whether things of ``category`` can be picked up (:func:`pickupable_types`), or None
+    for a category the asset database does not know."""
+    known = _object_types()
+    return None if category not in known else category in pickupable_types()
+
+
+@lru_cache(maxsize=None)
+def _object_types() -> frozenset[str]:
+    return frozenset(a.object_type for a in assets().values())
+
+
 #: L- and U-shaped counters: ``Countertop_L_<W>x<D>`` / ``Countertop_C_<W>x<D>``, W × D in feet.
 COUNTER_NAME = re.compile(r"^Countertop_([LC])_(\d+)x(\d+)$")
 ARM_UNITS = 2  # every arm of a kitchen counter is 2 ft deep, as the straight Countertop_I_<W>x2
