@@ -187,7 +187,8 @@ def test_a_television_on_the_table_sends_the_bread_to_the_other_table():
     from epog_cli.llm.settings import LLMSettings
     from epog_cli.planning import local
     from epog_cli.planning.belief import initial_belief, initial_knowledge, update_belief
-    from epog_cli.planning.loop import EpisodeState, EpogConfig
+    from epog_cli.planning.loop import EpisodeState
+    from schema_defaults import planner_config
     from test_executor import BREAKFAST, TABLE
     scene = two_rooms()
     scene.add(Node("DiningTable|2|1", "DiningTable", "receptacle", 2, room="room|2",
@@ -197,7 +198,7 @@ def test_a_television_on_the_table_sends_the_bread_to_the_other_table():
     _, repairer, _ = make_agents(LLMSettings(backend="offline"))
     with World(scene, build_navmap(scene), start_room="room|1") as w:
         b = initial_belief(initial_knowledge(w.scene), BREAKFAST, w.robot_place)
-        st = EpisodeState(w, BREAKFAST, EpogConfig(), update_belief(b, w.observe(), BREAKFAST).belief)
+        st = EpisodeState(w, BREAKFAST, planner_config(), update_belief(b, w.observe(), BREAKFAST).belief)
         assert st.execute(Action("Pick", BREAD, COUNTER)).ok
         res = st.execute(Action("Place", BREAD, TABLE))
         assert res.exception is not None and res.exception.objects == ("Television|2|2",)
