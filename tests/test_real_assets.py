@@ -179,3 +179,22 @@ def test_chairs_tucked_under_tables_are_no_false_collisions(real_scenes):
                     w.pose_bodies({probe.id: box})
                     assert not checks.colliding(w, {probe.id: box}, checks._place_ignore(w, y.id)) & furniture
     assert pairs[("Chair", "DiningTable")] >= 2 * 10 and tables >= 3  # pairs: both directions
+
+
+def test_everything_on_an_l_or_u_counter_is_within_reach(real_scenes):
+    from epog_cli.executor import checks
+    from epog_cli.executor.world import World
+    from epog_cli.planning.primitives import Action
+    from epog_cli.scene.navigation import build_navmap
+    tried = 0
+    for scene in real_scenes.values():
+        counters = [n.id for n in scene.receptacles() if n.parts and len(n.parts) > 1]
+        if not counters:
+            continue
+        with World(scene, build_navmap(scene), start_room=scene.rooms()[0].id) as w:
+            for c in counters:
+                for x in w.scene.children(c):
+                    if w.scene.node(x).pickupable:
+                        tried += 1
+                        assert checks.invalid(w, Action("Pick", x, c)) is None, (scene.id, x)
+    assert tried >= 90

@@ -175,8 +175,9 @@ def _blocked(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
                 c = (tb.center[0] + sign * (tb.size[0] / 2 + dx / 2 + GAP), tb.center[1])
             else:
                 c = (tb.center[0], tb.center[1] + sign * (tb.size[1] / 2 + dy / 2 + GAP))
-            if not in_face(c, top_face(rb, 0.02)):
-                continue
+            if not in_face(c, top_face(rb, 0.02)) or not any(
+                    q.contains_xy(c, 0.02) for q in scene.node(rec).solid_parts()):
+                continue  # off the surface (an L/U counter: over the floor inside it)
             box = Box((c[0], c[1], rb.top + dz / 2 + 0.001), dims)
             if occupied.free(box, allowed):
                 yield Obstacle(_node(a, nid, scene.node(rec), scene, box), rec, "on", "blocked",

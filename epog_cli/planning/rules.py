@@ -37,7 +37,7 @@ def rule_repair(exc: MotionException, ctx: RepairContext) -> RepairProposal:
     known = {k.id: k for k in ctx.known}
     if o not in known or known[o].parent is None or o == ctx.holding:
         return RepairProposal((), raw="", failure="unknown_object")
-    if category_pickupable(known[o].category) is False or _depth(known, o) <= 2:
+    if category_pickupable(known[o].category) is False:
         return _another_instance(failed, known)
     acts: list[Action] = []
     h = ctx.holding
@@ -50,25 +50,17 @@ def rule_repair(exc: MotionException, ctx: RepairContext) -> RepairProposal:
     return RepairProposal(tuple(acts), raw=_text(acts))
 
 
-def _depth(known: dict[str, KnownNode], nid: str) -> int:
-    """Return how many known nodes lead from ``nid`` up to the house (room 1, furniture 2, ...)."""
-    d, cur = 0, nid
-    while cur in known:
-        d, cur = d + 1, known[cur].parent
-    return d
-
-
 def _another_instance(failed: Action, known: dict[str, KnownNode]) -> RepairProposal:
-    """Return Place(x, another known piece of furniture of the target's category) for a failed
-    Place on furniture, else a ``not_pickupable`` failure."""
+    """Return Place(x, another known node of the target's category) for a failed Place on a piece
+    of furniture (a category that cannot be picked up), else a ``not_pickupable`` failure."""
     y = known.get(failed.target or "")
-    if failed.kind != "Place" or y is None or _depth(known, y.id) != 2:
+    if failed.kind != "Place" or y is None or category_pickupable(y.category) is not False:
         return RepairProposal((), raw="", failure="not_pickupable")
     others = [k for k in known.values() if k.category == y.category and k.id != y.id
-              and k.category != PARKING and _depth(known, k.id) == 2 and k.open is not False]
+              and k.category != PARKING and k.open is not False]
     if not others:
         return RepairProposal((), raw="", failure="not_pickupable")
-    best = min(others, key=lambda k: (k.parent != y.parent, k.id))
+    best = min(others, key=lambda k: (k.parent != y.parent, k.id))  # the same room first
     acts = (Action("Place", failed.obj, best.id),)
     return RepairProposal(acts, raw=_text(acts))
 
