@@ -79,8 +79,10 @@ class LLMConf:
     api_key_env: Optional[str] = None
     temperature: float = 0.0
     max_tokens: int = 512
-    timeout_s: float = 60.0
-    max_retries: int = 3
+    timeout_s: float = 60.0            # each attempt of a call
+    episode_timeout_s: float = 1800.0  # all calls of one episode (0: unbounded); past it: `timeout`
+    max_retries: int = 3               # after the first attempt; 429/5xx/timeouts only
+    breaker_after: int = 3             # a sweep stops after this many cells in a row got no answer (0: never)
     cache: Optional[str] = "results/llm-cache.sqlite"
     model_path: Optional[str] = None   # llm=local: any instruct GGUF file (None: the shipped SmolLM2)
     n_ctx: int = 8192                  # llm=local: context size in tokens

@@ -16,9 +16,22 @@ class UserError(Exception):
         self.what, self.problem, self.fix = what, problem, fix
         super().__init__(self.render())
 
+    def __reduce__(self):
+        """Return how to rebuild the error in another process (a pool worker's error reaches the
+        coordinator intact instead of breaking the pool)."""
+        return (_rebuild_user_error, (type(self), self.__dict__.copy()))
+
     def render(self) -> str:
         msg = f"{self.what}: {self.problem}"
         return f"{msg} ({self.fix})" if self.fix else msg
+
+
+def _rebuild_user_error(cls: type, state: dict) -> "UserError":
+    """Return an instance of ``cls`` (a UserError subclass) carrying ``state`` (see ``__reduce__``)."""
+    err = Exception.__new__(cls)
+    err.__dict__.update(state)
+    Exception.__init__(err, err.render())
+    return err
 
 
 class SceneFormatError(UserError):

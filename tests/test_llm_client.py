@@ -83,11 +83,14 @@ def test_zero_retries_means_one_attempt():
     assert len(backend.requests) == 1
 
 
-def test_failed_call_becomes_classified_failure_in_adapters():
+def test_failed_call_is_not_replaced_by_a_guess_in_adapters():
+    # issue 10: a location call that got no answer ends the episode (llm_error); it is never
+    # turned into a default guess under the model's name
     client, _, _ = _client([_err(litellm.ServiceUnavailableError)], dataclasses.replace(SETTINGS, max_retries=1))
-    pred = LLMLocationPredictor(client).predict_room("Apple", ROOMS, frozenset())
-    assert pred.node is None and pred.failure == "call_failed" and "ServiceUnavailableError" in pred.raw
-    assert client.usage.failures == ["room:call_failed"]
+    with pytest.raises(LLMCallError) as err:
+        LLMLocationPredictor(client).predict_room("Apple", ROOMS, frozenset())
+    assert err.value.reason == "llm_error" and "ServiceUnavailableError" in str(err.value)
+    assert client.usage.calls == 0 and client.records[-1].error
 
 
 def test_usage_sums_calls():
@@ -290,9 +293,9 @@ def test_planted_key_never_written(tmp_path, monkeypatch, caplog, capsys):
         seen += [str(info.value), repr(info.value), str(info.value.__cause__), str(info.value.__context__)]
         seen.append(json.dumps([r.to_dict() for r in bad.records]))
         if not isinstance(info.value, UserError):
-            pred = LLMLocationPredictor(bad).predict_room("Apple", ROOMS, frozenset())
-            assert pred.failure == "call_failed"
-            seen.append(repr(pred))
+            with pytest.raises(LLMCallError) as again:
+                LLMLocationPredictor(bad).predict_room("Apple", ROOMS, frozenset())
+            seen += [str(again.value), repr(again.value)]
     # 4. a key named through api_key_env: passed to litellm, echoed by a model, in an error
     other = PLANTED.replace("sk-", "xk-")
     monkeypatch.setenv("EPOG_PLANTED_CRED", other)

@@ -97,7 +97,7 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
     from epog_cli.methods import METHODS
     from epog_cli.methods.base import Budget, EpisodeContext
     from epog_cli.planning.belief import initial_knowledge
-    from epog_cli.plugins import check_stamps, make_predictor, play
+    from epog_cli.plugins import check_stamps, make_predictor
 
     from epog_cli.bench.cells import cell_from_config
 
@@ -136,12 +136,31 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
                              usage=usage, method_cfg=dict(cfg["method"]), llm_settings=settings,
                              seed=int(cfg.get("seed", 0)), llm=client,
                              budget=Budget.from_method_cfg(cfg["method"]))
-        outcome = play(str(cfg["method"]["name"]), method_cls, ctx)
+        outcome, error = _play_method(str(cfg["method"]["name"]), method_cls, ctx, ep)
         if snapshot:
             ep.world.snapshot_png(snapshot)
-        return build_record(cell, cfg, ep, outcome, usage, time.perf_counter() - t0)
+        record = build_record(cell, cfg, ep, outcome, usage, time.perf_counter() - t0)
+        if error is not None:
+            record["error"] = error
+        return record
     finally:
         ep.world.close()
+
+
+def _play_method(name: str, method_cls: Any, ctx: Any, ep: Episode) -> tuple[Any, str | None]:
+    """Return (outcome, None) of the method's episode, or — when a model call got no answer or
+    the episode's bound ran out — an unfinished outcome with reason ``llm_error``/``timeout``
+    (not results: a resumed sweep runs them again) and the error message."""
+    from epog_cli.llm.client import LLMCallError
+    from epog_cli.planning.loop import EpisodeOutcome
+    from epog_cli.plugins import play
+
+    try:
+        return play(name, method_cls, ctx), None
+    except LLMCallError as err:
+        w = ep.world
+        return EpisodeOutcome(err.reason, (), (), 0, (), 0.0, float(w.travel_distance_m),
+                              int(w.explored_nodes), 0, 0), str(err)
 
 
 def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, wall_s: float) -> dict:
@@ -152,8 +171,12 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
     from epog_cli.bench.records import SCHEMA, provenance
     from epog_cli.methods.base import judge
     from epog_cli.plugins import provenance as plugin_provenance
+    from epog_cli.vocabulary import NOT_RESULTS
 
-    success, reason = judge(outcome, ep.world, ep.task)
+    if outcome.failure_reason in NOT_RESULTS:  # the episode did not finish: not judged
+        success, reason = False, outcome.failure_reason
+    else:
+        success, reason = judge(outcome, ep.world, ep.task)
     prov = provenance()
     plugins = plugin_provenance(cfg)
     return {
@@ -169,6 +192,8 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
         "replans": int(outcome.replans),
         "llm_calls": usage.calls, "tokens_in": usage.tokens_in, "tokens_out": usage.tokens_out,
         "cost_usd": float(usage.cost_usd),
+        "llm_calls_cached": int(getattr(usage, "cached_calls", 0)),
+        "cost_usd_billed": max(0.0, round(float(usage.cost_usd) - float(getattr(usage, "cached_cost_usd", 0.0)), 12)),
         "planner_time_s": round(float(outcome.planner_time_s), 6),
         "wall_time_s": round(wall_s, 6),
         "config": strip_config(cfg),
@@ -179,6 +204,7 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
         "invalid_actions": list(getattr(outcome, "invalid", ())),
         "injected": [o.purpose for o in ep.obstacles],
         "llm_failures": list(usage.failures),
+        "llm_rejected": [dict(r) for r in getattr(usage, "rejected", ())],
     }
 
 

@@ -2,9 +2,12 @@
 
 Key: sha256 of the canonical JSON of (provider, model, api_base, messages, temperature,
 max_tokens, response schema, prompt version). Value: the response text and its usage. Stored in
-SQLite in WAL mode, so several processes of a sweep can read and write one file; the first
-answer stored for a key wins (``INSERT OR IGNORE``), which keeps a shared cache stable.
-Secrets never enter the key or the value (the API key is not a keyed field).
+SQLite in WAL mode, so several processes of a sweep can read and write one file. Each answer is
+marked ``parsed`` or not (the client's caller says): the first parsed answer stored for a key
+wins and is never replaced, which keeps a shared cache stable; an unparsed one is kept for
+diagnosis until a later answer replaces it. Caches written before the mark existed count their
+answers as parsed. Secrets never enter the key or the value (the API key is not a keyed field);
+lone surrogates are replaced so any answer can be stored.
 """
 
 from __future__ import annotations
@@ -41,13 +44,15 @@ class CacheKeyFields:
 
 @dataclass(frozen=True)
 class CachedAnswer:
-    """A stored response: text, token counts, cost of producing it and the finish reason."""
+    """A stored response: text, token counts, cost of producing it, the finish reason and
+    whether it parsed."""
 
     text: str
     tokens_in: int
     tokens_out: int
     cost_usd: float
     finish_reason: str | None = None
+    parsed: bool = True
 
 
 def messages_tuple(messages: Sequence[dict[str, Any]]) -> tuple[tuple[str, str], ...]:
@@ -87,9 +92,24 @@ CREATE TABLE IF NOT EXISTS responses (
     model TEXT NOT NULL,
     purpose TEXT NOT NULL,
     prompt_version TEXT NOT NULL,
-    created_unix REAL NOT NULL
+    created_unix REAL NOT NULL,
+    parsed INTEGER NOT NULL DEFAULT 1
 )
 """
+
+_UPSERT = """
+INSERT INTO responses VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)
+ON CONFLICT(key) DO UPDATE SET text = excluded.text, tokens_in = excluded.tokens_in,
+    tokens_out = excluded.tokens_out, cost_usd = excluded.cost_usd, finish_reason = excluded.finish_reason,
+    purpose = excluded.purpose, created_unix = excluded.created_unix, parsed = excluded.parsed
+WHERE responses.parsed = 0
+"""
+
+
+def _storable(text: str) -> str:
+    """Return ``text`` with lone surrogates replaced by U+FFFD (SQLite stores UTF-8 only)."""
+    return text.encode("utf-8", "surrogatepass").decode("utf-8", "replace") if any(
+        "\ud800" <= ch <= "\udfff" for ch in text) else text
 
 
 def _set_up(conn: sqlite3.Connection, attempts: int = 50) -> None:
@@ -100,6 +120,9 @@ def _set_up(conn: sqlite3.Connection, attempts: int = 50) -> None:
             conn.execute("PRAGMA journal_mode=WAL")
             conn.execute("PRAGMA synchronous=NORMAL")
             conn.execute(_DDL)
+            columns = {row[1] for row in conn.execute("PRAGMA table_info(responses)")}
+            if "parsed" not in columns:  # a cache from before the parsed mark
+                conn.execute("ALTER TABLE responses ADD COLUMN parsed INTEGER NOT NULL DEFAULT 1")
             return
         except sqlite3.OperationalError as err:
             if "locked" not in str(err) and "busy" not in str(err) or i == attempts - 1:
@@ -133,25 +156,25 @@ class ResponseCache:
             self._conn, self._pid = conn, os.getpid()
         return self._conn
 
-    def get(self, key: str) -> CachedAnswer | None:
-        """Return the stored answer for ``key``, or ``None``."""
+    def get(self, key: str, parsed_only: bool = False) -> CachedAnswer | None:
+        """Return the stored answer for ``key`` (only a parsed one when ``parsed_only``), or ``None``."""
         with self._lock:
             row = self._connection().execute(
-                "SELECT text, tokens_in, tokens_out, cost_usd, finish_reason FROM responses WHERE key = ?",
+                "SELECT text, tokens_in, tokens_out, cost_usd, finish_reason, parsed FROM responses WHERE key = ?",
                 (key,)).fetchone()
-        if row is None:
+        if row is None or (parsed_only and not row[5]):
             return None
         return CachedAnswer(text=row[0], tokens_in=int(row[1]), tokens_out=int(row[2]),
-                            cost_usd=float(row[3]), finish_reason=row[4])
+                            cost_usd=float(row[3]), finish_reason=row[4], parsed=bool(row[5]))
 
     def put(self, key: str, answer: CachedAnswer, *, provider: str, model: str, purpose: str,
             prompt_version: str) -> bool:
-        """Store ``answer`` under ``key`` unless one is there; return whether it was stored."""
+        """Store ``answer`` under ``key`` unless a parsed answer is there; return whether it was stored."""
         with self._lock:
             cur = self._connection().execute(
-                "INSERT OR IGNORE INTO responses VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (key, answer.text, int(answer.tokens_in), int(answer.tokens_out), float(answer.cost_usd),
-                 answer.finish_reason, provider, model, purpose, prompt_version, time.time()))
+                _UPSERT, (key, _storable(answer.text), int(answer.tokens_in), int(answer.tokens_out),
+                          float(answer.cost_usd), answer.finish_reason, provider, model, purpose, prompt_version,
+                          time.time(), int(bool(answer.parsed))))
             return cur.rowcount == 1
 
     def __len__(self) -> int:

@@ -5,22 +5,32 @@
   server errors (5xx), connection failures and timeouts; a 400/401/404 fails at once. The model
   is never swapped for another.
 * A rejected key (401/403) or a missing one is a :class:`~epog_cli.errors.UserError`; other
-  provider failures raise :class:`LLMCallError` with a message scrubbed of secrets.
-* Every answer is stored in the response cache (when configured) and served from it on a hit.
-  A cached answer keeps the tokens and cost of the call that produced it (so a replayed sweep
-  reproduces its records); :attr:`LLMClient.records` tells cached calls apart.
+  provider failures raise :class:`LLMCallError` with a message scrubbed of secrets. The planner
+  adapters let it through, so the episode ends with ``llm_error`` (not a result) instead of
+  carrying on with a default guess.
+* The client's clock starts when it is made: once ``episode_timeout_s`` has passed, no attempt
+  starts and :class:`EpisodeTimeout` (reason ``timeout``) is raised; each attempt's own timeout
+  is cut to the time left.
+* Every answer is stored in the response cache (when configured), capped at
+  ``MAX_ANSWER_CHARS + 1`` characters and marked with whether the caller's ``accept`` check
+  passed (it parsed). A live backend is served only answers that parsed (the others are kept for
+  diagnosis and asked again); ``llm=replay`` is served every stored answer, so a replayed sweep
+  reproduces its parse failures too. A cached answer keeps the tokens and cost of the call that
+  produced it; :attr:`Usage.cached_calls` and :attr:`LLMClient.records` tell cached calls apart.
 """
 
 from __future__ import annotations
 
 import logging
+import re
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any, Callable, Sequence
 
 from epog_cli.errors import UserError
 from epog_cli.llm.backends import Backend, RawResponse, Request, make_backend
 from epog_cli.llm.cache import CachedAnswer, CacheKeyFields, ResponseCache, cache_key, messages_tuple
+from epog_cli.llm.parsing import MAX_ANSWER_CHARS
 from epog_cli.llm.redact import scrub
 from epog_cli.llm.settings import LLMSettings
 from epog_cli.planning.interfaces import Usage
@@ -28,6 +38,9 @@ from epog_cli.planning.interfaces import Usage
 log = logging.getLogger("epog.llm")
 MAX_BACKOFF_S = 30.0
 _RETRYABLE_STATUS = frozenset({408, 429})  # and every 5xx
+_SURROGATE = re.compile("[\ud800-\udfff]")
+
+Accept = Callable[["Completion"], bool]
 
 
 @dataclass(frozen=True)
@@ -67,11 +80,31 @@ class CallRecord:
 
 
 class LLMCallError(RuntimeError):
-    """A call that failed after its allowed attempts (message scrubbed of secrets)."""
+    """A call that got no answer after its allowed attempts (message scrubbed of secrets).
+
+    ``reason`` is the record's failure reason for an episode it ends (``llm_error``)."""
+
+    reason = "llm_error"
 
     def __init__(self, purpose: str, attempts: int, message: str, retryable: bool) -> None:
-        self.purpose, self.attempts, self.retryable = purpose, attempts, retryable
+        self.purpose, self.attempts, self.retryable, self.message = purpose, attempts, retryable, message
         super().__init__(f"llm call for {purpose} failed after {attempts} attempt(s): {message}")
+
+    def __reduce__(self):
+        """Return how to rebuild the error in another process."""
+        return (type(self), (self.purpose, self.attempts, self.message, self.retryable))
+
+
+class EpisodeTimeout(LLMCallError):
+    """The episode's wall-clock bound (``llm.episode_timeout_s``) ran out (reason ``timeout``)."""
+
+    reason = "timeout"
+
+
+def clean_text(text: str) -> str:
+    """Return ``text`` with lone surrogates (which no UTF-8 file or database can hold) replaced
+    by U+FFFD."""
+    return _SURROGATE.sub("\ufffd", text) if _SURROGATE.search(text) else text
 
 
 def status_of(exc: BaseException) -> int | None:
@@ -121,6 +154,8 @@ class LLMClient:
             cache = ResponseCache(settings.cache_path)
         self.cache = cache
         self.sleep = sleep
+        bound = float(settings.episode_timeout_s or 0)
+        self.deadline = time.monotonic() + bound if bound > 0 else None
         self.usage = Usage()
         self.records: list[CallRecord] = []
         self._secret_names = (settings.api_key_env,) if settings.api_key_env else ()
@@ -137,46 +172,70 @@ class LLMClient:
                               prompt_version=prompt_version)
 
     def complete(self, messages: Sequence[dict[str, str]], *, schema: dict | None = None, purpose: str,
-                 prompt_version: str = "") -> Completion:
+                 prompt_version: str = "", accept: Accept | None = None) -> Completion:
         """Return the model's answer to ``messages`` (from the cache when recorded there).
 
-        Raises UserError for configuration problems (replay miss, rejected key) and
-        LLMCallError when the provider fails after the allowed retries.
+        ``accept(completion)`` says whether the answer parsed; only accepted answers are served
+        from the cache to a live backend (``None``: every answer counts as accepted).
+        Raises UserError for configuration problems (replay miss, rejected key), EpisodeTimeout
+        when the episode's bound ran out and LLMCallError when the provider fails after the
+        allowed retries.
         """
         start = time.monotonic()
         key = cache_key(self.key_fields(messages, schema, prompt_version))
-        hit = self.cache.get(key) if self.cache is not None else None
+        cache_only = self.backend.cache_only
+        hit = self.cache.get(key, parsed_only=not cache_only) if self.cache is not None else None
         if hit is not None:
             done = Completion(hit.text, hit.tokens_in, hit.tokens_out, hit.cost_usd,
                               time.monotonic() - start, True, hit.finish_reason == "length", 0)
             return self._account(done, purpose, prompt_version)
-        if self.backend.cache_only:
+        if cache_only:
             raise self._replay_miss(purpose, prompt_version, key)
         request = Request(messages=tuple(dict(m) for m in messages), temperature=float(self.settings.temperature),
                           max_tokens=int(self.settings.max_tokens), timeout_s=float(self.settings.timeout_s),
                           schema=schema)
         raw, attempts = self._call_with_retries(request, purpose, prompt_version, start)
-        text = scrub(raw.text, self._secret_names)
-        if self.cache is not None:
-            self.cache.put(key, CachedAnswer(text, raw.tokens_in, raw.tokens_out, raw.cost_usd, raw.finish_reason),
-                           provider=self.backend.provider, model=self.backend.model, purpose=purpose,
-                           prompt_version=prompt_version)
+        text = clean_text(scrub(raw.text, self._secret_names))
         done = Completion(text, raw.tokens_in, raw.tokens_out, raw.cost_usd, time.monotonic() - start, False,
                           raw.finish_reason == "length", attempts)
+        parsed = True if accept is None else bool(accept(done))
+        if self.cache is not None:
+            self.cache.put(key, CachedAnswer(text[:MAX_ANSWER_CHARS + 1], raw.tokens_in, raw.tokens_out,
+                                             raw.cost_usd, raw.finish_reason, parsed),
+                           provider=self.backend.provider, model=self.backend.model, purpose=purpose,
+                           prompt_version=prompt_version)
         return self._account(done, purpose, prompt_version)
 
     def _replay_miss(self, purpose: str, prompt_version: str, key: str) -> UserError:
         model = self.settings.model
         recorder = "llm=local" if self.backend.provider == "epog-local" else f"llm=litellm llm.model={model}"
+        if self.settings.api_base:
+            recorder += f" llm.api_base={self.settings.api_base}"
         return UserError(f"llm=replay llm.model={model}",
                          f"no recorded answer for the {purpose} prompt ({prompt_version}, key {key[:12]}) "
                          f"in {self.settings.cache_path}",
-                         f"record it with {recorder} llm.cache_path={self.settings.cache_path} (same settings) first")
+                         f"record it with {recorder} llm.cache={self.settings.cache_path} "
+                         "(same temperature and max_tokens) first")
+
+    def _time_left(self, purpose: str, attempts: int, start: float, prompt_version: str) -> float | None:
+        """Return the seconds left of the episode's bound (``None``: unbounded); EpisodeTimeout
+        when none are left."""
+        if self.deadline is None:
+            return None
+        left = self.deadline - time.monotonic()
+        if left <= 0:
+            self._fail(purpose, prompt_version, attempts, start, "episode timeout")
+            raise EpisodeTimeout(purpose, attempts, f"the episode's bound llm.episode_timeout_s="
+                                 f"{self.settings.episode_timeout_s:g} ran out", False)
+        return left
 
     def _call_with_retries(self, request: Request, purpose: str, prompt_version: str,
                            start: float) -> tuple[RawResponse, int]:
         attempts_allowed = 1 + max(0, int(self.settings.max_retries))
         for attempt in range(1, attempts_allowed + 1):
+            left = self._time_left(purpose, attempt - 1, start, prompt_version)
+            if left is not None and left < request.timeout_s:
+                request = replace(request, timeout_s=max(0.05, left))
             try:
                 return self.backend.call(request), attempt
             except UserError:
@@ -192,10 +251,13 @@ class LLMClient:
                                 f"the provider rejected the credentials ({message[:300]})",
                                 "check the API key in the environment variable the provider reads"
                                 + (f" ({self.settings.api_key_env})" if self.settings.api_key_env else ""))
+            self._time_left(purpose, attempt, start, prompt_version)
             if not retry or attempt == attempts_allowed:
                 self._fail(purpose, prompt_version, attempt, start, message[:300])
                 raise LLMCallError(purpose, attempt, message, retry)
             wait = min(MAX_BACKOFF_S, float(self.settings.backoff_s) * 2 ** (attempt - 1))
+            if self.deadline is not None:
+                wait = min(wait, max(0.0, self.deadline - time.monotonic()))
             log.warning("llm %s attempt %d/%d failed (%s); retrying in %.1fs", purpose, attempt,
                         attempts_allowed, message[:200], wait)
             self.sleep(wait)
@@ -207,6 +269,9 @@ class LLMClient:
 
     def _account(self, done: Completion, purpose: str, prompt_version: str) -> Completion:
         self.usage.calls += 1
+        if done.cached:
+            self.usage.cached_calls += 1
+            self.usage.cached_cost_usd += done.cost_usd
         self.usage.tokens_in += done.tokens_in
         self.usage.tokens_out += done.tokens_out
         self.usage.cost_usd += done.cost_usd

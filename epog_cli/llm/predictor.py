@@ -14,10 +14,9 @@ from __future__ import annotations
 from typing import Callable, Sequence
 
 from epog_cli.llm.backends import needs_generative_model
-from epog_cli.llm.client import LLMCallError, LLMClient
+from epog_cli.llm.client import LLMClient
 from epog_cli.llm.local import PROVIDER as LOCAL_PROVIDER
-from epog_cli.llm.parsing import (CALL_FAILED, NEXT_ACTIONS, NO_OPTIONS, REPAIR_ACTIONS, keep_raw,
-                                  parse_action_list, parse_choice)
+from epog_cli.llm.parsing import NEXT_ACTIONS, NO_OPTIONS, REPAIR_ACTIONS, keep_raw, parse_action_list, parse_choice
 from epog_cli.llm.priors import rank_nearest, rank_receptacles, rank_rooms
 from epog_cli.llm.prompts import (NextActionContext, Prompt, render_next_action_prompt, render_receptacle_prompt,
                                   render_repair_prompt, render_room_prompt)
@@ -27,13 +26,18 @@ from epog_cli.planning.interfaces import (LocationPredictor, PlaceOption, Predic
 from epog_cli.planning.primitives import MotionException
 
 
-def _ask(client: LLMClient, prompt: Prompt, purpose: str):
-    """Return (completion, None) or (None, scrubbed error text) for one prompt."""
-    try:
-        return client.complete(list(prompt.messages), schema=prompt.schema, purpose=purpose,
-                               prompt_version=prompt.version), None
-    except LLMCallError as err:
-        return None, str(err)
+def _ask(client: LLMClient, prompt: Prompt, purpose: str, accept):
+    """Return the completion of one prompt, ``accept(completion)`` telling the cache whether it
+    parsed. A call that got no answer raises LLMCallError: the episode ends with ``llm_error``
+    (never a default guess under the model's name)."""
+    return client.complete(list(prompt.messages), schema=prompt.schema, purpose=purpose,
+                           prompt_version=prompt.version, accept=accept)
+
+
+def _reject(usage: Usage, purpose: str, failure: str, raw: str) -> None:
+    """Note an answer that could not be used: its failure class and its raw text (capped)."""
+    usage.failures.append(f"{purpose}:{failure}")
+    usage.rejected.append({"purpose": purpose, "failure": failure, "raw": keep_raw(raw)})
 
 
 class LLMLocationPredictor:
@@ -46,9 +50,8 @@ class LLMLocationPredictor:
     def _choose(self, prompt: Prompt, key: str, options: Sequence[PlaceOption], excluded: frozenset[str]) -> Prediction:
         if not [o for o in options if o.id not in excluded]:
             return self._failed(key, "", NO_OPTIONS)
-        done, error = _ask(self.client, prompt, key)
-        if done is None:
-            return self._failed(key, error or "", CALL_FAILED)
+        done = _ask(self.client, prompt, key,
+                    lambda d: parse_choice(d.text, key, options, excluded, truncated=d.truncated).node is not None)
         got = parse_choice(done.text, key, options, excluded, truncated=done.truncated)
         if got.node is None:
             return self._failed(key, done.text, got.failure or NO_OPTIONS)
@@ -101,14 +104,11 @@ class LLMRepairPlanner:
         """Return the model's corrective actions, or no actions with a classified failure."""
         ids = context_ids(exception, context)
         prompt = render_repair_prompt(exception, context, structured_ids=sorted(ids) if self.structured else None)
-        done, error = _ask(self.client, prompt, "repair")
-        if done is None:
-            self.usage.failures.append(f"repair:{CALL_FAILED}")
-            return RepairProposal((), keep_raw(error or ""), CALL_FAILED)
-        got = parse_action_list(done.text, ids, kinds=REPAIR_ACTIONS,
-                                truncated=done.truncated)
+        parse = lambda d: parse_action_list(d.text, ids, kinds=REPAIR_ACTIONS, truncated=d.truncated)  # noqa: E731
+        done = _ask(self.client, prompt, "repair", lambda d: not parse(d).failure)
+        got = parse(done)
         if got.failure:
-            self.usage.failures.append(f"repair:{got.failure}")
+            _reject(self.usage, "repair", got.failure, done.text)
         return RepairProposal(got.actions, keep_raw(done.text), got.failure)
 
 
@@ -126,13 +126,12 @@ class LLMActionPlanner:
         if ctx.holding:
             known.add(ctx.holding)
         prompt = render_next_action_prompt(ctx, structured_ids=sorted(known) if self.structured else None)
-        done, error = _ask(self.client, prompt, "next_action")
-        if done is None:
-            self.usage.failures.append(f"next_action:{CALL_FAILED}")
-            return RepairProposal((), keep_raw(error or ""), CALL_FAILED)
-        got = parse_action_list(done.text, frozenset(known), kinds=NEXT_ACTIONS, truncated=done.truncated)
+        parse = lambda d: parse_action_list(d.text, frozenset(known), kinds=NEXT_ACTIONS,  # noqa: E731
+                                            truncated=d.truncated)
+        done = _ask(self.client, prompt, "next_action", lambda d: not parse(d).failure)
+        got = parse(done)
         if got.failure:
-            self.usage.failures.append(f"next_action:{got.failure}")
+            _reject(self.usage, "next_action", got.failure, done.text)
         return RepairProposal(got.actions, keep_raw(done.text), got.failure)
 
 

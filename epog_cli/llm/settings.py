@@ -27,7 +27,8 @@ class LLMSettings:
 
     ``backend``: ``offline`` | ``uninformed`` | ``local`` | ``litellm`` | ``replay``; ``model``: a litellm provider
     string (``openai/gpt-4o-mini``, ``ollama/llama3``, ``hosted_vllm/<name>`` with ``api_base``);
-    ``timeout_s`` bounds each attempt; ``max_retries`` counts retries after the first attempt
+    ``timeout_s`` bounds each attempt; ``episode_timeout_s`` bounds the time a client (one
+    episode's) may keep asking, counted from its creation (0: unbounded); ``max_retries`` counts retries after the first attempt
     (only for rate limits, 5xx and timeouts), spaced ``backoff_s * 2**i`` seconds;
     ``cache_path``: the SQLite response cache (``None``: no cache; ``replay`` needs one);
     ``api_key_env``: the name of the environment variable holding the key (``None``: the
@@ -41,6 +42,7 @@ class LLMSettings:
     temperature: float = 0.0
     max_tokens: int = 512
     timeout_s: float = 60.0
+    episode_timeout_s: float = 0.0
     max_retries: int = 3
     cache_path: str | None = None
     api_key_env: str | None = None

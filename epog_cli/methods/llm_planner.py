@@ -61,11 +61,22 @@ def believed_done(belief: Belief, task) -> bool:
 
 def play_llm(ctx: EpisodeContext, knowledge) -> EpisodeOutcome:
     """Let the model plan from ``knowledge`` until the goal holds or the budgets run out; return
-    the outcome."""
+    the outcome. A call that gets no answer raises LLMCallError (the episode's ``llm_error``);
+    the usage of the calls made so far still counts."""
     from epog_cli.llm.predictor import make_action_planner
-    from epog_cli.llm.prompts import NextActionContext
 
     planner = make_action_planner(ctx.llm_settings)
+    try:
+        return _plan_with(ctx, knowledge, planner)
+    finally:
+        _merge_usage(ctx, planner.usage)
+
+
+def _plan_with(ctx: EpisodeContext, knowledge, planner) -> EpisodeOutcome:
+    """Return the outcome of asking ``planner`` for actions until the robot believes the goal
+    holds or a budget runs out."""
+    from epog_cli.llm.prompts import NextActionContext
+
     cfg = epog_config(ctx.method_cfg)
     max_failed = int(ctx.method_cfg["max_failed_attempts"])
     b = initial_belief(knowledge, ctx.task, ctx.env.robot_place)
@@ -94,7 +105,6 @@ def play_llm(ctx: EpisodeContext, knowledge) -> EpisodeOutcome:
                 break
             if believed_done(st.belief, ctx.task):
                 break
-    _merge_usage(ctx, planner.usage)
     return EpisodeOutcome(reason, tuple(st.actions), tuple(st.exceptions), 0, (), at.llm_time, st.travel,
                           len(st.belief.observed), st.steps, 0, tuple(st.errors))
 
@@ -107,6 +117,9 @@ def _merge_usage(ctx: EpisodeContext, usage) -> None:
     ctx.usage.tokens_out += usage.tokens_out
     ctx.usage.cost_usd += usage.cost_usd
     ctx.usage.failures.extend(usage.failures)
+    ctx.usage.cached_calls += usage.cached_calls
+    ctx.usage.cached_cost_usd += usage.cached_cost_usd
+    ctx.usage.rejected.extend(usage.rejected)
 
 
 class LLMPlannerMethod:

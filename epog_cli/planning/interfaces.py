@@ -128,10 +128,18 @@ class GoalCheck(Protocol):
 
 @dataclass
 class Usage:
-    """Counters a predictor/repairer accumulates over an episode (LLM calls, tokens, cost)."""
+    """Counters a predictor/repairer accumulates over an episode (LLM calls, tokens, cost).
+
+    ``calls`` counts answered calls, ``cached_calls`` those of them the response cache served
+    (not billed now; their tokens and cost are those of the call that produced them, kept in
+    ``cached_cost_usd`` too); ``rejected`` keeps the raw text of repair and next-action answers
+    that could not be used, as ``{"purpose", "failure", "raw"}``."""
 
     calls: int = 0
     tokens_in: int = 0
     tokens_out: int = 0
     cost_usd: float = 0.0
     failures: list[str] = field(default_factory=list)
+    cached_calls: int = 0
+    cached_cost_usd: float = 0.0
+    rejected: list[dict] = field(default_factory=list)

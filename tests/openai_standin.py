@@ -1,0 +1,117 @@
+"""An OpenAI-compatible stand-in server on 127.0.0.1, started inside a test (never the network).
+
+``StandIn(mode)`` serves ``GET /v1/models`` and ``POST /v1/chat/completions`` from a thread.
+Modes: ``ok`` (a scripted answer, or one built by ``answer(messages)``), ``500``, ``404``,
+``hang`` (never answers until stopped), ``garbage`` (not JSON), ``truncated`` (half a JSON body),
+``big`` (a 1 MB answer), ``surrogate`` (an answer holding a lone surrogate), ``empty``
+(an empty answer). ``refused()`` returns a base URL on which nothing listens.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Callable
+
+MODEL = "standin-model"
+
+
+def refused() -> str:
+    """Return an api_base on 127.0.0.1 where nothing listens (connection refused)."""
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return f"http://127.0.0.1:{port}/v1"
+
+
+def _completion(text: str, finish: str = "stop") -> dict:
+    return {"id": "chatcmpl-standin", "object": "chat.completion", "created": 0, "model": MODEL,
+            "choices": [{"index": 0, "message": {"role": "assistant", "content": text}, "finish_reason": finish}],
+            "usage": {"prompt_tokens": 10, "completion_tokens": 5, "total_tokens": 15}}
+
+
+class StandIn:
+    """The server; ``calls`` counts chat completions, ``mode`` may be changed while it runs."""
+
+    def __init__(self, mode: str = "ok", answer: Callable[[list], str] | str = "[]",
+                 models: tuple[str, ...] = (MODEL,)) -> None:
+        self.mode, self.answer, self.models = mode, answer, models
+        self.calls = 0
+        self._stop = threading.Event()
+        outer = self
+
+        class Handler(BaseHTTPRequestHandler):
+            protocol_version = "HTTP/1.1"
+
+            def log_message(self, *args):  # quiet
+                pass
+
+            def _send(self, code: int, body: bytes, ctype: str = "application/json") -> None:
+                self.send_response(code)
+                self.send_header("Content-Type", ctype)
+                self.send_header("Content-Length", str(len(body)))
+                self.end_headers()
+                self.wfile.write(body)
+
+            def do_GET(self):
+                if outer.mode in ("500", "hang"):
+                    return outer._fail(self)
+                if self.path.rstrip("/").endswith("/models"):
+                    data = [{"id": m, "object": "model", "owned_by": "standin"} for m in outer.models]
+                    return self._send(200, json.dumps({"object": "list", "data": data}).encode())
+                self._send(404, b'{"error": {"message": "not found"}}')
+
+            def do_POST(self):
+                length = int(self.headers.get("Content-Length") or 0)
+                body = json.loads(self.rfile.read(length) or b"{}")
+                outer.calls += 1
+                mode = outer.mode
+                if mode in ("500", "404", "hang"):
+                    return outer._fail(self)
+                if mode == "garbage":
+                    return self._send(200, b"<html>this is not json</html>", "text/html")
+                if mode == "truncated":
+                    full = json.dumps(_completion("[]")).encode()
+                    return self._send(200, full[: len(full) // 2])
+                text = outer.answer(body.get("messages", [])) if callable(outer.answer) else outer.answer
+                if mode == "big":
+                    text = "x" * 1_000_000
+                elif mode == "surrogate":
+                    text = "Kitchen \ud800"
+                elif mode == "empty":
+                    text = ""
+                raw = json.dumps(_completion(text), ensure_ascii=True).encode()
+                self._send(200, raw)
+
+        self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.server.daemon_threads = True
+        self.thread = threading.Thread(target=self.server.serve_forever, daemon=True)
+
+    def _fail(self, h: BaseHTTPRequestHandler) -> None:
+        if self.mode == "hang":
+            self._stop.wait(120)
+            return
+        code = 500 if self.mode == "500" else 404
+        msg = b'{"error": {"message": "stand-in failure", "type": "server_error"}}'
+        h.send_response(code)
+        h.send_header("Content-Type", "application/json")
+        h.send_header("Content-Length", str(len(msg)))
+        h.end_headers()
+        h.wfile.write(msg)
+
+    @property
+    def base(self) -> str:
+        """Return the api_base of the server (``http://127.0.0.1:PORT/v1``)."""
+        return f"http://127.0.0.1:{self.server.server_address[1]}/v1"
+
+    def __enter__(self) -> "StandIn":
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self.server.shutdown()
+        self.server.server_close()
