@@ -34,6 +34,34 @@ def _mount_scenes() -> None:
 
 _mount_scenes()
 
+#: Override keys that would put a secret on the command line (shell history, ``ps``, logs).
+_SECRET_KEY = ("api_key", "apikey", "token", "secret", "password")
+
+
+def refuse_secret_overrides(overrides: List[str]) -> None:
+    """Raise UserError (naming the key, never its value) for an override that carries a secret."""
+    for o in overrides:
+        key = o.partition("=")[0].lstrip("+~")
+        last = key.rsplit(".", 1)[-1].lower()
+        if last != "api_key_env" and any(last == s or last.endswith("_" + s) for s in _SECRET_KEY):
+            raise UserError(key, "is refused: a key never goes on the command line (it would stay in the "
+                            "shell history and the process list)", "export the key in the environment instead, e.g. "
+                            "export OPENAI_API_KEY=..., or name its variable with llm.api_key_env=NAME")
+
+
+def _version(value: bool) -> None:
+    if value:
+        from epog_cli import __version__
+
+        typer.echo(f"epog {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="Print the epog version and exit.")) -> None:
+    """EPoG benchmark: exploration and sequential manipulation planning on 3-D scene graphs."""
+
 
 @app.command(context_settings=_EXTRA)
 def run(
@@ -45,6 +73,7 @@ def run(
     """Run one episode through the PyBullet executor and print its summary (or record)."""
     from epog_cli.commands.run import run_command
 
+    refuse_secret_overrides(list(overrides or []))
     run_command(list(overrides or []), json_out=json_out, out=out, snapshot=snapshot)
 
 
@@ -56,6 +85,7 @@ def ablate(
     """Run a sweep of method x scene (x seed) cells; resumable; prints the table at the end."""
     from epog_cli.commands.ablate import ablate_command
 
+    refuse_secret_overrides(list(overrides or []))
     ablate_command(list(overrides or []), out=out)
 
 
@@ -82,8 +112,13 @@ def main(argv: list[str] | None = None) -> None:
     try:
         app(args=argv, prog_name="epog", standalone_mode=True)
     except UserError as e:
-        print(f"epog: error: {e}", file=sys.stderr)
+        from epog_cli.llm.redact import scrub
+
+        print(f"epog: error: {scrub(str(e))}", file=sys.stderr)
         sys.exit(2)
+    except KeyboardInterrupt:
+        print("epog: interrupted; nothing half-written was left", file=sys.stderr)
+        sys.exit(130)
 
 
 if __name__ == "__main__":  # pragma: no cover

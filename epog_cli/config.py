@@ -83,7 +83,7 @@ class LLMConf:
     episode_timeout_s: float = 1800.0  # all calls of one episode (0: unbounded); past it: `timeout`
     max_retries: int = 3               # after the first attempt; 429/5xx/timeouts only
     breaker_after: int = 3             # a sweep stops after this many cells in a row got no answer (0: never)
-    cache: Optional[str] = "results/llm-cache.sqlite"
+    cache: Optional[str] = "${out}/llm-cache.sqlite"  # beside the records, wherever --out puts them
     model_path: Optional[str] = None   # llm=local: any instruct GGUF file (None: the shipped SmolLM2)
     n_ctx: int = 8192                  # llm=local: context size in tokens
     # llm=local: CPU threads. One by default: llama.cpp's spinning worker threads slow down by an

@@ -27,6 +27,12 @@ RUNTIME_KEYS = frozenset({"ablation", "launcher", "workers", "dask_address", "ou
 #: Config keys that vary from cell to cell of one sweep (left out of the sweep's fingerprint).
 PER_CELL_KEYS = frozenset({"scene", "task", "seed", "method"})
 
+#: Transport settings: how a model is reached, never what it answers (DESIGN.md §10). They stay
+#: in a record's config but not in a cell's identity or a sweep's fingerprint, so raising a
+#: timeout or moving the cache resumes the same sweep.
+TRANSPORT_KEYS = {"llm": frozenset({"cache", "cache_path", "timeout_s", "episode_timeout_s", "max_retries",
+                                    "backoff_s", "breaker_after", "api_key_env"})}
+
 _SECRET_NAMES = frozenset({"api_key", "apikey", "token", "access_token", "secret", "password", "passwd",
                            "credentials", "authorization", "auth", "bearer"})
 _SECRET_SUFFIXES = ("_api_key", "_apikey", "_token", "_secret", "_password", "_credentials")
@@ -155,6 +161,15 @@ def _model_by_content(config: dict[str, Any]) -> dict[str, Any]:
     return {**config, "llm": rest}
 
 
+def identity_config(config: Mapping[str, Any]) -> dict[str, Any]:
+    """Return ``config`` (already stripped) without the transport settings (:data:`TRANSPORT_KEYS`)."""
+    out = dict(config)
+    for group, keys in TRANSPORT_KEYS.items():
+        if isinstance(out.get(group), Mapping):
+            out[group] = {k: v for k, v in out[group].items() if k not in keys}
+    return out
+
+
 def short_hash(obj: Any, length: int = ID_LENGTH) -> str:
     """Return the first ``length`` hex digits of the sha256 of ``obj``'s canonical JSON."""
     return hashlib.sha256(canonical_json(obj).encode("ascii")).hexdigest()[:length]
@@ -180,7 +195,7 @@ def scene_digest(cell: Cell) -> str | None:
 
 def cell_key(cell: Cell, code_config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Return the mapping a cell id hashes (see the module docstring)."""
-    config = strip_config(code_config) if code_config is not None else cell.settings()
+    config = identity_config(strip_config(code_config) if code_config is not None else cell.settings())
     return {"scene": cell.scene, "scene_sha256": scene_digest(cell), "task": cell.task,
             "method": cell.method, "llm": cell.llm, "seed": cell.seed, "config": config,
             "code_version": code_version(), "schema": SCHEMA}
@@ -198,7 +213,7 @@ def fingerprint(config: Mapping[str, Any], version: str | None = None, schema: s
     """Return the compatibility fingerprint of a sweep: code version (default: this code's),
     record schema and the config without per-cell keys (scene, task, seed, method) and run-time
     keys. Records with different fingerprints must not be mixed in one table."""
-    base = {k: v for k, v in strip_config(config).items() if k not in PER_CELL_KEYS}
+    base = {k: v for k, v in identity_config(strip_config(config)).items() if k not in PER_CELL_KEYS}
     return short_hash({"code_version": version or code_version(), "schema": schema, "config": base})
 
 

@@ -193,7 +193,7 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
         "llm_calls": usage.calls, "tokens_in": usage.tokens_in, "tokens_out": usage.tokens_out,
         "cost_usd": float(usage.cost_usd),
         "llm_calls_cached": int(getattr(usage, "cached_calls", 0)),
-        "cost_usd_billed": max(0.0, round(float(usage.cost_usd) - float(getattr(usage, "cached_cost_usd", 0.0)), 12)),
+        "cost_usd_billed": billed_cost(usage),
         "planner_time_s": round(float(outcome.planner_time_s), 6),
         "wall_time_s": round(wall_s, 6),
         "config": strip_config(cfg),
@@ -206,6 +206,12 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
         "llm_failures": list(usage.failures),
         "llm_rejected": [dict(r) for r in getattr(usage, "rejected", ())],
     }
+
+
+def billed_cost(usage: Any) -> float:
+    """Return the cost of the episode's calls that the response cache did not serve."""
+    cached = float(getattr(usage, "cached_cost_usd", 0.0))
+    return float(usage.cost_usd) if cached == 0 else max(0.0, round(float(usage.cost_usd) - cached, 12))
 
 
 class _Observed:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import json
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -111,41 +112,97 @@ def plan_ablation(overrides: Sequence[str], compose: Compose = compose_ablate) -
     return cfg, cell_settings(cells, overrides, compose)
 
 
+def effective_workers(workers: Any, launcher: str) -> int:
+    """Return the worker count to use: a local pool is capped to this machine's cores (with a
+    note on stderr); other launchers and malformed counts (checked by the sweep) pass through."""
+    if launcher != "local" or not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        return workers if isinstance(workers, int) else -1
+    import os
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if workers > cores:
+        print(f"epog: workers={workers} capped to {cores}, the cores this machine offers", file=sys.stderr)
+        return cores
+    return workers
+
+
+def _summary_line(out_dir: Path, summary) -> str:
+    parts = [f"{summary.total} cells", f"{summary.skipped} already recorded", f"{summary.ran} run now"]
+    if summary.rerun_corrupt:
+        parts[-1] += f" ({len(summary.rerun_corrupt)} re-run: corrupt record)"
+    if summary.rerun_not_results or summary.rerun_mismatched:
+        parts[-1] += (f" ({summary.rerun_not_results + len(summary.rerun_mismatched)} re-run: "
+                      "not a result or another cell's record)")
+    return (f"{out_dir}: {', '.join(parts)}; {summary.succeeded} succeeded, {summary.failed} failed, "
+            f"{len(summary.not_results)} not a result, {len(summary.errors)} crashed [{summary.wall_time_s:.1f} s]")
+
+
+def report_unfinished(out_dir: Path, summary) -> bool:
+    """Print what keeps the sweep from being complete (breaker, cells that are not results,
+    crashes) on stderr; return whether anything did."""
+    from collections import Counter
+
+    if summary.stopped:
+        print(f"epog: stopped the sweep: {summary.stopped}; {summary.not_run} cells not run "
+              "(check the model server, then run the same `epog ablate` again)", file=sys.stderr)
+    if summary.not_results:
+        counts = ", ".join(f"{r} {n}" for r, n in sorted(Counter(r for _, r in summary.not_results).items()))
+        print(f"epog: {len(summary.not_results)} cells ended without a result ({counts}); they are not in the "
+              "table and re-run when you run the same `epog ablate` again", file=sys.stderr)
+    for cid, msg in summary.errors[:5]:
+        print(f"epog: cell {cid} crashed: {msg} (see {out_dir / 'errors' / (cid + '.txt')})", file=sys.stderr)
+    if summary.errors:
+        print("epog: run the same `epog ablate` again to retry the crashed cells", file=sys.stderr)
+    return bool(summary.stopped or summary.not_results or summary.errors)
+
+
 def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose: Compose = compose_ablate,
                    run_cell: Callable[[Cell], Mapping[str, Any]] = run_ablation_cell, progress: bool = True,
-                   show_table: bool = True):
+                   show_table: bool = True, preflight: bool = True):
     """Run (or resume) the sweep into ``out`` (default: the config's ``out``), print a summary and
-    the table; return the :class:`~epog_cli.bench.sweep.SweepSummary`. Exits with status 1 when
-    some episodes crashed (their tracebacks are in ``DIR/errors/``; re-running retries them)."""
-    from epog_cli.bench.sweep import run_sweep
+    the table; return the :class:`~epog_cli.bench.sweep.SweepSummary`.
 
+    Before anything is written, the pre-flight check (:mod:`epog_cli.bench.preflight`) turns set-up
+    mistakes into a UserError. Exits with status 1 when cells crashed (tracebacks in
+    ``DIR/errors/``), ended without a result (``llm_error``, ``timeout``) or the circuit breaker
+    stopped the sweep — re-running retries them; with 130 (SIGINT) or 143 (SIGTERM) when interrupted.
+    """
+    from epog_cli.bench.sweep import SweepInterrupted, run_sweep
+
+    if out is not None:  # the response cache defaults beside the records (llm.cache=${out}/...)
+        overrides = [*overrides, f"out={json.dumps(str(out))}"]
     cfg, cells = plan_ablation(overrides, compose)
     if cells:
         from epog_cli.commands.run import print_model_line
 
         print_model_line(cfg.get("llm"))
     out_dir = Path(out) if out is not None else Path(str(cfg.get("out") or "results/ablate"))
-    workers = cfg.get("workers", 1)
+    launcher = str(cfg.get("launcher", "local"))
+    if preflight:
+        from epog_cli.bench.preflight import preflight_sweep
+
+        preflight_sweep(cfg, out_dir)
+    workers = effective_workers(cfg.get("workers", 1), launcher)
     if run_cell is run_ablation_cell:  # per-scene work is shared through a cache beside the records
         run_cell = functools.partial(run_ablation_cell, scene_cache=str(out_dir / "scene-cache"))
-    if workers != 1 or cfg.get("launcher", "local") != "local":
+    if workers != 1 or launcher != "local":
         from epog_cli.bench.scene_cache import spread_by_scene
 
         cells = spread_by_scene(cells)
-    summary = run_sweep(cells, run_cell, out_dir, launcher=str(cfg.get("launcher", "local")),
-                        workers=workers if isinstance(workers, int) else -1, progress=progress, sweep_config=cfg,
-                        dask_address=cfg.get("dask_address"), slurm=cfg.get("slurm") or {})
-    print(f"{out_dir}: {summary.total} cells, {summary.skipped} already recorded, {summary.ran} run now"
-          f"{f' ({len(summary.rerun_corrupt)} re-run: corrupt record)' if summary.rerun_corrupt else ''}; "
-          f"{summary.succeeded} succeeded, {summary.failed} failed, {len(summary.errors)} crashed "
-          f"[{summary.wall_time_s:.1f} s]", file=sys.stderr)
+    llm = cfg.get("llm") or {}
+    try:
+        summary = run_sweep(cells, run_cell, out_dir, launcher=launcher, workers=workers, progress=progress,
+                            sweep_config=cfg, dask_address=cfg.get("dask_address"), slurm=cfg.get("slurm") or {},
+                            breaker_after=int(llm.get("breaker_after") or 0))
+    except SweepInterrupted as stop:
+        print(f"epog: interrupted ({stop.signame}): {stop.recorded} of {stop.total} cells recorded, no half "
+              f"record left; run the same `epog ablate` again to resume", file=sys.stderr)
+        raise SystemExit(143 if stop.signame == "SIGTERM" else 130) from None
+    print(_summary_line(out_dir, summary), file=sys.stderr)
     if show_table and summary.succeeded + summary.failed:
         from epog_cli.commands.report import load_groups, print_rich
 
         print_rich(load_groups(out_dir, allow_mixed=True, warn=False))
-    if summary.errors:
-        for cid, msg in summary.errors[:5]:
-            print(f"epog: cell {cid} crashed: {msg} (see {out_dir / 'errors' / (cid + '.txt')})", file=sys.stderr)
-        print("epog: run the same `epog ablate` again to retry the crashed cells", file=sys.stderr)
+    if report_unfinished(out_dir, summary):
         raise SystemExit(1)
     return summary

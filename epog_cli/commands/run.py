@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -29,9 +30,25 @@ def stdout_to_stderr() -> Iterator[None]:
         os.close(saved)
 
 
+_UNSAFE = re.compile(r"[^A-Za-z0-9_.@+-]")
+
+
+def path_part(text: str) -> str:
+    """Return ``text`` as one safe path component: characters outside ``[A-Za-z0-9_.@+-]``
+    become ``_``, and ``.``/``..``/empty become ``_``/``__``/``_`` (never a way out of a folder)."""
+    part = _UNSAFE.sub("_", str(text))
+    return part if part.strip(".") else "_" * max(1, len(part))
+
+
 def record_file(out: Path, record: dict) -> Path:
-    """Return where ``record`` is stored under ``out``: ``<scene>/<task>/<method>/<cell_id>.json``."""
-    return out / record["scene"] / record["task"] / record["method"] / f"{record['cell_id']}.json"
+    """Return where ``record`` is stored under ``out``: ``<scene>/<task>/<method>/<cell_id>.json``,
+    each scene-id segment made a safe path component (so ``a/../../x`` stays inside ``out``)."""
+    scene = [path_part(p) for p in str(record["scene"]).split("/") if p] or ["_"]
+    path = out.joinpath(*scene, path_part(record["task"]), path_part(record["method"]),
+                        f"{path_part(record['cell_id'])}.json")
+    if not path.resolve().is_relative_to(out.resolve()):  # pragma: no cover - path_part forbids it
+        raise ValueError(f"record path {path} escapes {out}")
+    return path
 
 
 def run_command(overrides: list[str], *, json_out: bool = False, out: Path | None = None,
@@ -41,10 +58,15 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
     from epog_cli.bench.records import validate_record, write_record
     from epog_cli.config import load_config, to_container
 
+    from epog_cli.bench.preflight import preflight_run
+
+    if out is not None:  # the response cache defaults beside the record (llm.cache=${out}/...)
+        overrides = [*overrides, f"out={json.dumps(str(out))}"]
     cfg = to_container(load_config("run", overrides))
     out_dir = Path(out) if out is not None else Path(cfg["out"])
     print_model_line(cfg.get("llm"))
     cell = cell_from_config(cfg)
+    preflight_run(cfg, out_dir)
     with stdout_to_stderr():
         record = _play(cfg, cell, show_progress=not json_out and sys.stderr.isatty(),
                        snapshot=str(snapshot) if snapshot else None)

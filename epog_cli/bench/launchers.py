@@ -1,0 +1,234 @@
+"""Where a sweep's cells run: serially, in a local process pool, on Dask, or through submitit
+(SLURM). Each launcher yields one :class:`Outcome` per cell as cells finish.
+
+Interruption (DESIGN.md §10): pool workers ignore SIGINT, so a Ctrl-C reaches the coordinator
+only; when the coordinator stops consuming (Ctrl-C, SIGTERM, the circuit breaker, a set-up error)
+the pool's workers are terminated at once, queued cells never start, and records are only ever
+written atomically, so no half record is left.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import signal
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterator, Mapping
+
+from epog_cli.bench.cells import Cell
+from epog_cli.bench.records import write_record
+from epog_cli.bench.resume import complete_record
+from epog_cli.bench.sweep_dir import record_path
+from epog_cli.errors import UserError
+
+LAUNCHERS = ("local", "dask", "slurm")
+KILL_GRACE_S = 2.0
+
+RunCell = Callable[[Cell], Mapping[str, Any]]
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One cell's result: its record, or the error it raised (``user_error`` for a set-up
+    mistake that stops the sweep)."""
+
+    cell_id: str
+    record: dict[str, Any] | None
+    error: str | None = None
+    trace: str = ""
+    user_error: UserError | None = None
+
+
+def execute_cell(run_cell: RunCell, cell: Cell, cid: str, out_dir: str | None) -> dict[str, Any]:
+    """Run one cell and return its validated record; write it atomically when ``out_dir`` is set.
+
+    Module-level so every launcher can pickle it.
+    """
+    t0 = time.perf_counter()
+    raw = run_cell(cell)
+    rec = complete_record(raw, cell, cid, time.perf_counter() - t0)
+    if out_dir is not None:
+        write_record(record_path(out_dir, cid), rec)
+    return rec
+
+
+def _failed(cid: str, e: Exception, trace: str) -> Outcome:
+    return Outcome(cid, None, f"{type(e).__name__}: {e}", trace, e if isinstance(e, UserError) else None)
+
+
+def _safe(run_cell: RunCell, cell: Cell, cid: str, write_dir: str | None) -> Outcome:
+    try:
+        return Outcome(cid, execute_cell(run_cell, cell, cid, write_dir))
+    except Exception as e:  # a crashing episode must not stop the sweep; it re-runs on resume
+        return _failed(cid, e, traceback.format_exc())
+
+
+def outcome_of(cid: str, result: Callable[[], dict[str, Any]]) -> Outcome:
+    """Return the Outcome of calling ``result`` (a future's ``result``)."""
+    try:
+        return Outcome(cid, result())
+    except Exception as e:
+        return _failed(cid, e, "".join(traceback.format_exception(e)))
+
+
+def run_serial(jobs, run_cell: RunCell, out_dir: str) -> Iterator[Outcome]:
+    """Yield the outcome of each job, run in this process."""
+    for cid, cell in jobs:
+        yield _safe(run_cell, cell, cid, out_dir)
+
+
+def worker_init() -> None:
+    """Set up a pool worker: ignore SIGINT (the coordinator stops the workers), die on SIGTERM."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def stop_pool(pool) -> None:
+    """Terminate the pool's worker processes at once (SIGKILL after a grace period), drop queued
+    work and shut the pool down without waiting for it."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + KILL_GRACE_S
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join(1.0)
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_child: int | None) -> Iterator[Outcome]:
+    """Yield the outcome of each job as it finishes in a local process pool of ``workers``."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    ctx = pool_context(run_cell)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init,
+                               max_tasks_per_child=tasks_per_child)
+    finished = False
+    try:
+        futures = {pool.submit(execute_cell, run_cell, cell, cid, out_dir): cid for cid, cell in jobs}
+        for fut in as_completed(futures):
+            yield outcome_of(futures[fut], fut.result)
+        finished = True
+    finally:
+        if finished:
+            pool.shutdown(wait=True)
+        else:  # interrupted, or the consumer stopped early: nothing more may run or spend
+            stop_pool(pool)
+
+
+def pool_context(run_cell: RunCell):
+    """Return the multiprocessing context of the local pool: ``forkserver`` (a clean server
+    process that has imported the sweep code and the episode's module once, so a fresh process
+    per episode is cheap), else ``spawn``."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        module = getattr(getattr(run_cell, "func", run_cell), "__module__", None)
+        preload = ["epog_cli.bench.launchers"] + ([module] if module and module != "__main__" else [])
+        ctx.set_forkserver_preload(preload)
+        return ctx
+    return multiprocessing.get_context("spawn")
+
+
+def run_dask(jobs, run_cell: RunCell, out_dir: str, workers: int, address: str | None) -> Iterator[Outcome]:
+    """Yield outcomes from a Dask LocalCluster of ``workers`` processes on 127.0.0.1, or from the
+    scheduler at ``address`` (whose workers may not share our disk: the coordinator writes)."""
+    import logging
+
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if address is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None, silence_logs=logging.ERROR)
+    client = Client(cluster if cluster is not None else address)
+    write_dir = out_dir if cluster is not None else None
+    futures: dict = {}
+    try:
+        futures = {client.submit(execute_cell, run_cell, cell, cid, write_dir, key=f"epog-cell-{cid}", pure=False): cid
+                   for cid, cell in jobs}
+        for fut in as_completed(list(futures)):
+            cid = futures[fut]
+            out = outcome_of(cid, fut.result)
+            if write_dir is None and out.record is not None:
+                write_record(record_path(out_dir, cid), out.record)
+            yield out
+    finally:
+        client.cancel(list(futures))
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def submitit_executor(out_dir: str | Path, workers: int, cluster: str = "slurm",
+                      params: Mapping[str, Any] | None = None):
+    """Return the submitit executor of a sweep: jobs' folders under ``out_dir/submitit/``, one CPU
+    per episode, at most ``workers`` array tasks at once, the user's ``slurm`` settings applied.
+
+    UserError when ``cluster="slurm"`` and this machine has no SLURM (``srun`` not found).
+    """
+    import shutil
+
+    import submitit
+
+    if cluster == "slurm" and shutil.which("srun") is None:
+        raise UserError("launcher=slurm", "SLURM is not available on this machine (no srun on PATH)",
+                        "run `epog ablate` on the cluster's login node, or use launcher=local or dask")
+    executor = submitit.AutoExecutor(folder=str(Path(out_dir) / "submitit" / "%j"), cluster=cluster)
+    executor.update_parameters(**slurm_parameters(params or {}, workers, cluster))
+    return executor
+
+
+def run_submitit(jobs, run_cell: RunCell, out_dir: str, workers: int, cluster: str,
+                 params: Mapping[str, Any]) -> Iterator[Outcome]:
+    """Yield outcomes of the jobs submitted as one submitit array (cancelled if interrupted)."""
+    executor = submitit_executor(out_dir, workers, cluster, params)
+    cids = [cid for cid, _ in jobs]
+    submitted = executor.map_array(execute_cell, [run_cell] * len(jobs), [c for _, c in jobs], cids,
+                                   [out_dir] * len(jobs))
+    finished = False
+    try:
+        for cid, job in zip(cids, submitted):
+            yield outcome_of(cid, job.result)
+        finished = True
+    finally:
+        if not finished:
+            for job in submitted:
+                try:
+                    job.cancel(check=False)
+                except Exception:  # a job that already ended
+                    pass
+
+
+def slurm_parameters(params: Mapping[str, Any], workers: int, cluster: str = "slurm") -> dict[str, Any]:
+    """Return submitit executor parameters: one CPU per episode, ``workers`` array tasks at a time,
+    plus the user's ``slurm`` config (``partition``, ``timeout_min``, ``mem_gb``...; slurm-only keys
+    get submitit's ``slurm_`` prefix and are dropped for the local/debug executors)."""
+    generic = {"timeout_min", "mem_gb", "cpus_per_task", "name", "nodes", "tasks_per_node", "gpus_per_node"}
+    out: dict[str, Any] = {"name": "epog-sweep", "cpus_per_task": 1, "timeout_min": 60}
+    if cluster == "slurm":
+        out["slurm_array_parallelism"] = max(1, workers)
+    for k, v in params.items():
+        if v is None:  # unset in the config: submitit's / the cluster's default
+            continue
+        if k in generic:
+            out[k] = v
+        elif cluster == "slurm":
+            out[k if k.startswith("slurm_") else f"slurm_{k}"] = v
+    return out
+
+
+def dispatch(jobs, run_cell: RunCell, out_dir: str, launcher: str, workers: int,
+             options: Mapping[str, Any]) -> Iterator[Outcome]:
+    """Return the outcome iterator of the launcher that ``launcher`` names."""
+    if launcher == "local":
+        if workers <= 1:
+            return run_serial(jobs, run_cell, out_dir)
+        return run_pool(jobs, run_cell, out_dir, workers, options.get("tasks_per_child"))
+    if launcher == "dask":
+        return run_dask(jobs, run_cell, out_dir, workers, options.get("dask_address"))
+    return run_submitit(jobs, run_cell, out_dir, workers, options.get("cluster", "slurm"), options.get("slurm") or {})

@@ -1,0 +1,180 @@
+"""Pre-flight checks (DESIGN.md §10): before a sweep or an episode writes anything, find the
+set-up mistakes that would make every cell fail — an output folder that cannot be written, a
+missing key, a model server that does not answer or does not serve the model, an unreadable
+response cache, a Dask scheduler that does not answer — and raise one UserError naming the thing
+and the fix. The checks write nothing (the write probe removes its file); the only network they
+touch is the configured ``llm.api_base`` and ``dask_address``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import sqlite3
+import tempfile
+import urllib.error
+import urllib.parse
+import urllib.request
+from pathlib import Path
+from typing import Any, Mapping
+
+from epog_cli.errors import UserError
+
+PROBE_TIMEOUT_S = 5.0
+MIN_FREE_BYTES = 1 << 20
+
+
+def _existing_ancestor(path: Path) -> Path:
+    p = path
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def check_writable(path: str | Path, what: str) -> None:
+    """Raise UserError unless ``path`` (a folder, existing or not) could be created and written:
+    nothing in the way is a file, a probe file can be written there (then removed) and the disk
+    has room."""
+    p = Path(path)
+    fix = "choose a folder you can write, e.g. --out results/mine"
+    if p.exists() and not p.is_dir():
+        raise UserError(f"{what} {p}", "is a file, not a folder", fix)
+    base = _existing_ancestor(p.absolute())
+    if not base.is_dir():
+        raise UserError(f"{what} {p}", f"cannot be created: {base} is a file", fix)
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".epog-probe-", dir=base)
+    except OSError as e:
+        raise UserError(f"{what} {p}", f"cannot be written ({e.strerror or e})", fix) from None
+    try:
+        os.write(fd, b"\0" * 4096)
+        os.fsync(fd)
+    except OSError as e:
+        raise UserError(f"{what} {p}", f"cannot be written ({e.strerror or e})", "free some disk space or " + fix) from None
+    finally:
+        os.close(fd)
+        os.unlink(probe)
+    free = shutil.disk_usage(base).free
+    if free < MIN_FREE_BYTES:
+        raise UserError(f"{what} {p}", f"the disk holding it has only {free} bytes free", "free some disk space")
+
+
+def check_cache(cache_path: str | None, must_exist: bool) -> None:
+    """Raise UserError when the response cache at ``cache_path`` cannot be read (or, for
+    ``llm=replay``, is missing), or cannot be created where it is missing."""
+    if not cache_path:
+        return
+    path = Path(cache_path)
+    if not path.exists():
+        if must_exist:
+            return  # the backend's own check names this
+        check_writable(path.parent, "llm.cache")
+        return
+    if not path.is_file():
+        raise UserError(f"llm.cache={path}", "is not a file", "point llm.cache at a response-cache file")
+    try:
+        conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=10.0)
+        try:
+            tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+            if tables and "responses" not in tables:
+                raise sqlite3.DatabaseError("it holds no responses table")
+        finally:
+            conn.close()
+    except sqlite3.DatabaseError as e:
+        raise UserError(f"llm.cache={path}", f"is not a readable response cache ({e})",
+                        "point llm.cache at another file, or delete this one") from None
+
+
+def _api_key(settings: Any) -> str | None:
+    names = [settings.api_key_env] if settings.api_key_env else []
+    provider = str(settings.model).split("/", 1)[0].upper().replace("-", "_")
+    names += [f"{provider}_API_KEY", "OPENAI_API_KEY"]
+    return next((os.environ[n] for n in names if n and os.environ.get(n)), None)
+
+
+def served_models(api_base: str, key: str | None, timeout_s: float = PROBE_TIMEOUT_S) -> list[str]:
+    """Return the model ids an OpenAI-compatible server at ``api_base`` lists (``GET /models``);
+    UserError when it does not answer, fails, rejects the key or has no such endpoint."""
+    url = api_base.rstrip("/") + "/models"
+    what = f"llm.api_base={api_base}"
+    if urllib.parse.urlparse(url).scheme not in ("http", "https"):
+        raise UserError(what, "is not an http(s) URL", "e.g. llm.api_base=http://127.0.0.1:8000/v1")
+    req = urllib.request.Request(url, headers={"Authorization": f"Bearer {key}"} if key else {})
+    try:
+        with urllib.request.urlopen(req, timeout=timeout_s) as resp:  # noqa: S310 - the user's own server
+            body = resp.read(1 << 20)
+    except urllib.error.HTTPError as e:
+        if e.code in (401, 403):
+            raise UserError(what, f"rejected the API key (HTTP {e.code})", "check the key in the environment") from None
+        if e.code == 404:
+            raise UserError(what, f"has no models endpoint (GET {url} answered 404)",
+                            "check the base URL: OpenAI-compatible servers answer under .../v1") from None
+        raise UserError(what, f"is failing (GET {url} answered HTTP {e.code})",
+                        "fix or restart the model server, then run again") from None
+    except (urllib.error.URLError, OSError) as e:
+        reason = getattr(e, "reason", e)
+        raise UserError(what, f"does not answer ({reason})", "start the model server, or fix llm.api_base") from None
+    try:
+        data = json.loads(body)
+        return [str(m["id"]) for m in data.get("data", []) if isinstance(m, Mapping) and "id" in m]
+    except (ValueError, TypeError, AttributeError):
+        raise UserError(what, f"answered GET {url} with something that is not a model list",
+                        "check that llm.api_base points at an OpenAI-compatible server") from None
+
+
+def check_endpoint(settings: Any, backend: Any) -> None:
+    """Raise UserError when ``llm.api_base`` does not answer or does not serve the model."""
+    if not settings.api_base:
+        return  # a hosted provider: the key was checked; its endpoint is not probed
+    models = served_models(settings.api_base, _api_key(settings))
+    name = getattr(backend, "model_name", None) or backend.model
+    if models and name not in models and settings.model not in models:
+        shown = ", ".join(models[:8]) + (" ..." if len(models) > 8 else "")
+        raise UserError(f"llm.model={settings.model}", f"is not served at {settings.api_base} (it serves: {shown})",
+                        f"use one of them, e.g. llm.model={settings.model.split('/', 1)[0]}/{models[0]}")
+
+
+def check_llm(llm_conf: Mapping[str, Any] | None) -> None:
+    """Raise UserError when the configured model cannot be used: unknown backend or model,
+    missing key or model file, a server that does not answer or serve it, a bad cache."""
+    from epog_cli.llm.backends import make_backend
+    from epog_cli.llm.settings import settings_from
+
+    settings = settings_from(dict(llm_conf or {}))
+    if settings.backend == "offline":
+        return
+    backend = make_backend(settings)
+    backend.check()
+    check_cache(settings.cache_path, must_exist=bool(getattr(backend, "cache_only", False)))
+    if getattr(backend, "generative", False) and not getattr(backend, "cache_only", False):
+        check_endpoint(settings, backend)
+
+
+def check_dask(address: str | None) -> None:
+    """Raise UserError when the Dask scheduler at ``address`` (``tcp://host:port``) does not answer."""
+    if not address:
+        return
+    parsed = urllib.parse.urlparse(address if "://" in address else f"tcp://{address}")
+    if not parsed.hostname or not parsed.port:
+        raise UserError(f"dask_address={address}", "is not host:port", "e.g. dask_address=tcp://10.0.0.5:8786")
+    try:
+        socket.create_connection((parsed.hostname, parsed.port), timeout=PROBE_TIMEOUT_S).close()
+    except OSError as e:
+        raise UserError(f"dask_address={address}", f"does not answer ({e.strerror or e})",
+                        "start the scheduler (`dask scheduler`), or leave dask_address unset for a local cluster") from None
+
+
+def preflight_sweep(cfg: Mapping[str, Any], out_dir: str | Path) -> None:
+    """Raise UserError for the first set-up mistake of a sweep (see the module docstring)."""
+    check_writable(out_dir, "--out")
+    check_llm(cfg.get("llm"))
+    if str(cfg.get("launcher", "local")) == "dask":
+        check_dask(cfg.get("dask_address"))
+
+
+def preflight_run(cfg: Mapping[str, Any], out_dir: str | Path) -> None:
+    """Raise UserError for the first set-up mistake of ``epog run`` (output folder, model)."""
+    check_writable(out_dir, "--out")
+    check_llm(cfg.get("llm"))

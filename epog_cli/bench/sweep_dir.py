@@ -1,0 +1,156 @@
+"""A sweep directory: its layout, its manifest (``sweep.json``: config, versions, fingerprint,
+the cells it holds) with the compatibility check, and its exclusive lock.
+
+Layout::
+
+    out_dir/sweep.json                 composed config, versions, git commit, fingerprint, cells
+    out_dir/records/<cell_id>.json     one record per finished cell
+    out_dir/errors/<cell_id>.txt       traceback of a cell whose episode crashed (re-runs on resume)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from epog_cli.bench.cells import Cell, cell_id, fingerprint, method_fingerprint, short_hash, strip_config
+from epog_cli.bench.records import SCHEMA, code_version, provenance
+from epog_cli.errors import UserError
+
+SWEEP_FORMAT = "epog-sweep/1"
+IDENTITY_FIELDS = ("scene", "task", "method", "llm", "seed")
+
+
+def records_dir(out_dir: str | Path) -> Path:
+    """Return the folder holding a sweep's records."""
+    return Path(out_dir) / "records"
+
+
+def record_path(out_dir: str | Path, cid: str) -> Path:
+    """Return the path of cell ``cid``'s record in sweep ``out_dir``."""
+    return records_dir(out_dir) / f"{cid}.json"
+
+
+def cell_identity(cell: Cell) -> dict[str, Any]:
+    """Return the identity fields a cell's record must carry (scene, task, method, llm, seed)."""
+    return {k: getattr(cell, k) for k in IDENTITY_FIELDS}
+
+
+def ablation_name(sweep_config: Mapping[str, Any] | None) -> str | None:
+    """Return the ablation's name in a composed sweep config (``None`` when there is none)."""
+    ablation = (sweep_config or {}).get("ablation")
+    return str(ablation.get("name")) if isinstance(ablation, Mapping) and ablation.get("name") else None
+
+
+def sweep_manifest(cells: Sequence[Cell], sweep_config: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Return the sweep.json content for these cells: composed config, versions, git commit, the
+    compatibility ``fingerprint`` (config without per-cell and transport keys, plus the
+    ablation's name), one config hash per method, and the identity of every cell by id."""
+    fps = {fingerprint(c.settings()) for c in cells}
+    if len(fps) > 1:
+        raise ValueError("the cells of one sweep differ outside scene/task/method/seed; split the sweep")
+    prov = provenance()
+    base = fps.pop() if fps else fingerprint({})
+    name = ablation_name(sweep_config)
+    return {"format": SWEEP_FORMAT, "schema": SCHEMA, "code_version": code_version(),
+            "fingerprint": short_hash({"fingerprint": base, "ablation": name}) if name else base,
+            "ablation": name,
+            "methods": {c.method: method_fingerprint(c.settings()) for c in sorted(cells, key=lambda c: c.method)},
+            "cells": {cell_id(c): cell_identity(c) for c in cells},
+            "config": strip_config(sweep_config or {}), "versions": prov["versions"],
+            "git_commit": prov["git_commit"]}
+
+
+def read_manifest(out_dir: str | Path) -> dict[str, Any] | None:
+    """Return the directory's sweep.json as a dict (``None`` when absent or unreadable)."""
+    try:
+        data = json.loads((Path(out_dir) / "sweep.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def check_compatible(out_dir: str | Path, manifest: Mapping[str, Any]) -> dict[str, Any]:
+    """Return the manifest merged with the directory's sweep.json; UserError if incompatible.
+
+    Compatible: same code version, schema and fingerprint (so the same ablation), and the same
+    config for every method both ran. A directory with records but no sweep.json is refused too.
+    """
+    path = Path(out_dir) / "sweep.json"
+    if not path.exists():
+        if records_dir(out_dir).is_dir() and any(records_dir(out_dir).glob("*.json")):
+            raise UserError(str(out_dir), "holds records but no sweep.json, so they cannot be checked",
+                            "choose another --out directory")
+        return dict(manifest)
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+        old_fp, old_methods = old["fingerprint"], dict(old.get("methods", {}))
+        old_cells = dict(old.get("cells") or {})
+    except (OSError, ValueError, KeyError, TypeError):
+        raise UserError(str(path), "is not a readable sweep manifest", "choose another --out directory") from None
+    fix = "use another --out directory, or the code version and overrides that wrote it"
+    if old.get("code_version") != manifest["code_version"] or old.get("schema") != manifest["schema"]:
+        raise UserError(str(out_dir), f"was written by epog {old.get('code_version')} (records "
+                        f"{old.get('schema')}), this is epog {manifest['code_version']} ({manifest['schema']})", fix)
+    if old_fp != manifest["fingerprint"]:
+        was = f"ablation={old.get('ablation')}, " if old.get("ablation") != manifest.get("ablation") else ""
+        raise UserError(str(out_dir), f"was swept with another config ({was}fingerprint {old_fp}, now "
+                        f"{manifest['fingerprint']})", fix)
+    for m, h in manifest["methods"].items():
+        if m in old_methods and old_methods[m] != h:
+            raise UserError(str(out_dir), f"ran method {m!r} with another method config", fix)
+    merged = dict(manifest)
+    merged["methods"] = dict(sorted({**old_methods, **manifest["methods"]}.items()))
+    merged["cells"] = dict(sorted({**old_cells, **manifest["cells"]}.items()))
+    return merged
+
+
+class DirLock:
+    """An exclusive lock on a sweep directory, released when the process ends (even by SIGKILL)."""
+
+    def __init__(self, out_dir: Path) -> None:
+        self.path = out_dir / ".sweep.lock"
+        self.fd: int | None = None
+
+    def __enter__(self) -> "DirLock":
+        import fcntl
+
+        self.fd = os.open(self.path, os.O_CREAT | os.O_RDWR, 0o644)
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(self.fd)
+            raise UserError(str(self.path.parent), "another sweep is running in this directory",
+                            "wait for it, or choose another --out directory") from None
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
+def remove_stale_temps(out_dir: Path) -> None:
+    """Delete the temporaries an interrupted atomic write left in the records folder."""
+    for tmp in records_dir(out_dir).glob(".*.tmp"):
+        try:
+            tmp.unlink()
+        except FileNotFoundError:
+            pass
+
+
+def note_error(out_dir: Path, cid: str, text: str) -> None:
+    """Write a crashed cell's error text to ``errors/<cid>.txt`` (atomically)."""
+    from epog_cli.atomic import write_text_atomic
+
+    write_text_atomic(out_dir / "errors" / f"{cid}.txt", text)
+
+
+def clear_error(out_dir: Path, cid: str) -> None:
+    """Delete a cell's error file (it has a record now)."""
+    try:
+        (out_dir / "errors" / f"{cid}.txt").unlink()
+    except FileNotFoundError:
+        pass
