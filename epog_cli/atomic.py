@@ -1,4 +1,7 @@
-"""Atomic file writes: temp file in the same folder, fsync, rename. A reader never sees half a file."""
+"""Atomic file writes: temp file in the same folder, fsync, rename. A reader never sees half a file.
+
+The file gets the mode a plain ``open()`` would give it (0666 less the umask, so 0644 usually),
+not the temp file's private 0600."""
 
 from __future__ import annotations
 
@@ -9,12 +12,21 @@ from pathlib import Path
 from typing import Any
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_MODE = 0o666 & ~_umask()
+
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically (creating parent folders); return the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, _MODE)
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()

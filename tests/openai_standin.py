@@ -1,6 +1,8 @@
 """An OpenAI-compatible stand-in server on 127.0.0.1, started inside a test (never the network).
 
-``StandIn(mode)`` serves ``GET /v1/models`` and ``POST /v1/chat/completions`` from a thread.
+``StandIn(mode)`` serves ``GET /v1/models`` and ``POST /v1/chat/completions`` from a thread
+(``models_ok``: the model list answers even when the mode makes completions fail, as when a
+server breaks in the middle of a sweep).
 Modes: ``ok`` (a scripted answer, or one built by ``answer(messages)``), ``500``, ``404``,
 ``hang`` (never answers until stopped), ``garbage`` (not JSON), ``truncated`` (half a JSON body),
 ``big`` (a 1 MB answer), ``surrogate`` (an answer holding a lone surrogate), ``empty``
@@ -37,8 +39,8 @@ class StandIn:
     """The server; ``calls`` counts chat completions, ``mode`` may be changed while it runs."""
 
     def __init__(self, mode: str = "ok", answer: Callable[[list], str] | str = "[]",
-                 models: tuple[str, ...] = (MODEL,)) -> None:
-        self.mode, self.answer, self.models = mode, answer, models
+                 models: tuple[str, ...] = (MODEL,), models_ok: bool = False) -> None:
+        self.mode, self.answer, self.models, self.models_ok = mode, answer, models, models_ok
         self.calls = 0
         self._stop = threading.Event()
         outer = self
@@ -57,7 +59,7 @@ class StandIn:
                 self.wfile.write(body)
 
             def do_GET(self):
-                if outer.mode in ("500", "hang"):
+                if outer.mode in ("500", "404", "hang") and not outer.models_ok:
                     return outer._fail(self)
                 if self.path.rstrip("/").endswith("/models"):
                     data = [{"id": m, "object": "model", "owned_by": "standin"} for m in outer.models]

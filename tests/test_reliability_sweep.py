@@ -203,3 +203,27 @@ def test_interrupting_a_two_worker_sweep_ten_times(tmp_path, kinds):
     assert 0 < done <= total
     final = run_sweep(grid_cells(scenes=4), fake_run_cell, out, progress=False)
     assert final.complete and final.skipped == done
+
+
+# ---------------------------------------------------------------- report
+def test_report_warns_about_missing_mismatched_and_unfinished_cells(tmp_path, capsys):
+    from epog_cli.commands.report import render_report
+
+    cells = grid_cells(scenes=2, methods=("epog", "oracle"))  # 12 cells
+    out = tmp_path / "s"
+    run_sweep(cells, fake_run_cell, out, progress=False)
+    full = render_report(out, "csv")
+    capsys.readouterr()
+    ids = [cell_id(c) for c in cells]
+    record_path(out, ids[0]).unlink()                                    # missing
+    _write_reason(out, ids[1], "llm_error")                              # not a result
+    p = record_path(out, ids[2])
+    rec = json.loads(p.read_text())
+    rec["method"] = "oracle" if rec["method"] == "epog" else "epog"      # edited to another method
+    p.write_text(json.dumps(rec))
+    partial = render_report(out, "csv")
+    err = capsys.readouterr().err
+    assert "1 of 12 cells of this sweep have no record yet" in err
+    assert "left out 1 cell(s) without a result (llm_error 1)" in err
+    assert "left out 1 record(s) that are not their cell's" in err and "method:" in err
+    assert partial != full

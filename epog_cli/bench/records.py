@@ -149,7 +149,7 @@ def read_record(path: str | Path, expected_id: str | None = None) -> Record | No
     try:
         text = Path(path).read_text(encoding="utf-8")
         return validate_record(json.loads(text), expected_id)
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecordError):
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError, RecordError):
         return None
 
 

@@ -24,15 +24,25 @@ def load_groups(directory: str | Path, allow_mixed: bool = False, warn: bool = T
     """Return the record groups of ``directory`` (see :func:`epog_cli.bench.report.group_records`).
 
     More than one group (records of another code version or config) raises UserError unless
-    ``allow_mixed``; unreadable records are skipped with a warning on stderr.
+    ``allow_mixed``; unreadable records, records of another cell and cells without a result are
+    left out, and cells of the sweep without a record counted, with a warning on stderr.
     """
     from epog_cli.bench.report import group_heading, group_records, load_records
+
+    from epog_cli.bench.audit import audit_records
 
     loaded = load_records(directory)
     if loaded.corrupt and warn:
         print(f"epog: warning: skipped {len(loaded.corrupt)} unreadable record(s) in {directory} "
               f"(e.g. {loaded.corrupt[0].name}); `epog ablate` re-runs their cells", file=sys.stderr)
-    groups = group_records(loaded.records)
+    records, notes = audit_records(directory, loaded.records)
+    for note in notes if warn else ():
+        print(f"epog: warning: {note}", file=sys.stderr)
+    if not records:
+        raise UserError(str(directory), "holds no episode results (only cells that could not reach the model, "
+                        "timed out or were interrupted, or records of other cells)",
+                        "fix the cause and run the same `epog ablate` again")
+    groups = group_records(records)
     if len(groups) > 1 and not allow_mixed:
         listing = "; ".join(group_heading(g) for g in groups)
         raise UserError(str(directory), f"mixes records of {len(groups)} code versions or configs: {listing}",

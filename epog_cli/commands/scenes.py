@@ -7,6 +7,7 @@ Errors a user can cause raise :class:`~epog_cli.errors.UserError` (printed on on
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import List, Optional
 
@@ -18,6 +19,11 @@ app = typer.Typer(help="List, show, generate and import scenes.", no_args_is_hel
                   add_completion=False)
 
 
+def _warn_skipped(skipped: list | None) -> None:
+    for err in skipped or ():
+        print(f"epog: warning: skipped {err}", file=sys.stderr)
+
+
 @app.command("list")
 def list_cmd(set_name: Optional[str] = typer.Option(None, "--set", help="only this scene set"),
              as_json: bool = typer.Option(False, "--json", help="print a JSON array")) -> None:
@@ -25,12 +31,15 @@ def list_cmd(set_name: Optional[str] = typer.Option(None, "--set", help="only th
     the tasks each scene supports, feasible_tasks, and whose paper filter it passes, filter_tasks)."""
     from epog_cli.scene.catalog import list_scenes
 
+    skipped: list | None = [] if set_name is None else None  # all sets: one broken file hides no other
     if as_json:
         with _count_progress("checking tasks per scene") as on_scene:
-            rows = list_scenes(set_name, feasibility=True, on_scene=on_scene)
+            rows = list_scenes(set_name, feasibility=True, on_scene=on_scene, skipped=skipped)
+        _warn_skipped(skipped)
         typer.echo(json.dumps(rows, indent=2))
         return
-    rows = list_scenes(set_name)
+    rows = list_scenes(set_name, skipped=skipped)
+    _warn_skipped(skipped)
     from rich.console import Console
     from rich.table import Table
 

@@ -48,12 +48,12 @@ def _manifest(folder: Path) -> dict:
         return {}
     try:
         return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as e:
-        raise UserError(str(path), f"unreadable scene-set manifest ({e})", "regenerate the set") from None
+    except (OSError, json.JSONDecodeError, RecursionError) as e:
+        raise UserError(str(path), f"unreadable scene-set manifest ({type(e).__name__})", "regenerate the set") from None
 
 
 def list_scenes(set_name: str | None = None, root: Path | None = None, feasibility: bool = False,
-                on_scene: Callable[[int, int], None] | None = None) -> list[dict]:
+                on_scene: Callable[[int, int], None] | None = None, skipped: list | None = None) -> list[dict]:
     """Return one dict per shipped scene and task (``id``, ``set``, ``task`` or None, ``rooms``,
     ``receptacles``, ``objects``, ``file``), sets and scenes in sorted order. A scene its manifest
     assigns several tasks (an import ``--filter paper`` that chose it for two) has one row per task.
@@ -61,7 +61,9 @@ def list_scenes(set_name: str | None = None, root: Path | None = None, feasibili
     Counts come from the scene files themselves. With ``feasibility`` each row also has
     ``feasible_tasks`` and ``filter_tasks`` (of the five tasks, :mod:`epog_cli.scene.feasibility`)
     and ``infeasible`` ({task: the categories missing, not pickupable or unreachable});
-    ``on_scene(done, total)`` follows progress. An unknown ``set_name`` raises UserError.
+    ``on_scene(done, total)`` follows progress. An unknown ``set_name`` raises UserError; so does
+    an invalid scene file or manifest, unless ``skipped`` is a list, which then receives the error
+    of each one left out (so one broken file does not hide every other set).
     """
     from epog_cli.scene.io import load_scene
 
@@ -74,9 +76,16 @@ def list_scenes(set_name: str | None = None, root: Path | None = None, feasibili
     out = []
     manifests: dict[str, dict[str, list]] = {}
     for done, (name, f) in enumerate(files):
-        if name not in manifests:
-            manifests[name] = _tasks_by_file(root / name)
-        s = load_scene(f)
+        try:
+            if name not in manifests:
+                manifests[name] = _tasks_by_file(root / name)
+            s = load_scene(f)
+        except UserError as e:
+            if skipped is None:
+                raise
+            manifests.setdefault(name, {})
+            skipped.append(e)
+            continue
         row = {"id": f"{name}/{f.stem}", "set": name, "rooms": len(s.rooms()),
                "receptacles": len(s.receptacles()), "objects": len(s.objects()), "file": str(f)}
         if feasibility:

@@ -386,6 +386,8 @@ def _convert(data: bytes, sid: str, label: str, src: Source, index: int, selecti
     except json.JSONDecodeError as e:
         where = f"column {e.colno}" if src.is_dataset else f"line {e.lineno}"
         raise SceneFormatError(label, None, None, f"not valid JSON: {e.msg} at {where}") from None
+    except RecursionError:
+        raise SceneFormatError(label, None, None, "JSON nested too deeply to be a house") from None
     if not selection.rooms_may_pass(house):
         return None
     extra = {"file": src.path.name, "split": src.split, "index": index} if src.is_dataset else None

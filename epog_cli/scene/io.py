@@ -283,6 +283,8 @@ def loads_scene(text: str, file: str = "<scene>") -> Scene:
         data = json.loads(text)
     except json.JSONDecodeError as e:
         raise SceneFormatError(file, None, None, f"not valid JSON: {e.msg} at line {e.lineno}") from None
+    except RecursionError:
+        raise SceneFormatError(file, None, None, "JSON nested too deeply to be a scene") from None
     return scene_from_dict(data, file)
 
 
