@@ -12,7 +12,7 @@ from openai_standin import MODEL, StandIn, refused
 
 from epog_cli.cli import main
 
-SWEEP = ["ablation=paper", "ablation.scenes=[paper/breakfast_00]", "ablation.methods=[epog]"]
+SWEEP = ["ablation=paper", "ablation.scenes=[paper/breakfast_00]", "ablation.methods=[epog]", "ablation.seeds=[0]"]
 KEY = "sk-standin-0000000000"
 
 
@@ -43,9 +43,8 @@ def assert_one_line_nothing_written(code, err, out, needle):
 
 
 @pytest.mark.parametrize("case, needle", [
-    ("missing key", "OPENAI_API_KEY is not set"),
+    ("missing key", "EPOG_TEST_KEY is not set"),
     ("server 500", "is failing (GET"),
-    ("server 404", "has no models endpoint"),
     ("refused", "does not answer"),
     ("unknown model", "is not served at"),
     ("replay without cache", "needs an existing response cache"),
@@ -55,11 +54,12 @@ def assert_one_line_nothing_written(code, err, out, needle):
 def test_ablate_setup_mistakes_are_one_line_exit_2_nothing_written(case, needle, tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("OPENAI_API_KEY", KEY)
     out = tmp_path / "sweep"
-    mode = {"server 500": "500", "server 404": "404"}.get(case, "ok")
+    mode = {"server 500": "500"}.get(case, "ok")
     with StandIn(mode, models=("another-model",) if case == "unknown model" else (MODEL,)) as server:
         args = litellm_at(server.base)
-        if case == "missing key":
-            monkeypatch.delenv("OPENAI_API_KEY")
+        if case == "missing key":  # a server on this machine needs a key only when one is named
+            monkeypatch.delenv("EPOG_TEST_KEY", raising=False)
+            args.append("llm.api_key_env=EPOG_TEST_KEY")
         elif case == "refused":
             args = litellm_at(refused())
         elif case == "replay without cache":
@@ -83,10 +83,22 @@ def test_unwritable_out_is_refused_before_any_work(where, tmp_path, capsys):
         assert (tmp_path / "f").read_text() == "x"
 
 
-def test_outage_mid_sweep_exits_1_and_counts_cells_without_result(tmp_path, capsys, monkeypatch):
+@pytest.mark.parametrize("mode, models_ok", [("500", True), ("404", False)])
+def test_full_disk_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    import collections
+    import shutil
+
+    monkeypatch.setattr(shutil, "disk_usage", lambda _p: collections.namedtuple("u", "total used free")(1, 1, 0))
+    code, _, err = cli(capsys, "ablate", "--out", str(tmp_path / "s"), *SWEEP)
+    assert_one_line_nothing_written(code, err, tmp_path / "s", "bytes free")
+
+
+def test_outage_mid_sweep_exits_1_and_counts_cells_without_result(mode, models_ok, tmp_path, capsys, monkeypatch):
+    # 500: the model list answers, completions fail (a server breaking mid-sweep); 404: a server
+    # without a model list (pre-flight cannot check the model) whose completions 404
     monkeypatch.setenv("OPENAI_API_KEY", KEY)
     out = tmp_path / "sweep"
-    with StandIn("500", models_ok=True) as server:  # the model list answers, completions fail
+    with StandIn(mode, models_ok=models_ok) as server:
         code, _, err = cli(capsys, "ablate", "--out", str(out), *SWEEP, *litellm_at(server.base))
     assert code == 1 and "1 cells ended without a result (llm_error 1)" in err and "run the same" in err
     [rec] = [json.loads(p.read_text()) for p in (out / "records").glob("*.json")]

@@ -133,8 +133,13 @@ def test_old_cache_without_parsed_mark_still_serves(tmp_path):
 
 # ---------------------------------------------------------------- errors cross process boundaries
 def test_errors_pickle_with_their_message():
+    from epog_cli.bench.records import RecordError
+    from epog_cli.llm.gguf import GGUFError
+    from epog_cli.scene.generator import GenerationError
+
     for err in (UserError("llm.model=x", "rejected", "fix it"), SceneFormatError("f.json", "n", "id", "bad"),
-                LLMCallError("room", 2, "boom", True), EpisodeTimeout("repair", 1, "ran out", False)):
+                LLMCallError("room", 2, "boom", True), EpisodeTimeout("repair", 1, "ran out", False),
+                RecordError("bad record"), GGUFError("no template"), GenerationError("did not fit")):
         back = pickle.loads(pickle.dumps(err))
         assert type(back) is type(err) and str(back) == str(err)
         assert getattr(back, "reason", None) == getattr(err, "reason", None)

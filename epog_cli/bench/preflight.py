@@ -24,6 +24,8 @@ from epog_cli.errors import UserError
 
 PROBE_TIMEOUT_S = 5.0
 MIN_FREE_BYTES = 1 << 20
+#: Answers to ``GET /models`` of a server that works but does not list its models.
+NO_MODEL_LIST = frozenset({404, 405, 501})
 
 
 def _existing_ancestor(path: Path) -> Path:
@@ -95,8 +97,9 @@ def _api_key(settings: Any) -> str | None:
 
 
 def served_models(api_base: str, key: str | None, timeout_s: float = PROBE_TIMEOUT_S) -> list[str]:
-    """Return the model ids an OpenAI-compatible server at ``api_base`` lists (``GET /models``);
-    UserError when it does not answer, fails, rejects the key or has no such endpoint."""
+    """Return the model ids an OpenAI-compatible server at ``api_base`` lists (``GET /models``;
+    none when it has no such endpoint); UserError when it does not answer, fails (5xx) or
+    rejects the key."""
     url = api_base.rstrip("/") + "/models"
     what = f"llm.api_base={api_base}"
     if urllib.parse.urlparse(url).scheme not in ("http", "https"):
@@ -108,9 +111,8 @@ def served_models(api_base: str, key: str | None, timeout_s: float = PROBE_TIMEO
     except urllib.error.HTTPError as e:
         if e.code in (401, 403):
             raise UserError(what, f"rejected the API key (HTTP {e.code})", "check the key in the environment") from None
-        if e.code == 404:
-            raise UserError(what, f"has no models endpoint (GET {url} answered 404)",
-                            "check the base URL: OpenAI-compatible servers answer under .../v1") from None
+        if e.code in NO_MODEL_LIST:
+            return []  # it answers, but lists no models: the model cannot be checked here
         raise UserError(what, f"is failing (GET {url} answered HTTP {e.code})",
                         "fix or restart the model server, then run again") from None
     except (urllib.error.URLError, OSError) as e:

@@ -172,16 +172,16 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
     if out is not None:  # the response cache defaults beside the records (llm.cache=${out}/...)
         overrides = [*overrides, f"out={json.dumps(str(out))}"]
     cfg, cells = plan_ablation(overrides, compose)
-    if cells:
-        from epog_cli.commands.run import print_model_line
-
-        print_model_line(cfg.get("llm"))
     out_dir = Path(out) if out is not None else Path(str(cfg.get("out") or "results/ablate"))
     launcher = str(cfg.get("launcher", "local"))
     if preflight:
         from epog_cli.bench.preflight import preflight_sweep
 
         preflight_sweep(cfg, out_dir)
+    if cells:
+        from epog_cli.commands.run import print_model_line
+
+        print_model_line(cfg.get("llm"))
     workers = effective_workers(cfg.get("workers", 1), launcher)
     if run_cell is run_ablation_cell:  # per-scene work is shared through a cache beside the records
         run_cell = functools.partial(run_ablation_cell, scene_cache=str(out_dir / "scene-cache"))

@@ -56,17 +56,16 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
     """Compose the run config, play the episode, print and write its record; return the record."""
     from epog_cli.bench.cells import cell_from_config
     from epog_cli.bench.records import validate_record, write_record
-    from epog_cli.config import load_config, to_container
-
     from epog_cli.bench.preflight import preflight_run
+    from epog_cli.config import load_config, to_container
 
     if out is not None:  # the response cache defaults beside the record (llm.cache=${out}/...)
         overrides = [*overrides, f"out={json.dumps(str(out))}"]
     cfg = to_container(load_config("run", overrides))
     out_dir = Path(out) if out is not None else Path(cfg["out"])
-    print_model_line(cfg.get("llm"))
     cell = cell_from_config(cfg)
     preflight_run(cfg, out_dir)
+    print_model_line(cfg.get("llm"))
     with stdout_to_stderr():
         record = _play(cfg, cell, show_progress=not json_out and sys.stderr.isatty(),
                        snapshot=str(snapshot) if snapshot else None)
