@@ -83,7 +83,6 @@ def test_unwritable_out_is_refused_before_any_work(where, tmp_path, capsys):
         assert (tmp_path / "f").read_text() == "x"
 
 
-@pytest.mark.parametrize("mode, models_ok", [("500", True), ("404", False)])
 def test_full_disk_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
     import collections
     import shutil
@@ -93,6 +92,7 @@ def test_full_disk_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
     assert_one_line_nothing_written(code, err, tmp_path / "s", "bytes free")
 
 
+@pytest.mark.parametrize("mode, models_ok", [("500", True), ("404", False)])
 def test_outage_mid_sweep_exits_1_and_counts_cells_without_result(mode, models_ok, tmp_path, capsys, monkeypatch):
     # 500: the model list answers, completions fail (a server breaking mid-sweep); 404: a server
     # without a model list (pre-flight cannot check the model) whose completions 404
