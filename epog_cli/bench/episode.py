@@ -167,7 +167,7 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
     """Return the episode's record (DESIGN.md §9 fields, plus path, predictions and what was
     injected), built once from the cell (identity), the outcome (what the method did) and the
     world (the scene, what was walked and seen, the judge of success: ``methods.base.judge``)."""
-    from epog_cli.bench.cells import cell_id, strip_config
+    from epog_cli.bench.cells import cell_id, identity_config, strip_config
     from epog_cli.bench.records import SCHEMA, provenance
     from epog_cli.methods.base import judge
     from epog_cli.plugins import provenance as plugin_provenance
@@ -196,7 +196,7 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
         "cost_usd_billed": billed_cost(usage),
         "planner_time_s": round(float(outcome.planner_time_s), 6),
         "wall_time_s": round(wall_s, 6),
-        "config": strip_config(cfg),
+        "config": identity_config(strip_config(cfg)),
         "versions": {**prov["versions"], **{p["package"]: p["version"] for p in plugins}},
         "git_commit": prov["git_commit"], **({"plugins": plugins} if plugins else {}),
         "path": [tuple(round(c, 4) for c in p) for p in ep.world.path],

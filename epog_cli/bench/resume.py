@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
-from epog_cli.bench.cells import Cell, cell_id
+from epog_cli.bench.cells import Cell, cell_id, identity_config
 from epog_cli.bench.records import SCHEMA, provenance, read_record, validate_record
 from epog_cli.bench.sweep_dir import IDENTITY_FIELDS, cell_identity, record_path
 from epog_cli.vocabulary import NOT_RESULTS
@@ -73,14 +73,15 @@ def complete_record(raw: Mapping[str, Any], cell: Cell, cid: str, wall_time_s: f
     """Return the episode's record completed by the sweep and validated (RecordError if invalid).
 
     The cell fixes the identity fields (cell_id, scene, task, method, llm, seed) and ``config``
-    (the settings its id hashed, when it carries any); ``schema``, ``versions``, ``git_commit`` and
+    (the settings its id hashed, when it carries any: without the transport settings, so records
+    do not depend on where the cache lives); ``schema``, ``versions``, ``git_commit`` and
     ``wall_time_s`` are filled in when missing.
     """
     rec = dict(raw)
     rec.update(cell_id=cid, **cell_identity(cell))
     settings = cell.settings()
-    if settings or "config" not in rec:
-        rec["config"] = settings
+    if settings or "config" not in rec:  # transport settings (cache path, timeouts) say nothing of the result
+        rec["config"] = identity_config(settings)
     prov = provenance()
     rec.setdefault("schema", SCHEMA)
     rec.setdefault("versions", prov["versions"])
