@@ -145,10 +145,10 @@ def check_llm(llm_conf: Mapping[str, Any] | None) -> None:
     from epog_cli.llm.settings import settings_from
 
     settings = settings_from(dict(llm_conf or {}))
-    if settings.backend == "offline":
-        return
     backend = make_backend(settings)
     backend.check()
+    if not getattr(backend, "generative", False):
+        return  # offline, uninformed: no model, no cache
     check_cache(settings.cache_path, must_exist=bool(getattr(backend, "cache_only", False)))
     if getattr(backend, "generative", False) and not getattr(backend, "cache_only", False):
         check_endpoint(settings, backend)
