@@ -104,8 +104,9 @@ def test_llm_path_records_then_replays_exactly(tmp_path, monkeypatch, mocked_lit
     rep = run_episode(to_container(load_config("run", base + ["llm=replay", "llm.model=openai/gpt-4o-mini"])))
     volatile = {"wall_time_s", "planner_time_s", "llm", "config", "cell_id", "llm_calls_cached", "cost_usd_billed"}
     # usage tells the replayed (cached) calls from the billed ones
-    assert (rec["llm_calls_cached"], rep["llm_calls_cached"]) == (0, rep["llm_calls"])
-    assert rec["cost_usd_billed"] == rec["cost_usd"] > 0 and rep["cost_usd_billed"] == 0.0
+    # (a recording run may serve a prompt it already asked in the same episode from the cache)
+    assert rec["llm_calls_cached"] < rec["llm_calls"] and rep["llm_calls_cached"] == rep["llm_calls"]
+    assert 0 < rec["cost_usd_billed"] <= rec["cost_usd"] and rep["cost_usd_billed"] == 0.0
     assert {k: v for k, v in rec.items() if k not in volatile} == {k: v for k, v in rep.items() if k not in volatile}
     blob = json.dumps(rec) + json.dumps(rep) + cache.read_bytes().decode("latin-1") + str(capsys.readouterr())
     assert PLANTED not in blob
