@@ -283,5 +283,8 @@ def _stamp_plugins(cfg: Any) -> None:
     predictor = cfg.llm.get("predictor")
     if predictor is not None and predictor not in PREDICTORS:
         PREDICTORS.get(str(predictor))  # raises the "unknown predictor" UserError
+    if predictor == "llm" and cfg.llm.get("backend") == "offline":
+        raise UserError("llm.predictor=llm", "needs a generative model, and llm=offline has none",
+                        "use llm=local or llm=litellm llm.model=PROVIDER/MODEL, or llm.predictor=priors")
     for section, key, info in selected(cfg):
         cfg[section][key] = identity(info)

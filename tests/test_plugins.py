@@ -245,6 +245,7 @@ def test_llm_backend_and_predictor_plugins_run_and_are_recorded(site):
     assert {p["raw"] for p in rec["predictions"] if "raw" in p} <= {"first offered"}
     assert rec["config"]["llm"]["predictor_plugin"]["version"] == "0.5.0"
     assert "llm.predictor=nope: unknown predictor" in error_of("llm.predictor=nope", *SCENE)
+    assert "needs a generative model" in error_of("llm.predictor=llm", *SCENE)  # refused before any cell runs
 
 
 # ---------------------------------------------------------------------------- --help
