@@ -111,7 +111,7 @@ def main() -> None:
         recs[(r["scene"], r["task"])][r["method"]] = r
     tasks = load_tasks()
     rows, good, feasible = [], 0, 0
-    for scene_file in sorted((sets / "procthor").glob("*.json"), key=lambda p: int(p.stem.split("_")[-1])):
+    for scene_file in sorted((sets / "procthor").glob("house_*.json"), key=lambda p: int(p.stem.split("_")[-1])):
         sid = f"procthor/{scene_file.stem}"
         for t, missing in truth(scene_file, tasks).items():
             cells = {m: recs[(sid, t)].get(m) for m in METHODS}
