@@ -13,7 +13,7 @@ chooses *which* ones to use: every combination of usable goal-object instances (
 What its travel distance is: the least walk of an exception-free plan over those bindings, plus
 the walks its rule-based repairs add when an exception fires. Repairs are reactive (it does not
 foresee where an obstacle blocks), so its TD is a full-knowledge reference, not a strict lower
-bound: on the offline paper set (seed 0) it walked more than EPoG in 5 of 45 paired scenes, by at
+bound: on the offline paper set (seed 0) it walked more than EPoG in 4 of 46 paired scenes, by at
 most 3.5 m, each time because its order met an exception EPoG's did not, or the repair's walk to a
 parking place was longer.
 """
