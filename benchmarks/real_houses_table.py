@@ -48,7 +48,7 @@ def truth(scene_file: Path, tasks) -> dict[str, tuple[str, ...]]:
     out = {}
     for t in tasks:
         f = task_feasibility(scene, t, nav)
-        out[t.name] = tuple(c for c in t.categories() if c in set(f.missing + f.not_pickupable + f.unreachable))
+        out[t.name] = tuple(c for c in t.categories() if c in set(f.unusable()))
     return out
 
 

@@ -60,7 +60,7 @@ def test_feasible_when_every_category_is_usable(tasks):
     f = task_feasibility(breakfast_house(), tasks["breakfast"])
     assert f.feasible and f.start == "room|A"
     assert f.to_dict() == {"task": "breakfast", "start": "room|A", "feasible": True, "missing": [],
-                           "not_pickupable": [], "unreachable": []}
+                           "not_pickupable": [], "unreachable": [], "no_room": []}
 
 
 def test_missing_category_is_named(tasks):

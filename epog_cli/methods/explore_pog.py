@@ -43,6 +43,18 @@ def unfound_categories(known: Scene, task: Task) -> tuple[str, ...]:
                  if not any(can_serve(b, n, c in movable, goal_parent_category(task, c)) for n in known.by_category(c)))
 
 
+def explore_checked(ctx: EpisodeContext):
+    """Explore the house (:func:`explored_knowledge`); return (what the robot now knows, the
+    steps taken, and — when the tour covered the house (every Open succeeded) and left a goal
+    category with no usable node (:func:`unfound_categories`) — the ``object_not_found`` outcome
+    naming them, with the tour's steps; else None)."""
+    knowledge, steps = explored_knowledge(ctx)
+    missing = unfound_categories(knowledge, ctx.task)
+    if missing and all(s.ok for s in steps if s.action.kind == "Open"):
+        return knowledge, steps, with_prefix(infeasible_outcome(missing), steps)
+    return knowledge, steps, None
+
+
 def with_prefix(out: EpisodeOutcome, steps) -> EpisodeOutcome:
     """Return ``out`` with the exploration ``steps`` prepended to its actions and counters."""
     done = tuple(str(s.action) for s in steps if s.ok)
@@ -63,10 +75,9 @@ class ExplorePogMethod:
         absent = absent_furniture(ctx.knowledge, ctx.task, furniture)
         if absent:
             return infeasible_outcome(absent)
-        knowledge, steps = explored_knowledge(ctx)
-        missing = unfound_categories(knowledge, ctx.task)
-        if missing and all(s.ok for s in steps if s.action.kind == "Open"):
-            return with_prefix(infeasible_outcome(missing), steps)
+        knowledge, steps, infeasible = explore_checked(ctx)
+        if infeasible is not None:
+            return infeasible
         out = run_epog(ctx.env, knowledge, ctx.task, ctx.predictor, RuleRepairer(), ctx.dist,
                        epog_config(ctx.method_cfg), furniture=furniture)
         return with_prefix(out, steps)

@@ -4,6 +4,14 @@ attempts. ``explore_llm`` first explores the whole house (room tour, every conta
 
 Only grammar-valid actions over node ids the robot knows are ever executed (the LLM layer's strict
 parser); everything else counts as a failed attempt with the reason fed back.
+
+Infeasible tasks end with the true reason, as for EPoG (``planning.loop``): a furniture category
+the initial graph lacks fails ``object_not_found`` before any step (both baselines); for
+``explore_llm`` a goal category the tour covered the house without finding fails before the model
+is asked (``explore_pog.explore_checked``); for ``llm`` an episode that ends on a limit after the
+robot searched every room without seeing a usable instance of a goal category fails
+``object_not_found`` naming it (the model decides where to look; a limit is only its fault while
+some room is left unsearched).
 """
 
 from __future__ import annotations
@@ -13,10 +21,12 @@ from dataclasses import dataclass, field
 
 from epog_cli.methods.base import EpisodeContext
 from epog_cli.methods.common import epog_config
-from epog_cli.methods.explore_pog import explored_knowledge, with_prefix
-from epog_cli.planning.belief import Belief, initial_belief, known_nodes, update_belief
-from epog_cli.planning.loop import EpisodeOutcome, EpisodeState
+from epog_cli.methods.explore_pog import explore_checked, unfound_categories, with_prefix
+from epog_cli.planning.belief import (Belief, absent_furniture, house_searched, initial_belief, known_nodes,
+                                      update_belief)
+from epog_cli.planning.loop import EpisodeOutcome, EpisodeState, infeasible_outcome
 from epog_cli.planning.primitives import Action, StepResult
+from epog_cli.scene.assets import furniture_types
 from epog_cli.scene.tasks import goal_satisfied
 
 FEEDBACK_LINES = 6
@@ -105,8 +115,19 @@ def _plan_with(ctx: EpisodeContext, knowledge, planner) -> EpisodeOutcome:
                 break
             if believed_done(st.belief, ctx.task):
                 break
+    reason, missing = _limit_or_not_found(st.belief, ctx.task, reason)
     return EpisodeOutcome(reason, tuple(st.actions), tuple(st.exceptions), 0, (), at.llm_time, st.travel,
-                          len(st.belief.observed), st.steps, 0, tuple(st.errors))
+                          len(st.belief.observed), st.steps, 0, tuple(st.errors), missing)
+
+
+def _limit_or_not_found(belief: Belief, task, reason: str | None) -> tuple[str | None, tuple[str, ...]]:
+    """Return (the episode's failure reason, the missing categories): a limit reached after every
+    room was searched while a goal category has no usable node is ``object_not_found`` naming
+    those categories; any other ending stays as it is."""
+    if reason not in ("attempt_limit", "step_limit") or not house_searched(belief):
+        return reason, ()
+    missing = unfound_categories(belief.scene, task)
+    return ("object_not_found", missing) if missing else (reason, ())
 
 
 def _merge_usage(ctx: EpisodeContext, usage) -> None:
@@ -129,7 +150,11 @@ class LLMPlannerMethod:
     needs_true_scene = False
 
     def run(self, ctx: EpisodeContext) -> EpisodeOutcome:
-        """Return the outcome of an LLM-planned episode."""
+        """Return the outcome of an LLM-planned episode (``object_not_found`` before any step
+        when the initial graph lacks a furniture category the task needs)."""
+        absent = absent_furniture(ctx.knowledge, ctx.task, furniture_types())
+        if absent:
+            return infeasible_outcome(absent)
         return play_llm(ctx, ctx.knowledge)
 
 
@@ -140,6 +165,12 @@ class ExploreLLMPlannerMethod:
     needs_true_scene = False
 
     def run(self, ctx: EpisodeContext) -> EpisodeOutcome:
-        """Return the outcome: the exploration steps followed by the LLM-planned episode."""
-        knowledge, steps = explored_knowledge(ctx)
+        """Return the outcome: the exploration steps followed by the LLM-planned episode (or
+        the infeasibility the initial graph or the tour showed, before the model is asked)."""
+        absent = absent_furniture(ctx.knowledge, ctx.task, furniture_types())
+        if absent:
+            return infeasible_outcome(absent)
+        knowledge, steps, infeasible = explore_checked(ctx)
+        if infeasible is not None:
+            return infeasible
         return with_prefix(play_llm(ctx, knowledge), steps)

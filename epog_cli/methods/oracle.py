@@ -4,7 +4,8 @@ on a counter) still have to be opened to act inside them.
 
 The oracle knows whether the task can succeed: when a task category has no usable instance in the
 true scene (none at all; for a goal child, none that can be picked up; none whose place can be
-walked to) it fails ``object_not_found`` naming them, before any step.
+walked to; for a goal parent, none with room for its goal children together:
+``scene.feasibility.has_room``) it fails ``object_not_found`` naming them, before any step.
 
 With several instances of a goal category (two Plates, three CounterTops) the oracle also
 chooses *which* ones to use: every combination of usable goal-object instances (up to
@@ -30,6 +31,7 @@ from epog_cli.planning.edits import UnboundGoal, bind_goal
 from epog_cli.planning.loop import EpisodeOutcome, infeasible_outcome, run_epog
 from epog_cli.planning.rules import RuleRepairer
 from epog_cli.planning.search import plan_order
+from epog_cli.scene.feasibility import has_room
 from epog_cli.scene.model import Node, Scene
 from epog_cli.scene.navigation import place_of
 from epog_cli.scene.tasks import Task
@@ -39,12 +41,14 @@ MAX_BINDINGS = 64
 
 def usable(scene: Scene, node: Node, task: Task, here: str, dist) -> bool:
     """Return whether ``node`` can serve its goal category for a robot at ``here``: when the
-    category must be moved, pickupable or already on a node of its goal parent category; and at a
-    place a finite walk away."""
+    category must be moved, pickupable or already on a node of its goal parent category; when it
+    is a goal parent, with room for its goal children together; and at a place a finite walk away."""
     if node.category in task.movable() and not node.pickupable:
         p = scene.parent(node.id)
         if p is None or scene.node(p).category != goal_parent_category(task, node.category):
             return False
+    if not has_room(scene, task, node):
+        return False
     there = place_of(scene, node.id)
     return there == here or math.isfinite(float(dist(here, there)))
 

@@ -265,6 +265,12 @@ def _searched_places(scene: Scene, ids: Iterable[str]) -> set[str]:
     return out
 
 
+def house_searched(b: Belief) -> bool:
+    """Return whether every room of the belief has been searched (seen with no closed candidate
+    place left in it): nothing is left to find."""
+    return all(r.id in b.searched for r in b.scene.rooms())
+
+
 def exclude(b: Belief, category: str, places: Iterable[str]) -> Belief:
     """Return ``b`` with ``places`` excluded for ``category``; a placeholder predicted on an
     excluded place is removed (so the category is estimated again)."""

@@ -6,7 +6,9 @@ state-dependent ones (one hand, closed containers at the moment of acting).
 
 Goal binding rule for receptacle categories with several instances (CounterTop, Desk...): one
 instance per category (a task binds each category once), never one the planner gave up on
-(``Belief.unusable``), the one that already holds the most of
+(``Belief.unusable``) nor one too small for its goal children together as far as the belief knows
+their sizes (``scene.feasibility.has_room``: the oracle's true scene has them), the one that
+already holds the most of
 its goal children, then the one with the least summed travel distance from the children's
 current places, then the smallest id.
 """
@@ -18,6 +20,7 @@ from typing import Callable
 
 from epog_cli.planning.belief import Belief, is_placeholder, location
 from epog_cli.planning.primitives import Action
+from epog_cli.scene.feasibility import has_room
 from epog_cli.scene.model import Scene
 from epog_cli.scene.tasks import Task
 
@@ -56,7 +59,8 @@ def bind_goal(b: Belief, task: Task, dist: Dist) -> tuple[GoalEdge, ...]:
 
 
 def _bind_receptacle(b: Belief, task: Task, cat: str, binding: dict[str, str], dist: Dist) -> str:
-    insts = [n.id for n in b.scene.by_category(cat) if n.kind in ("receptacle", "room") and n.id not in b.unusable]
+    insts = [n.id for n in b.scene.by_category(cat) if n.kind in ("receptacle", "room") and n.id not in b.unusable
+             and has_room(b.scene, task, n)]
     if not insts:
         raise UnboundGoal(cat)
     kids = [binding[g.child] for g in task.goals if g.parent == cat and g.child in binding]

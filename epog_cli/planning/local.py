@@ -42,6 +42,11 @@ class Driver(Protocol):
         """Count one repair request (raises when the episode's repair budget is spent)."""
         ...
 
+    def check_room(self, exc: MotionException) -> None:
+        """Raise (ending the repair) when ``exc`` could only be repaired by undoing a goal the
+        robot achieved (a goal parent with no room left); return None otherwise."""
+        ...
+
 
 # proposal failures meaning the model call itself failed (the LLM layer's ``call_failed``)
 CALL_FAILURES = ("call_failed", "llm_error")
@@ -66,6 +71,7 @@ def resolve(driver: Driver, exc: MotionException, repairer: RepairPlanner, max_d
             depth: int = 0) -> str | None:
     """Resolve ``exc`` by corrective actions; return ``None`` if resolved, else the failure reason."""
     index = driver.record_exception(exc)
+    driver.check_room(exc)
     if depth >= max_depth:
         return "unresolved_exception"
     driver.count_repair()

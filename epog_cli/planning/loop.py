@@ -20,7 +20,11 @@ outcome names them (``missing_categories``).
 Instance choice: when an action on a goal instance is invalid (e.g. out of reach) or its motion
 exception cannot be repaired, the planner gives that instance up and re-binds the category to
 another known instance, or searches on for one; only when none is left does the episode fail,
-with that instance's reason.
+with that instance's reason. A goal parent instance with no room for one more goal object (a
+Place onto it collides with, or is blocked by, a goal object already standing on it in its goal
+relation) is given up at once: moving that object away would undo the goal, and the two would
+only take turns (the repairs looping until a budget ends). With no other instance left the
+category counts as missing (``object_not_found``), as ``scene.feasibility.has_room`` says.
 """
 
 from __future__ import annotations
@@ -32,8 +36,8 @@ from typing import Mapping
 
 from epog_cli.planning import local
 from epog_cli.planning.belief import (Belief, PredictionRecord, absent_furniture, apply_action,
-                                      estimate_belief, exclude, initial_belief, is_placeholder, location,
-                                      mark_unusable, needs_estimate, update_belief)
+                                      estimate_belief, exclude, goal_parent_category, initial_belief,
+                                      is_placeholder, location, mark_unusable, needs_estimate, update_belief)
 from epog_cli.planning.edits import UnboundGoal, bind_goal
 from epog_cli.planning.interfaces import Environment, LocationPredictor, RepairPlanner
 from epog_cli.planning.primitives import Action, MotionException, StepResult
@@ -99,6 +103,30 @@ class Stop(Exception):
         self.missing = tuple(missing)
 
 
+class Rebind(Exception):
+    """Raised when a goal instance was given up in the middle of a repair: the loop replans."""
+
+
+def full_parent(belief: Belief, task: Task, exc: MotionException) -> str | None:
+    """Return the goal parent instance ``exc`` shows full, else None: ``exc`` is a collision or
+    blocked Place of a bound goal object onto a node of its goal parent category, and the
+    offending body is another bound goal object standing on that node in its goal relation."""
+    a, s = exc.action, belief.scene
+    if a.kind != "Place" or exc.type not in ("collision", "blocked") or not exc.objects:
+        return None
+    x, t, o = a.obj, a.target, exc.objects[0]
+    if any(n is None or n not in s for n in (x, t, o)) or o == x:
+        return None
+    bound = {n for _, n in belief.bound}
+    if x not in bound or o not in bound or s.parent(o) != t:
+        return None
+    cat = s.node(t).category
+    goal_of_o = [g for g in task.goals if g.child == s.node(o).category and g.parent == cat]
+    if goal_parent_category(task, s.node(x).category) != cat or not goal_of_o:
+        return None
+    return t if s.relation(o) == goal_of_o[0].relation else None
+
+
 @dataclass
 class EpisodeState:
     """The mutable state of one running episode: the belief and the counters. Implements the
@@ -162,6 +190,14 @@ class EpisodeState:
         self.belief = mark_unusable(self.belief, node, self.task)
         self.pending += (f"gave up {node}",)
 
+    def check_room(self, exc: MotionException) -> None:
+        """Give up the goal parent ``exc`` shows full (:func:`full_parent`) and raise Rebind; do
+        nothing for any other exception."""
+        node = full_parent(self.belief, self.task, exc)
+        if node is not None:
+            self.give_up(node, None)
+            raise Rebind(node)
+
     def count_invalid(self) -> None:
         """Count an invalid action no re-binding answered; raises Stop past the budget."""
         self.invalid += 1
@@ -212,7 +248,10 @@ def _global_loop(st: EpisodeState, predictor: LocationPredictor, repairer: Repai
             if st.replans > st.config.max_replans:
                 raise Stop("replan_budget")
         first = False
-        _follow(st, plan, repairer)
+        try:
+            _follow(st, plan, repairer)
+        except Rebind:
+            continue
 
 
 def _park_stray(st: EpisodeState) -> None:

@@ -118,7 +118,7 @@ def _feasibility_fields(scene, tasks: list) -> dict:
 
     nav = build_navmap(scene)
     verdicts = [task_feasibility(scene, t, nav) for t in tasks]
-    infeasible = {v.task: {k: list(getattr(v, k)) for k in ("missing", "not_pickupable", "unreachable")
+    infeasible = {v.task: {k: list(getattr(v, k)) for k in ("missing", "not_pickupable", "unreachable", "no_room")
                            if getattr(v, k)} for v in verdicts if not v.feasible}
     return {"feasible_tasks": [v.task for v in verdicts if v.feasible],
             "filter_tasks": filter_tasks(scene, tasks), "infeasible": infeasible}
