@@ -160,3 +160,24 @@ def test_deeply_nested_json_is_refused_without_breaking_other_sets(tmp_path, cap
     assert code == 2 and "nested too deeply" in err and len(err.strip().splitlines()) == 1
     code, _, err = cli(capsys, "run", "--out", str(tmp_path / "o"), f"scene.id={bad / 'deep.json'}", "task=breakfast")
     assert code == 2 and "nested too deeply" in err and not (tmp_path / "o").exists()
+
+
+def test_workers_are_capped_to_the_cores_with_a_note(capsys):
+    import os
+
+    from epog_cli.commands.ablate import effective_workers
+
+    cores = len(os.sched_getaffinity(0))
+    assert effective_workers(1000, "local") == cores
+    assert f"workers=1000 capped to {cores}" in capsys.readouterr().err
+    assert effective_workers(1, "local") == 1 and effective_workers(1000, "slurm") == 1000
+    assert capsys.readouterr().err == ""
+
+
+def test_run_without_a_result_exits_1_and_says_why(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("OPENAI_API_KEY", KEY)
+    with StandIn("500", models_ok=True) as server:
+        code, out, err = cli(capsys, "run", "--json", "--out", str(tmp_path / "o"), "scene.id=paper/breakfast_00",
+                             "task=breakfast", *litellm_at(server.base))
+    assert code == 1 and json.loads(out)["failure_reason"] == "llm_error"
+    assert "ended without a result (llm_error)" in err.strip().splitlines()[-1]

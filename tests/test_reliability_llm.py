@@ -153,3 +153,14 @@ def test_cached_and_billed_calls_are_told_apart(key, tmp_path):
     assert (second.usage.calls, second.usage.cached_calls) == (1, 1)
     assert second.usage.cached_cost_usd == second.usage.cost_usd
     assert json.dumps([r.to_dict() for r in second.records])  # records stay JSON-ready
+
+
+def test_within_one_episode_a_repeated_prompt_is_not_billed_twice(key, tmp_path):
+    with StandIn("ok", answer="not an answer") as server:
+        client = LLMClient(settings(server.base, tmp_path), sleep=lambda _s: None)
+        predictor = LLMLocationPredictor(client)
+        first = predictor.predict_room("Apple", ROOMS, frozenset())
+        again = predictor.predict_room("Apple", ROOMS, frozenset())
+    assert server.calls == 1 and first.failure == again.failure and first.raw == again.raw
+    assert (client.usage.calls, client.usage.cached_calls) == (2, 1)
+    assert rows(tmp_path)[0][1] == 0  # still unparsed in the cache: the next episode asks again

@@ -53,7 +53,8 @@ def record_file(out: Path, record: dict) -> Path:
 
 def run_command(overrides: list[str], *, json_out: bool = False, out: Path | None = None,
                 snapshot: Path | None = None) -> dict:
-    """Compose the run config, play the episode, print and write its record; return the record."""
+    """Compose the run config, play the episode, print and write its record; return the record.
+    Exits with status 1 (after printing and writing the record) when the episode has no result."""
     from epog_cli.bench.cells import cell_from_config
     from epog_cli.bench.records import validate_record, write_record
     from epog_cli.bench.preflight import preflight_run
@@ -75,7 +76,19 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
         sys.stdout.write(json.dumps(record, sort_keys=True) + "\n")
     else:
         print_summary(record, path)
+    _exit_without_result(record)
     return record
+
+
+def _exit_without_result(record: dict) -> None:
+    """Exit with status 1, saying why, when the episode ended without a result (``llm_error``,
+    ``timeout``: the model could not be reached or the bound ran out; not a planning failure)."""
+    from epog_cli.vocabulary import NOT_RESULTS
+
+    if record.get("failure_reason") in NOT_RESULTS:
+        print(f"epog: the episode ended without a result ({record['failure_reason']}): "
+              f"{str(record.get('error', ''))[:300]} (fix the model server and run again)", file=sys.stderr)
+        raise SystemExit(1)
 
 
 def print_model_line(llm_conf: Any) -> None:

@@ -14,8 +14,9 @@
 * Every answer is stored in the response cache (when configured), capped at
   ``MAX_ANSWER_CHARS + 1`` characters and marked with whether the caller's ``accept`` check
   passed (it parsed). A live backend is served only answers that parsed (the others are kept for
-  diagnosis and asked again); ``llm=replay`` is served every stored answer, so a replayed sweep
-  reproduces its parse failures too. A cached answer keeps the tokens and cost of the call that
+  diagnosis and asked again by the next episode); within one client (one episode) a prompt asked
+  again gets the same answer, served as cached; ``llm=replay`` is served every stored answer, so
+  a replayed sweep reproduces its parse failures too. A cached answer keeps the tokens and cost of the call that
   produced it; :attr:`Usage.cached_calls` and :attr:`LLMClient.records` tell cached calls apart.
 """
 
@@ -157,6 +158,7 @@ class LLMClient:
         bound = float(settings.episode_timeout_s or 0)
         self.deadline = time.monotonic() + bound if bound > 0 else None
         self.usage = Usage()
+        self._asked: dict[str, CachedAnswer] = {}  # this client's answers, parsed or not, by key
         self.records: list[CallRecord] = []
         self._secret_names = (settings.api_key_env,) if settings.api_key_env else ()
         if check:
@@ -184,7 +186,9 @@ class LLMClient:
         start = time.monotonic()
         key = cache_key(self.key_fields(messages, schema, prompt_version))
         cache_only = self.backend.cache_only
-        hit = self.cache.get(key, parsed_only=not cache_only) if self.cache is not None else None
+        hit = self._asked.get(key)  # within one episode a prompt asked again gets the same answer
+        if hit is None and self.cache is not None:
+            hit = self.cache.get(key, parsed_only=not cache_only)
         if hit is not None:
             done = Completion(hit.text, hit.tokens_in, hit.tokens_out, hit.cost_usd,
                               time.monotonic() - start, True, hit.finish_reason == "length", 0)
@@ -199,10 +203,11 @@ class LLMClient:
         done = Completion(text, raw.tokens_in, raw.tokens_out, raw.cost_usd, time.monotonic() - start, False,
                           raw.finish_reason == "length", attempts)
         parsed = True if accept is None else bool(accept(done))
+        kept = CachedAnswer(text[:MAX_ANSWER_CHARS + 1], raw.tokens_in, raw.tokens_out, raw.cost_usd,
+                            raw.finish_reason, parsed)
+        self._asked[key] = kept
         if self.cache is not None:
-            self.cache.put(key, CachedAnswer(text[:MAX_ANSWER_CHARS + 1], raw.tokens_in, raw.tokens_out,
-                                             raw.cost_usd, raw.finish_reason, parsed),
-                           provider=self.backend.provider, model=self.backend.model, purpose=purpose,
+            self.cache.put(key, kept, provider=self.backend.provider, model=self.backend.model, purpose=purpose,
                            prompt_version=prompt_version)
         return self._account(done, purpose, prompt_version)
 
