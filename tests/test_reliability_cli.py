@@ -44,6 +44,7 @@ def assert_one_line_nothing_written(code, err, out, needle):
 
 @pytest.mark.parametrize("case, needle", [
     ("missing key", "EPOG_TEST_KEY is not set"),
+    ("empty key", "OPENAI_API_KEY is set but empty"),
     ("server 500", "is failing (GET"),
     ("refused", "does not answer"),
     ("unknown model", "is not served at"),
@@ -60,6 +61,9 @@ def test_ablate_setup_mistakes_are_one_line_exit_2_nothing_written(case, needle,
         if case == "missing key":  # a server on this machine needs a key only when one is named
             monkeypatch.delenv("EPOG_TEST_KEY", raising=False)
             args.append("llm.api_key_env=EPOG_TEST_KEY")
+        elif case == "empty key":  # a hosted provider (no api_base): nothing is contacted
+            monkeypatch.setenv("OPENAI_API_KEY", "")
+            args = ["llm=litellm", "llm.model=openai/gpt-4o-mini"]
         elif case == "refused":
             args = litellm_at(refused())
         elif case == "replay without cache":

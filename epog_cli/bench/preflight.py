@@ -138,6 +138,19 @@ def check_endpoint(settings: Any, backend: Any) -> None:
                         f"use one of them, e.g. llm.model={settings.model.split('/', 1)[0]}/{models[0]}")
 
 
+def check_no_empty_key(settings: Any, backend: Any) -> None:
+    """Raise UserError when the variable that should hold the key is set but empty (litellm
+    counts an empty variable as a key, and the first call would fail instead)."""
+    if getattr(backend, "self_hosted", False) and not settings.api_key_env:
+        return
+    provider = str(getattr(backend, "provider", "")).upper().replace("-", "_")
+    names = [settings.api_key_env] if settings.api_key_env else [f"{provider}_API_KEY"]
+    for name in names:
+        if name in os.environ and not os.environ[name].strip():
+            raise UserError(f"llm.model={settings.model}", f"environment variable {name} is set but empty",
+                            f"export {name}=<your key> in the shell that runs epog")
+
+
 def check_llm(llm_conf: Mapping[str, Any] | None) -> None:
     """Raise UserError when the configured model cannot be used: unknown backend or model,
     missing key or model file, a server that does not answer or serve it, a bad cache."""
@@ -146,6 +159,7 @@ def check_llm(llm_conf: Mapping[str, Any] | None) -> None:
 
     settings = settings_from(dict(llm_conf or {}))
     backend = make_backend(settings)
+    check_no_empty_key(settings, backend)
     backend.check()
     if not getattr(backend, "generative", False):
         return  # offline, uninformed: no model, no cache
