@@ -14,8 +14,8 @@
 * Every answer is stored in the response cache (when configured), capped at
   ``MAX_ANSWER_CHARS + 1`` characters and marked with whether the caller's ``accept`` check
   passed (it parsed). A live backend is served only answers that parsed (the others are kept for
-  diagnosis and asked again by the next episode); within one client (one episode) a prompt asked
-  again gets the same answer, served as cached; ``llm=replay`` is served every stored answer, so
+  diagnosis and asked again by the next episode); within one client (one episode) with a cache, a
+  prompt asked again gets the same answer, served as cached; ``llm=replay`` is served every stored answer, so
   a replayed sweep reproduces its parse failures too. A cached answer keeps the tokens and cost of the call that
   produced it; :attr:`Usage.cached_calls` and :attr:`LLMClient.records` tell cached calls apart.
 """
@@ -186,9 +186,9 @@ class LLMClient:
         start = time.monotonic()
         key = cache_key(self.key_fields(messages, schema, prompt_version))
         cache_only = self.backend.cache_only
-        hit = self._asked.get(key)  # within one episode a prompt asked again gets the same answer
-        if hit is None and self.cache is not None:
-            hit = self.cache.get(key, parsed_only=not cache_only)
+        hit = None
+        if self.cache is not None:  # with a cache, a prompt asked again in this episode gets the same answer
+            hit = self._asked.get(key) or self.cache.get(key, parsed_only=not cache_only)
         if hit is not None:
             done = Completion(hit.text, hit.tokens_in, hit.tokens_out, hit.cost_usd,
                               time.monotonic() - start, True, hit.finish_reason == "length", 0)
