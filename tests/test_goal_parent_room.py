@@ -121,6 +121,17 @@ def test_planner_gives_the_full_faucet_up_instead_of_taking_turns(bath_houses, m
     assert last["objects"][0].split("|")[0] in GOAL_OBJECTS
 
 
+def test_three_tiny_faucets_are_given_up_at_the_first_conflict(tmp_path):
+    """The 10-room house has three Bathrooms with the same tiny Faucet: what cannot share the
+    first cannot share the others (no bigger), so EPoG tries only one of them."""
+    scene = checked_scene(synth.ten_rooms(), "synth/ten", "ten")
+    assert len(scene.by_category("Faucet")) == 3 and task_feasibility(scene, BATH).no_room == ("Faucet",)
+    rec = _run(save_scene(scene, tmp_path / "ten.json"), "epog")
+    assert (rec["failure_reason"], rec["missing_categories"]) == ("object_not_found", ["Faucet"])
+    onto = [a for a in rec["actions"] if a.startswith(tuple(f"Place({c}" for c in GOAL_OBJECTS)) and ", Faucet|" in a]
+    assert len(onto) == 1 and _undoes(rec["actions"]) == []
+
+
 @pytest.mark.parametrize("method", ["oracle", "epog"])
 def test_with_a_wide_faucet_beside_it_the_task_succeeds(bath_houses, method):
     """The oracle binds the wide Faucet from the start; EPoG may try the tiny one first (it does

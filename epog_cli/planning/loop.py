@@ -22,7 +22,7 @@ exception cannot be repaired, the planner gives that instance up and re-binds th
 another known instance, or searches on for one; only when none is left does the episode fail,
 with that instance's reason. A goal parent instance with no room for one more goal object (a
 Place onto it collides with, or is blocked by, a goal object already standing on it in its goal
-relation) is given up at once: moving that object away would undo the goal, and the two would
+relation) is given up at once, with every known instance of its category no bigger: moving that object away would undo the goal, and the two would
 only take turns (the repairs looping until a budget ends). With no other instance left the
 category counts as missing (``object_not_found``), as ``scene.feasibility.has_room`` says.
 """
@@ -127,6 +127,25 @@ def full_parent(belief: Belief, task: Task, exc: MotionException) -> str | None:
     return t if s.relation(o) == goal_of_o[0].relation else None
 
 
+def no_bigger(belief: Belief, node: str) -> list[str]:
+    """Return the other known, not given up instances of ``node``'s category whose top face fits
+    within ``node``'s (either way round; plain boxes, no L/U parts, same open-top kind): what
+    cannot stand side by side on ``node`` cannot on them either."""
+    s = belief.scene
+    p = s.node(node)
+    if p.box is None or p.parts:
+        return []
+    pw, pd = p.box.size[0], p.box.size[1]
+    out = []
+    for q in s.by_category(p.category):
+        if q.id == node or q.id in belief.unusable or q.box is None or q.parts or q.container != p.container:
+            continue
+        qw, qd = q.box.size[0], q.box.size[1]
+        if (qw <= pw and qd <= pd) or (qd <= pw and qw <= pd):
+            out.append(q.id)
+    return out
+
+
 @dataclass
 class EpisodeState:
     """The mutable state of one running episode: the belief and the counters. Implements the
@@ -191,10 +210,13 @@ class EpisodeState:
         self.pending += (f"gave up {node}",)
 
     def check_room(self, exc: MotionException) -> None:
-        """Give up the goal parent ``exc`` shows full (:func:`full_parent`) and raise Rebind; do
+        """Give up the goal parent ``exc`` shows full (:func:`full_parent`), and every known
+        instance of its category that is no bigger (:func:`no_bigger`), and raise Rebind; do
         nothing for any other exception."""
         node = full_parent(self.belief, self.task, exc)
         if node is not None:
+            for other in no_bigger(self.belief, node):
+                self.give_up(other, None)
             self.give_up(node, None)
             raise Rebind(node)
 
