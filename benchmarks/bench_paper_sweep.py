@@ -6,7 +6,7 @@ end); both trees run with this Python and their own package on ``PYTHONPATH``, t
 
     epog ablate ablation=paper llm=offline ablation.seeds=[0] [workers=2] --out DIR
 
-(seed 0 only: the base's paper ablation has one seed). Per tree it prints the wall time of a fresh
+(seed 0 and the three offline methods: the base ran exactly these, 138 episodes). Per tree it prints the wall time of a fresh
 sweep serially and with ``workers=2``, the peak resident memory of the largest process (sampled
 every 50 ms over the process tree; serially that process is the worker), and the median of 7
 ``epog --help`` runs. For this tree it also times a second serial sweep into a new folder that
@@ -31,7 +31,7 @@ from pathlib import Path
 import psutil
 
 ROOT = Path(__file__).resolve().parents[1]
-SWEEP = ["ablate", "ablation=paper", "llm=offline", "ablation.seeds=[0]"]
+SWEEP = ["ablate", "ablation=paper", "llm=offline", "ablation.seeds=[0]", "ablation.methods=[explore_pog,epog,oracle]"]
 SKIP = ("wall_time_s", "planner_time_s", "cell_id", "versions", "git_commit", "config")
 
 
