@@ -64,6 +64,8 @@ class MethodConf:
     max_invalid: int = 3               # invalid actions tolerated per episode (the next one ends it)
     max_failed_attempts: int = 20      # LLM-only planners: failed actions allowed
     predictor: Optional[str] = None    # fix the location predictor: offline | uninformed (None: the llm's)
+    repair: str = "auto"               # local planner: llm | search | rules | auto (llm with a model, else search)
+    repair_asks: int = 3               # repair=llm: asks per exception, each answer checked in a saved world state
     params: dict[str, Any] = field(default_factory=dict)  # a plug-in method's own knobs
     plugin: Optional[dict[str, str]] = None  # filled in: a plug-in method's identity (docs/plugins.md)
 

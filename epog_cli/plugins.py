@@ -245,13 +245,14 @@ def registry_for(group: str) -> Registry:
 PREDICTORS: Registry = Registry("predictor", "llm.predictor", entry_point_group="epog.predictors")
 PREDICTORS.register("priors", "epog_cli.llm.predictor:OfflineLocationPredictor")
 PREDICTORS.register("llm", "epog_cli.llm.predictor:LLMLocationPredictor")
+PREDICTORS.register("uninformed", "epog_cli.llm.predictor:UninformedLocationPredictor")
 
 
 def make_predictor(name: str, llm: Any, usage: Any) -> Any:
     """Return the predictor ``llm.predictor=name`` selects; ``llm`` is the LLM client (``None``
     offline), ``usage`` the episode's counters. UserError for ``llm`` without a model."""
     factory = PREDICTORS.get(name)
-    if name == "priors":
+    if name in ("priors", "uninformed"):
         return factory(usage)
     if name == "llm":
         if llm is None:

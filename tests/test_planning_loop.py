@@ -322,3 +322,27 @@ def test_every_reason_the_loop_produces_is_a_record_reason():
     assert said == {"step_limit", "repair_budget", "replan_budget", "invalid_action", "no_plan", "attempt_limit",
                     "object_not_found", "goal_not_reached", "unresolved_exception", "llm_error"}
     assert said <= set(FAILURE_REASONS)
+
+
+def _blocked_bread(world, action):
+    """Picking the bread is blocked by the Vase while the vase stands on its counter."""
+    if action.kind == "Pick" and action.obj == "Bread|1" and world.scene.parent("Vase|1") == "CounterTop|2":
+        return MotionException("blocked", action, ("Vase|1",))
+    return None
+
+
+def test_after_a_repair_the_global_plan_goes_on_unless_the_belief_changed():
+    """Algorithm 1: the local planner returns to the global plan's next action. A repair that
+    retried the failed action (mid-plan) leaves the rest of the plan valid: no replan beyond the
+    obstacle-free run's. A repair that left the plate on the sofa invalidates the rest: the loop replans."""
+    scene = house(OBJECTS + [("Vase|1", "CounterTop|2")])
+    _, clean = _run(scene, repairer=RuleRepairer())
+    _, out = _run(house(OBJECTS + [("Vase|1", "CounterTop|2")]), repairer=RuleRepairer(), script=_blocked_bread)
+    assert out.success and out.exceptions[0]["resolved"] and out.exceptions[0]["repaired_by"] == "rules"
+    assert out.exceptions[0]["type"] == "blocked" and out.replans == clean.replans
+    fix = RepairProposal((Action("Place", "Plate|1", "Sofa|1"), Action("Pick", "Vase|1", "DiningTable|1"),
+                          Action("Place", "Vase|1", "ParkingArea|LivingRoom|2")))
+    _, base = _run(house(OBJECTS + [("Vase|1", "DiningTable|1")]), repairer=RuleRepairer(), script=_collision_on_table)
+    _, moved = _run(house(OBJECTS + [("Vase|1", "DiningTable|1")]), repairer=Scripted([fix]),
+                    script=_collision_on_table)
+    assert moved.success and moved.replans > base.replans

@@ -112,7 +112,9 @@ def test_closed_container_is_opened_first_and_closed_before_walking_away():
     assert set(map(str, acts)) == {"Pick(Apple|1, Fridge|1)", "Place(Apple|1, Table|1)", "Open(Fridge|1)",
                                    "Close(Fridge|1)"}
     cons = {(str(a), str(c)) for a, c in constraints(b, acts)}
-    assert ("Open(Fridge|1)", "Pick(Apple|1, Fridge|1)") in cons and ("Pick(Apple|1, Fridge|1)", "Close(Fridge|1)") in cons
+    assert ("Open(Fridge|1)", "Pick(Apple|1, Fridge|1)") in cons
+    # when the fridge may be closed depends on the state (see the close_after test below)
+    assert ("Pick(Apple|1, Fridge|1)", "Close(Fridge|1)") not in cons
     r = plan_order(b, goal, dist)
     assert [str(a) for a in r.plan] == ["Walk(Fridge|1)", "Open(Fridge|1)", "Pick(Apple|1, Fridge|1)",
                                         "Close(Fridge|1)", "Walk(Table|1)", "Place(Apple|1, Table|1)"]
@@ -170,3 +172,81 @@ def test_exact_memoises_where_dfs_enumerates():
     ex, df = exact_search(p), dfs_search(p)
     assert math.isclose(ex.cost, df.cost, abs_tol=1e-9)
     assert ex.expanded <= df.expanded
+
+
+def _independent_optimum(b, actions, goal, dist, closed_at_end):
+    """Return the cheapest valid order of ``actions`` by trying every permutation in the symbolic
+    simulator (a Walk to the acting node's place before each action); shares nothing with the
+    compiled ordering problem."""
+    from itertools import permutations
+
+    from epog_cli.planning.belief import location
+
+    best = math.inf
+    for order in permutations(actions):
+        cur, cost, ok = b, 0.0, True
+        for a in order:
+            node = a.target if a.kind == "Place" else a.obj
+            there = location(cur, node)
+            plan = ((Action("Walk", there),) if there != cur.robot_place else ()) + (a,)
+            try:
+                t = replay(cur, plan, dist)
+            except InvalidStep:
+                ok = False
+                break
+            cur, cost = t.belief, cost + t.travel
+        if ok and goal_holds(cur.scene, goal, cur.holding) and all(cur.scene.node(c).open is False
+                                                                     for c in closed_at_end):
+            best = min(best, cost)
+    return best
+
+
+def test_close_after_closes_the_fridge_once_the_plate_is_out():
+    """Plate in a closed Fridge, Apple on a counter, goal Apple on Plate on Table, Close after use:
+    the fridge can be closed as soon as the plate is out (12 m), not only after the Apple is on the
+    Plate, which sent the robot back to the fridge (19 m) while the precedence was static."""
+    s, dist = _line_house({"Room|0": 0, "Fridge|1": 3, "Counter|1": 9, "Table|1": 10}, closed=("Fridge|1",))
+    _obj(s, "Plate|1", "Fridge|1")
+    _obj(s, "Apple|1", "Counter|1")
+    b = Belief(scene=s, robot_place="Room|0")
+    by_hand = [Action("Open", "Fridge|1"), Action("Pick", "Plate|1", "Fridge|1"), Action("Place", "Plate|1", "Table|1"),
+               Action("Pick", "Apple|1", "Counter|1"), Action("Place", "Apple|1", "Plate|1"), Action("Close", "Fridge|1")]
+    assert set(edit_actions(b, BREAKFAST_GOAL, close_after=True)) == set(by_hand)
+    best = _independent_optimum(b, by_hand, BREAKFAST_GOAL, dist, closed_at_end=("Fridge|1",))
+    assert math.isclose(best, 12.0)
+    p = build_problem(b, BREAKFAST_GOAL, dist, close_after=True)
+    for r in (exact_search(p), dfs_search(p), brute_search(p)):
+        assert math.isclose(r.cost, best, abs_tol=1e-9)
+        _check_plan(b, BREAKFAST_GOAL, dist, r)
+        order = [str(a) for a in r.order]
+        assert order.index("Close(Fridge|1)") < order.index("Place(Plate|1, Table|1)")
+    # the old static rule (everything touching inside the fridge initially precedes its Close) costs 19 m
+    static = [(a, Action("Close", "Fridge|1")) for a in by_hand if a.kind != "Close" and a.kind != "Open"
+              and (a.obj == "Plate|1" or a.target == "Plate|1")]
+    assert _independent_optimum_with(b, by_hand, BREAKFAST_GOAL, dist, static) == pytest.approx(19.0)
+
+
+def _independent_optimum_with(b, actions, goal, dist, before):
+    """Return the cheapest order of ``actions`` (as :func:`_independent_optimum`) that also keeps the
+    precedence pairs ``before``."""
+    from itertools import permutations
+
+    from epog_cli.planning.belief import location
+
+    best = math.inf
+    for order in permutations(actions):
+        pos = {a: i for i, a in enumerate(order)}
+        if any(pos[x] > pos[y] for x, y in before):
+            continue
+        cur, cost = b, 0.0
+        try:
+            for a in order:
+                node = a.target if a.kind == "Place" else a.obj
+                there = location(cur, node)
+                t = replay(cur, ((Action("Walk", there),) if there != cur.robot_place else ()) + (a,), dist)
+                cur, cost = t.belief, cost + t.travel
+        except InvalidStep:
+            continue
+        if goal_holds(cur.scene, goal, cur.holding):
+            best = min(best, cost)
+    return best

@@ -39,19 +39,23 @@ def scenario(kind: str):
     return s, [], Action("Pick", PLATE, COUNTER)
 
 
+@pytest.mark.parametrize("repair", ["rules", "search"])
 @pytest.mark.parametrize("kind", ["inaccessible", "blocked", "collision", "unstable"])
-def test_local_planner_repairs_each_exception_type(kind):
+def test_local_planner_repairs_each_exception_type(kind, repair):
     scene, before, failing = scenario(kind)
-    _, repairer, _ = make_agents(LLMSettings(backend="offline"))
-    with World(scene, build_navmap(scene), start_room="room|1") as w:
+    _, repairer, _ = make_agents(LLMSettings(backend="offline"), repair)
+    nav = build_navmap(scene)
+    with World(scene, nav, start_room="room|1") as w:
         b = initial_belief(initial_knowledge(w.scene), BREAKFAST, w.robot_place)
-        st = EpisodeState(w, BREAKFAST, planner_config(), update_belief(b, w.observe(), BREAKFAST).belief)
+        st = EpisodeState(w, BREAKFAST, planner_config(), update_belief(b, w.observe(), BREAKFAST).belief,
+                          dist=nav.distance)
         for a in before:
             assert st.execute(a).ok
         res = st.execute(failing)
         assert res.exception is not None and res.exception.type == kind
         assert local.resolve(st, res.exception, repairer, max_depth=3) is None
-        assert st.exceptions == [{**res.exception.to_dict(), "resolved": True}]
+        assert st.exceptions == [{**res.exception.to_dict(), "resolved": True, "planner": repair,
+                                  "repaired_by": repair}]
         assert str(failing) in st.actions  # the failed action was retried and ran
         if failing.kind == "Pick":
             assert w.holding == failing.obj

@@ -120,7 +120,8 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
             raise UserError(f"method.predictor={fixed}", "is not a fixed predictor",
                             f"use one of: {', '.join(NON_GENERATIVE)} (or leave it null for the llm's own)")
         settings = replace(settings, backend=str(fixed))
-    predictor, repairer, usage = make_agents(settings)
+    predictor, repairer, usage = make_agents(settings, str(cfg["method"].get("repair") or "auto"),
+                                             int(cfg["method"].get("repair_asks") or 3))
     client = getattr(predictor, "client", None)
     if cfg["llm"].get("predictor"):
         predictor = make_predictor(str(cfg["llm"]["predictor"]), client, usage)

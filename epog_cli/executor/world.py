@@ -7,7 +7,9 @@ ParkingArea floor mat per room and the robot (a cylinder mobile base with an arm
 It keeps its own copy of the scene graph and is the only thing that changes it.
 
 Bodies never move on their own: the simulation is stepped only inside the instability test,
-between ``saveState`` and ``restoreState``. The object in the hand hangs under the house node
+between ``saveState`` and ``restoreState``. The set of bodies is fixed once the world is built
+(an open container's lid is parked far below the floor, not removed), so :meth:`World.trial` can
+run a whole action sequence in a saved state and restore the world exactly afterwards. The object in the hand hangs under the house node
 (relation ``in``) with its subtree, carried above the robot's base; :attr:`World.holding` names it.
 
 Actions (``step``): ``Walk(place)``; ``Pick(x, y)`` lifts x with its whole subtree; ``Place(x, y)``
@@ -39,6 +41,9 @@ from epog_cli.scene.model import Box, Scene
 from epog_cli.scene.navigation import place_of
 
 
+PARKED_LID_Z = -50.0  # m: where an open container's lid waits (far below the floor, out of every test)
+
+
 class World:
     """The executor's true world (see the module doc). Call :meth:`close` when done (or use it
     as a context manager).
@@ -64,6 +69,7 @@ class World:
         self.node_at: dict[int, str] = {}
         self.masses: dict[int, float] = {}
         self.lids: dict[str, int] = {}
+        self._parked_lids: dict[str, int] = {}
         self._created: dict[str, tuple[float, float]] = {}
         self._place = start_room
         self._holding: str | None = None
@@ -94,15 +100,25 @@ class World:
             body = B.solid_box(self.cid, box.center, box.size, mass, group)
         self.bodies[nid], self.node_at[body], self.masses[body] = body, nid, mass
         self._created[nid] = (box.size[0], box.size[1])
-        if n.container and n.open is False:
-            self.lids[nid] = B.lid(self.cid, box.center, box.size, cfg.wall_m)
+        if n.container and n.open is not None:  # openable: a lid, on while closed, parked while open
+            lid = B.lid(self.cid, box.center, box.size, cfg.wall_m)
+            if n.open is False:
+                self.lids[nid] = lid
+            else:
+                self._park_lid(nid, lid)
+
+    def _park_lid(self, nid: str, lid: int) -> None:
+        box = self.scene.node(nid).box
+        B.set_pose(self.cid, lid, (box.center[0], box.center[1], PARKED_LID_Z))
+        self._parked_lids[nid] = lid
 
     def remove_node(self, nid: str) -> None:
         """Remove ``nid`` and its subtree from the graph and the simulation (for injection trials)."""
         import pybullet as p
         for i in self.scene.subtree(nid):
-            if i in self.lids:
-                p.removeBody(self.lids.pop(i), physicsClientId=self.cid)
+            for lids in (self.lids, self._parked_lids):
+                if i in lids:
+                    p.removeBody(lids.pop(i), physicsClientId=self.cid)
             if i in self.bodies:
                 b = self.bodies.pop(i)
                 self.node_at.pop(b, None)
@@ -267,20 +283,62 @@ class World:
         self._holding = None
 
     def _do_open(self, action: Action, plan) -> None:
-        import pybullet as p
         c = action.obj
         self.scene.replace_node(_with_open(self.scene.node(c), True))
         if c in self.lids:
-            p.removeBody(self.lids.pop(c), physicsClientId=self.cid)
+            self._park_lid(c, self.lids.pop(c))
 
     def _do_close(self, action: Action, plan) -> None:
         c = action.obj
         n = _with_open(self.scene.node(c), False)
         self.scene.replace_node(n)
-        if n.container and n.box is not None and c not in self.lids:
+        if c in self._parked_lids and n.box is not None:
+            self.lids[c] = self._parked_lids.pop(c)
+            self.pose_bodies({c: n.box})
+        elif n.container and n.box is not None and c not in self.lids:
             cx, cy = self._created[c]
             self.lids[c] = B.lid(self.cid, n.box.center, (cx, cy, n.box.size[2]), self.cfg.wall_m)
             self.pose_bodies({c: n.box})
+
+    # ---- trials in a saved state -------------------------------------------------------------
+    def trial(self, actions: Sequence[Action]):
+        """Return what running ``actions`` in turn would do (a
+        :class:`~epog_cli.planning.interfaces.TrialResult`), then restore the world exactly: the
+        PyBullet state (``saveState``/``restoreState``), the scene graph, hand, place, lids,
+        travel, path and explored set. Stops at the first action that is invalid or raises."""
+        import pybullet as p
+
+        from epog_cli.planning.interfaces import TrialResult
+
+        saved = (self.scene, self.lids, self._parked_lids, self._place, self._holding, self._travel, self._path,
+                 self._explored, self._last_obs)
+        # the trial acts on copies; the originals (and their identity) come back untouched
+        self.scene, self.lids, self._parked_lids = self.scene.copy(), dict(self.lids), dict(self._parked_lids)
+        self._path, self._explored = list(self._path), set(self._explored)
+        state = p.saveState(physicsClientId=self.cid)
+        travel = 0.0
+        try:
+            for i, a in enumerate(actions):
+                res = self.step(a)
+                travel += res.travel_m
+                if res.error is not None:
+                    return TrialResult(False, i, f"{a} is not possible: {res.error}", travel)
+                if res.exception is not None:
+                    return TrialResult(False, i, res.exception.sentence(), travel)
+            return TrialResult(True, None, "", travel)
+        finally:
+            p.restoreState(stateId=state, physicsClientId=self.cid)
+            p.removeState(state, physicsClientId=self.cid)
+            (self.scene, self.lids, self._parked_lids, self._place, self._holding, self._travel, self._path,
+             self._explored, self._last_obs) = saved
+            self._reset_groups()
+
+    def _reset_groups(self) -> None:
+        """Put every object body back in its collision group (held subtree: HELD)."""
+        held = set(self.scene.subtree(self._holding)) if self._holding is not None else set()
+        for nid, body in self.bodies.items():
+            if self.scene.node(nid).kind == "object":
+                B.set_group(self.cid, body, B.HELD if nid in held else B.OBJECT)
 
     # ---- output ----------------------------------------------------------------------------
     def snapshot_png(self, path, width: int = 480, height: int = 480) -> None:

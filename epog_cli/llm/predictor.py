@@ -95,6 +95,8 @@ class LLMRepairPlanner:
     ``structured`` (default: :func:`wants_structured`) asks for JSON constrained to the grammar.
     """
 
+    name = "llm"
+
     def __init__(self, client: LLMClient, structured: bool | None = None) -> None:
         self.client = client
         self.usage = client.usage
@@ -195,6 +197,8 @@ class UninformedLocationPredictor:
 class RuleRepairPlanner:
     """Repairs from the rule set of DESIGN §8 (:func:`epog_cli.planning.rules.rule_repair`)."""
 
+    name = "rules"
+
     def __init__(self, usage: Usage | None = None) -> None:
         self.usage = usage if usage is not None else Usage()
 
@@ -205,18 +209,43 @@ class RuleRepairPlanner:
         return rule_repair(exception, context)
 
 
-def make_agents(settings: LLMSettings, **client_kwargs) -> tuple[LocationPredictor, RepairPlanner, Usage]:
+REPAIRS = ("auto", "llm", "search", "rules")
+
+
+def make_agents(settings: LLMSettings, repair: str = "auto", repair_asks: int = 3,
+                **client_kwargs) -> tuple[LocationPredictor, RepairPlanner, Usage]:
     """Return (location predictor, repair planner, shared usage counters) for ``settings``.
 
+    ``repair`` picks the local planner (``method.repair``): ``llm`` — the model, each answer
+    checked in a saved state of the world and re-asked with the finding, ``repair_asks`` asks at
+    most; ``search`` — the world-checked search (:mod:`epog_cli.planning.repair_search`);
+    ``rules`` — the Exp.+PoG rule set; ``auto`` — ``llm`` with a generative model, else ``search``.
     ``client_kwargs`` go to :class:`LLMClient` (``backend``, ``cache``, ``sleep``, ``check``).
+    UserError for an unknown ``repair`` or ``repair=llm`` without a model.
     """
-    if not is_generative(settings.backend) and "backend" not in client_kwargs:
+    from epog_cli.errors import UserError
+    from epog_cli.planning.repair_search import CheckedRepairer, SearchRepairer
+
+    if repair not in REPAIRS:
+        raise UserError(f"method.repair={repair}", "is not a local planner", f"use one of: {', '.join(REPAIRS)}")
+    generative = is_generative(settings.backend) or "backend" in client_kwargs
+    if repair == "llm" and not generative:
+        raise UserError("method.repair=llm", f"needs a generative model, and llm={settings.backend} has none",
+                        "use method.repair=search (or llm=litellm llm.model=PROVIDER/MODEL)")
+    if not generative:
         usage = Usage()
         predictor = UninformedLocationPredictor(usage) if settings.backend == "uninformed" \
             else OfflineLocationPredictor(usage)
+        client = None
+    else:
+        client = LLMClient(settings, **client_kwargs)
+        usage = client.usage
+        predictor = LLMLocationPredictor(client)
+    if repair == "rules":
         return predictor, RuleRepairPlanner(usage), usage
-    client = LLMClient(settings, **client_kwargs)
-    return LLMLocationPredictor(client), LLMRepairPlanner(client), client.usage
+    if repair == "search" or client is None:
+        return predictor, SearchRepairer(usage=usage), usage
+    return predictor, CheckedRepairer(LLMRepairPlanner(client), max_asks=repair_asks), usage
 
 
 def make_action_planner(settings: LLMSettings, **client_kwargs) -> LLMActionPlanner:

@@ -3,7 +3,7 @@
 A template has a ``### system`` and a ``### user`` section and ``$name`` placeholders
 (:class:`string.Template`, so JSON braces need no escaping). Identity is carried by node ids;
 every id and category is checked against the safe-label alphabet before it reaches a prompt.
-The version (the file's stem, e.g. ``repair_v1``) is part of the response-cache key.
+The version (the file's stem, e.g. ``repair_v2``) is part of the response-cache key.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ from epog_cli.scene.labels import is_safe_category, is_safe_id
 
 ROOM_PROMPT = "room_v1"
 RECEPTACLE_PROMPT = "receptacle_v1"
-REPAIR_PROMPT = "repair_v1"
+REPAIR_PROMPT = "repair_v2"
 NEXT_ACTION_PROMPT = "next_action_v1"
-REPAIR_JSON_PROMPT = "repair_json_v1"            # for schema-constrained backends (llm=local)
+REPAIR_JSON_PROMPT = "repair_json_v2"            # for schema-constrained backends (llm=local)
 NEXT_ACTION_JSON_PROMPT = "next_action_json_v1"
 MAX_SCHEMA_IDS = 200
 MAX_FEEDBACK_LINES = 20
@@ -169,10 +169,13 @@ def render_repair_prompt(exception: MotionException, context: RepairContext, *,
     for i in exception.objects + (exception.action.obj, exception.action.target or exception.action.obj):
         _id(i)
     history = [_line(h) for h in context.history[-MAX_FEEDBACK_LINES:]]
+    findings = [_line(f) for f in context.findings[-MAX_FEEDBACK_LINES:]]
     t = load_template(REPAIR_PROMPT if structured_ids is None else REPAIR_JSON_PROMPT)
     msgs = _messages(
         t, known=_known_lines(context.known), robot_place=_id(context.robot_place), hand=_hand(context.holding),
-        history_line=("Earlier corrective attempts: " + " | ".join(history)) if history else _OMIT,
+        history_line=("The last actions executed, oldest first: " + " | ".join(history)) if history else _OMIT,
+        findings_line=("Answers already tried in a saved copy of the world, which did not clear the exception: "
+                       + " | ".join(findings)) if findings else _OMIT,
         failure_action=str(exception.action), exception=exception.sentence(), parking=_id(context.parking))
     schema = None if structured_ids is None else action_list_schema(structured_ids, ("Pick", "Place", "Open", "Close"))
     return Prompt(msgs, t.name, schema)

@@ -123,7 +123,11 @@ def edit_actions(b: Belief, goal: tuple[GoalEdge, ...], close_after: bool = True
 
 def constraints(b: Belief, actions: list[Action]) -> frozenset[tuple[Action, Action]]:
     """Return the static precedence pairs (a, c) meaning a must come before c: Pick(x) < Place(x);
-    Open(k) < every action touching inside k; every such action < Close(k); Open(k) < Close(k)."""
+    Open(k) < every action touching inside k; Open(k) < Close(k).
+
+    When k may be closed is not static: an object taken out of k no longer needs k open, so
+    "every action touching inside k < Close(k)" is judged in the state at the moment of closing
+    (:meth:`~epog_cli.planning.search.problem.OrderingProblem.applicable`), not here."""
     out: set[tuple[Action, Action]] = set()
     aset = set(actions)
     for a in actions:
@@ -134,8 +138,6 @@ def constraints(b: Belief, actions: list[Action]) -> frozenset[tuple[Action, Act
         for k in touched(b.scene, a):
             if Action("Open", k) in aset:
                 out.add((Action("Open", k), a))
-            if Action("Close", k) in aset:
-                out.add((a, Action("Close", k)))
     for a in actions:
         if a.kind == "Open" and Action("Close", a.obj) in aset:
             out.add((a, Action("Close", a.obj)))

@@ -6,7 +6,7 @@ executor). Planning code depends on these protocols only, never on litellm or py
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Protocol, Sequence
 
 from epog_cli.planning.primitives import Action, MotionException, Observation, StepResult
 
@@ -46,9 +46,26 @@ class KnownNode:
 
 
 @dataclass(frozen=True)
+class TrialResult:
+    """What running a sequence in a saved state of the world showed (the world is then restored):
+    ``ok`` when every action ran and the last one succeeded; else the index of the first action
+    that did not run and the finding (the exception's sentence or why it was invalid)."""
+
+    ok: bool
+    failed_at: int | None = None
+    finding: str = ""
+    travel_m: float = 0.0
+
+
+@dataclass(frozen=True)
 class RepairContext:
     """What a repair planner is told besides the exception: the hand, the parking place (a node
-    id one can Place on), the robot's place, and the nodes it knows (for grounding ids)."""
+    id one can Place on), the robot's place, the nodes it knows (for grounding ids), the last
+    executed actions (``history``) and earlier answers the checker rejected (``findings``).
+
+    ``belief``, ``dist`` and ``checker`` are for planners that search: the current belief, the
+    travel distance between places, and a function running an action sequence in a saved state
+    of the world (``None`` when the environment cannot)."""
 
     holding: str | None
     parking: str
@@ -56,6 +73,10 @@ class RepairContext:
     known: tuple[KnownNode, ...] = ()
     depth: int = 0
     history: tuple[str, ...] = ()
+    findings: tuple[str, ...] = ()
+    belief: Any = None
+    dist: Callable[[str, str], float] | None = None
+    checker: Callable[[Sequence[Action]], TrialResult] | None = None
 
 
 @dataclass(frozen=True)

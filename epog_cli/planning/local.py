@@ -34,8 +34,8 @@ class Driver(Protocol):
         """Record an exception (unresolved); return its index."""
         ...
 
-    def mark_resolved(self, index: int) -> None:
-        """Mark recorded exception ``index`` resolved."""
+    def mark_resolved(self, index: int, repaired_by: str | None = None) -> None:
+        """Mark recorded exception ``index`` resolved by the planner named ``repaired_by``."""
         ...
 
     def count_repair(self) -> None:
@@ -64,7 +64,13 @@ def repair_context(driver: Driver, depth: int) -> RepairContext:
     """Return what the repair planner is told: hand, parking place, robot place, known nodes."""
     b = driver.belief
     return RepairContext(holding=b.holding, parking=driver.parking(), robot_place=b.robot_place,
-                         known=known_nodes(b), depth=depth, history=tuple(driver.actions[-12:]))
+                         known=known_nodes(b), depth=depth, history=tuple(driver.actions[-12:]),
+                         belief=b, dist=getattr(driver, "dist", None), checker=getattr(driver, "trial", None))
+
+
+def planner_name(repairer: RepairPlanner) -> str:
+    """Return the name a record gives the planner that made a repair (``llm``, ``search``, ``rules``)."""
+    return str(getattr(repairer, "name", type(repairer).__name__))
 
 
 def resolve(driver: Driver, exc: MotionException, repairer: RepairPlanner, max_depth: int,
@@ -76,6 +82,9 @@ def resolve(driver: Driver, exc: MotionException, repairer: RepairPlanner, max_d
         return "unresolved_exception"
     driver.count_repair()
     proposal = repairer.repair(exc, repair_context(driver, depth))
+    note = getattr(driver, "note_repair", None)
+    if callable(note):
+        note(index, planner_name(repairer), proposal)
     if proposal.failure is not None or not proposal.actions:
         return classify_failure(proposal)
     for action in proposal.actions:
@@ -86,5 +95,5 @@ def resolve(driver: Driver, exc: MotionException, repairer: RepairPlanner, max_d
                 return why
         elif result.error is not None:
             return "unresolved_exception"
-    driver.mark_resolved(index)
+    driver.mark_resolved(index, planner_name(repairer))
     return None

@@ -167,6 +167,7 @@ class EpisodeState:
     errors: list[str] = field(default_factory=list)
     pending: tuple[str, ...] = ()
     failed: dict[str, str] = field(default_factory=dict)
+    dist: Dist | None = None
 
     def execute(self, action: Action) -> StepResult:
         """Step the environment; on success apply the action to the belief; always fold in the
@@ -197,9 +198,26 @@ class EpisodeState:
         self.exceptions.append({**exc.to_dict(), "resolved": False})
         return len(self.exceptions) - 1
 
-    def mark_resolved(self, index: int) -> None:
-        """Mark exception ``index`` resolved."""
+    def mark_resolved(self, index: int, repaired_by: str | None = None) -> None:
+        """Mark exception ``index`` resolved (``repaired_by``: the planner whose actions did it)."""
         self.exceptions[index]["resolved"] = True
+        self.exceptions[index]["repaired_by"] = repaired_by
+
+    def note_repair(self, index: int, planner: str, proposal) -> None:
+        """Record which planner was asked about exception ``index`` and, when it had no usable
+        answer, why (``repair_failure``, ``repair_note``); ``repaired_by`` stays null until resolved."""
+        e = self.exceptions[index]
+        e.setdefault("repaired_by", None)
+        e["planner"] = planner
+        if proposal.failure is not None or not proposal.actions:
+            e["repair_failure"] = proposal.failure or "no_actions"
+            e["repair_note"] = (proposal.raw or "")[:500]
+
+    def trial(self, actions):
+        """Return what ``actions`` would do in a saved state of the world (``None`` if the
+        environment cannot run trials); nothing changes."""
+        run = getattr(self.env, "trial", None)
+        return run(actions) if callable(run) else None
 
     def give_up(self, node: str, why: str | None) -> None:
         """Give instance ``node`` up (re-bind its category); ``why`` is the failure reason it
@@ -245,7 +263,7 @@ def run_epog(env: Environment, knowledge: Scene, task: Task, predictor: Location
     absent = absent_furniture(knowledge, task, furniture)
     if absent:
         return infeasible_outcome(absent, len({s.id for s in obs.seen}))
-    st = EpisodeState(env, task, config, initial_belief(knowledge, task, obs.place, binding))
+    st = EpisodeState(env, task, config, initial_belief(knowledge, task, obs.place, binding), dist=dist)
     st.belief = update_belief(st.belief, obs, task).belief
     reason: str | None = None
     missing: tuple[str, ...] = ()
@@ -316,9 +334,16 @@ def _not_found(st: EpisodeState, cats: tuple[str, ...]) -> Stop:
 
 
 def _follow(st: EpisodeState, plan: SearchResult, repairer: RepairPlanner) -> None:
-    """Roll out ``plan`` until it ends, the belief changed, or an exception was handled; an
-    instance whose action was invalid or whose exception could not be repaired is given up."""
-    for action in plan.plan:
+    """Roll out ``plan`` until it ends or the belief changed; an instance whose action was invalid
+    or whose exception could not be repaired is given up.
+
+    After a repair the rest of the plan goes on, as Algorithm 1 does (the local planner returns
+    to the global loop's next action), unless the belief changed: an observation contradicted or
+    extended it (``pending``), or the repair left the world so that the rest of the plan no longer
+    replays symbolically from the current belief (say, the repair did not end with the failed
+    action, or it moved a node the plan still counts on). Then the global planner replans."""
+    steps = plan.plan
+    for k, action in enumerate(steps):
         if _exclude_unbound(st, action):
             return
         res = st.execute(action)
@@ -327,7 +352,9 @@ def _follow(st: EpisodeState, plan: SearchResult, repairer: RepairPlanner) -> No
         if res.exception is not None:
             why = local.resolve(st, res.exception, repairer, st.config.repair_depth)
             if why is None:
-                return
+                if st.pending or not _rest_replays(st.belief, steps[k + 1:]):
+                    return
+                continue
             node = _failed_instance(st, action) if why == "unresolved_exception" else None
             if node is None:
                 raise Stop(why)
@@ -357,6 +384,25 @@ def _failed_instance(st: EpisodeState, action: Action) -> str | None:
             return t
         return action.obj if action.obj in bound else None
     return None
+
+
+def _rest_replays(b: Belief, rest: tuple[Action, ...]) -> bool:
+    """Return whether the remaining plan ``rest`` still runs from belief ``b`` in the symbolic
+    simulator (its Walks re-derived: the executor walks to each action's place itself)."""
+    from epog_cli.planning.simulate import InvalidStep, replay
+
+    cur = b
+    try:
+        for a in rest:
+            if a.kind == "Walk":
+                continue
+            node = a.target if a.kind == "Place" else a.obj
+            there = location(cur, node) if node in cur.scene else cur.robot_place
+            walk = (Action("Walk", there),) if there != cur.robot_place else ()
+            cur = replay(cur, walk + (a,)).belief
+    except InvalidStep:
+        return False
+    return True
 
 
 def _exclude_unreachable(st: EpisodeState, dist: Dist) -> bool:

@@ -74,6 +74,7 @@ class RuleRepairer:
     """A :class:`~epog_cli.planning.interfaces.RepairPlanner` answering with :func:`rule_repair`."""
 
     usage: Usage = field(default_factory=Usage)
+    name: str = "rules"
 
     def repair(self, exception: MotionException, context: RepairContext) -> RepairProposal:
         """Return :func:`rule_repair`'s proposal (no model call is counted)."""

@@ -10,7 +10,8 @@ memoises. The hand follows from the mask too (picked, not yet placed).
 Action rules checked per state (besides the static precedences): Pick needs an empty hand, Place(x)
 needs x in the hand (so after Pick(x) the next manipulation is Place(x)); neither may touch the
 inside of a container that is closed at that moment; Place(x, y) needs y outside x's subtree.
-Open/Close do not need a free hand. The place of an action is the receptacle (or room) holding
+Close(k) waits until no action still to do touches the inside of k *in the state at that moment*
+(an object already carried out of k does not keep k open). Open/Close do not need a free hand. The place of an action is the receptacle (or room) holding
 its node at that moment — after earlier actions moved it.
 """
 
@@ -128,7 +129,36 @@ class OrderingProblem:
             return not self._inside(a.target, a.obj, mask) and not self.closed_around(a.target, mask, True)
         if a.kind == "Open":
             return not self.is_open(a.obj, mask)
-        return self.is_open(a.obj, mask)
+        return self.is_open(a.obj, mask) and not self.inside_needed(a.obj, mask, hand, i)
+
+    def enclosed_by(self, node: str, k: str, mask: int, hand: str | None) -> bool:
+        """Return whether ``node`` is inside container ``k`` (an ``in`` edge into k on its chain)
+        in state ``mask``; a node in the hand (``hand`` or carried under it) is inside nothing."""
+        cur = node
+        for _ in range(len(self.parent0) + 1):
+            if cur == hand:
+                return False
+            p = self.parent_at(cur, mask)
+            if p is None:
+                return False
+            if p == k:
+                return self._rel_at(cur, mask) == "in"
+            cur = p
+        return False
+
+    def inside_needed(self, k: str, mask: int, hand: str | None, skip: int = -1) -> bool:
+        """Return whether an action not done in ``mask`` (other than ``skip``) touches the inside
+        of ``k`` in that state: picks a node in k, places into k or onto a node in k, or opens or
+        closes a container in k."""
+        for j, b in enumerate(self.actions):
+            if j == skip or mask >> j & 1:
+                continue
+            if b.kind == "Place":
+                if b.target == k or self.enclosed_by(b.target, k, mask, hand):
+                    return True
+            elif b.obj != k and self.enclosed_by(b.obj, k, mask, hand):
+                return True
+        return False
 
     def next_hand(self, i: int, hand: str | None) -> str | None:
         """Return the hand after action ``i``."""

@@ -1,0 +1,122 @@
+"""The world-checked local planners (``method.repair=search`` and the checked ``llm``): trials in a
+saved PyBullet state leave the world exactly as it was; the search returns the cheapest
+sequence the checker accepts; a checked LLM is re-asked with the checker's finding, boundedly."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pybullet as p
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_executor import APPLE, BREAD, COUNTER, FRIDGE, PLATE, add_object, two_rooms  # noqa: E402
+
+from epog_cli.executor.world import World  # noqa: E402
+from epog_cli.planning.belief import Belief  # noqa: E402
+from epog_cli.planning.interfaces import RepairContext, RepairProposal, TrialResult  # noqa: E402
+from epog_cli.planning.primitives import Action, MotionException  # noqa: E402
+from epog_cli.planning.repair_search import CheckedRepairer, SearchRepairer, candidates  # noqa: E402
+from epog_cli.scene.navigation import build_navmap  # noqa: E402
+
+
+def _poses(w):
+    return {nid: p.getBasePositionAndOrientation(b, physicsClientId=w.cid) for nid, b in w.bodies.items()}
+
+
+def test_a_trial_leaves_the_world_exactly_as_it_was():
+    s = two_rooms()
+    with World(s, build_navmap(s), start_room="room|2") as w:
+        before = (_poses(w), dict(w.lids), w.robot_place, w.holding, w.travel_distance_m, w.explored, w.path)
+        scene = w.scene
+        seq = [Action("Open", FRIDGE), Action("Pick", APPLE, FRIDGE), Action("Place", APPLE, PLATE),
+               Action("Close", FRIDGE)]
+        t = w.trial(seq)
+        assert t.ok and t.failed_at is None and t.travel_m > 0
+        assert (_poses(w), dict(w.lids), w.robot_place, w.holding, w.travel_distance_m, w.explored, w.path) == before
+        assert w.scene is scene and w.scene.parent(APPLE) == FRIDGE and w.scene.node(FRIDGE).open is False
+        # the fridge is still really closed: picking the apple raises inaccessible, as before the trial
+        assert w.step(Action("Pick", APPLE, FRIDGE)).exception.type == "inaccessible"
+        bad = w.trial([Action("Pick", BREAD, COUNTER), Action("Pick", PLATE, COUNTER)])
+        assert not bad.ok and bad.failed_at == 1 and "not possible" in bad.finding
+        assert w.holding is None and w.scene.parent(BREAD) == COUNTER
+        # the real run then does exactly what the trial said
+        assert w.trial([Action("Open", FRIDGE), Action("Pick", APPLE, FRIDGE)]).ok
+        assert w.step(Action("Open", FRIDGE)).ok and w.step(Action("Pick", APPLE, FRIDGE)).ok
+
+
+def _ctx(belief, checker, holding=None, parking="ParkingArea|1"):
+    return RepairContext(holding=holding, parking=parking, robot_place="CounterTop|1|0", belief=belief,
+                         dist=lambda a, b: 0.0 if a == b else 1.0, checker=checker)
+
+
+def _belief_with_obstacle():
+    s = two_rooms()
+    add_object(s, "Statue|x|1", PLATE, (0.8, 3.6, 1.0), (0.1, 0.1, 0.2))
+    from epog_cli.scene.model import Node
+    s.add(Node("ParkingArea|1", "ParkingArea", "receptacle", 2, room="room|1", supports=True), parent="room|1")
+    return Belief(scene=s, robot_place=COUNTER, holding=BREAD)
+
+
+def test_candidates_end_with_the_failed_action_and_fig5_is_among_the_cheapest():
+    b = _belief_with_obstacle()
+    exc = MotionException("collision", Action("Place", BREAD, PLATE), ("Statue|x|1",))
+    cands = candidates(exc, _ctx(b, None, holding=BREAD), b)
+    assert cands and all(c.actions[-1] == exc.action for c in cands)
+    assert all(c.actions.count(exc.action) == 1 for c in cands)
+    fig5 = (Action("Place", BREAD, "ParkingArea|1"), Action("Pick", "Statue|x|1", PLATE),
+            Action("Place", "Statue|x|1", "ParkingArea|1"), Action("Pick", BREAD, "ParkingArea|1"), exc.action)
+    assert fig5 in [c.actions for c in cands]
+    assert cands == sorted(cands, key=lambda c: c.key())
+
+
+def test_search_runs_the_cheapest_sequence_the_checker_accepts():
+    b = _belief_with_obstacle()
+    exc = MotionException("collision", Action("Place", BREAD, PLATE), ("Statue|x|1",))
+    ranked = candidates(exc, _ctx(b, None, holding=BREAD), b)
+    tried = []
+
+    def checker(actions):  # reject the first two candidates
+        tried.append(tuple(actions))
+        ok = len(tried) > 2
+        return TrialResult(ok, None if ok else 0, "" if ok else "it still collides")
+
+    got = SearchRepairer().repair(exc, _ctx(b, checker, holding=BREAD))
+    assert got.failure is None and got.actions == ranked[2].actions and tried == [c.actions for c in ranked[:3]]
+    never = SearchRepairer(max_checks=4).repair(exc, _ctx(b, lambda a: TrialResult(False, 0, "no"), holding=BREAD))
+    assert never.failure == "no_clearing_sequence" and "checked 4 in the world" in never.raw
+    assert SearchRepairer().repair(exc, _ctx(b, None, holding=BREAD)).failure == "no_checker"
+
+
+@dataclass
+class Answers:
+    """A stand-in for the LLM planner: scripted answers; records the findings it was shown."""
+
+    answers: list
+    shown: list = field(default_factory=list)
+
+    def repair(self, exception, context):
+        self.shown.append(context.findings)
+        return self.answers.pop(0) if self.answers else RepairProposal((), failure="no_answer")
+
+
+def test_checked_llm_is_asked_again_with_the_checkers_finding():
+    b = _belief_with_obstacle()
+    exc = MotionException("collision", Action("Place", BREAD, PLATE), ("Statue|x|1",))
+    wrong = RepairProposal((Action("Pick", "Statue|x|1", PLATE), exc.action))
+    right = RepairProposal((Action("Place", BREAD, "ParkingArea|1"), Action("Pick", "Statue|x|1", PLATE),
+                            Action("Place", "Statue|x|1", "ParkingArea|1"), Action("Pick", BREAD, "ParkingArea|1"),
+                            exc.action))
+
+    def checker(actions):
+        return TrialResult(True) if tuple(actions) == right.actions else \
+            TrialResult(False, 0, f"{actions[0]} is not possible: hand holds {BREAD}")
+
+    llm = Answers([wrong, right])
+    got = CheckedRepairer(llm, max_asks=3).repair(exc, _ctx(b, checker, holding=BREAD))
+    assert got is right and llm.shown[0] == ()
+    assert len(llm.shown[1]) == 1 and "hand holds Bread|1|4" in llm.shown[1][0] and "Pick(Statue|x|1" in llm.shown[1][0]
+    stubborn = Answers([wrong] * 5)
+    out = CheckedRepairer(stubborn, max_asks=2).repair(exc, _ctx(b, checker, holding=BREAD))
+    assert out.failure == "rejected_by_checker" and len(stubborn.shown) == 2 and len(stubborn.answers) == 3
