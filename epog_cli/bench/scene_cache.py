@@ -123,7 +123,9 @@ def obstacle_to_dict(ob) -> dict[str, Any]:
                      "box": {"center": list(n.box.center), "size": list(n.box.size), "yaw": n.box.yaw},
                      "pickupable": n.pickupable, "supports": n.supports, "container": n.container,
                      "open": n.open, "asset_id": n.asset_id},
-            "parent": ob.parent, "relation": ob.relation, "purpose": ob.purpose, "action": ob.action}
+            "parent": ob.parent, "relation": ob.relation, "purpose": ob.purpose, "action": ob.action,
+            "moves": [{"id": m, "box": {"center": list(b.center), "size": list(b.size), "yaw": b.yaw}}
+                      for m, b in ob.moves]}
 
 
 def obstacle_from_dict(d: Mapping[str, Any]):
@@ -134,4 +136,6 @@ def obstacle_from_dict(d: Mapping[str, Any]):
     nd = dict(d["node"])
     b = nd.pop("box")
     node = Node(**nd, box=Box(tuple(b["center"]), tuple(b["size"]), b["yaw"]))
-    return Obstacle(node, d["parent"], d["relation"], d["purpose"], d["action"])
+    moves = tuple((m["id"], Box(tuple(m["box"]["center"]), tuple(m["box"]["size"]), m["box"]["yaw"]))
+                  for m in d.get("moves", ()))
+    return Obstacle(node, d["parent"], d["relation"], d["purpose"], d["action"], moves)

@@ -1,8 +1,10 @@
 """Exception injection (DESIGN.md §7): real obstacle objects placed near task-relevant objects.
 
 :func:`plan_obstacles` returns, per (scene, task, seed), obstacles meant to raise two motion
-exceptions of distinct types among ``collision``, ``blocked`` and ``unstable`` (``inaccessible``
-comes from the closed containers). Each obstacle is a pickupable ProcTHOR asset at its real size
+exceptions of distinct types among all four, ``collision``, ``blocked``, ``unstable`` and
+``inaccessible`` (:mod:`~epog_cli.executor.inject_access`: a goal child put in an open Box on its
+receptacle, which shuts when the robot comes to pick it — a container closed after the robot last
+saw it open, which its plan does not expect). Each obstacle is a pickupable ProcTHOR asset at its real size
 (``assets_of_type``; types that are task categories are never used), becomes an object node of
 the true scene (``Box|inj|0``...) and can be moved to a parking place by a repair:
 
@@ -12,6 +14,7 @@ the true scene (``Box|inj|0``...) and can be moved to a parking place by a repai
   approach point, facing the robot with its wider side (``Pick(child, its parent)``).
 * ``unstable`` — on top of a goal child, overhanging its far edge (centre of mass outside its top
   face, half of the obstacle still on it): lifting the child drops it (``Pick(child, its parent)``).
+* ``inaccessible`` — around a goal child on a receptacle: a Box holding it (``Pick(child, Box)``).
 
 Every candidate is verified in a probe :class:`~epog_cli.executor.world.World`: it must raise its
 exception type naming itself, and once both are placed each must still do so; finally the choice
@@ -41,7 +44,7 @@ from epog_cli.scene.model import Box, Node, Scene
 from epog_cli.scene.navigation import place_of
 
 OBSTACLE_TYPES = ("Box", "Statue", "Book", "Pot", "TeddyBear", "BasketBall", "Bowl", "Vase")
-TYPES = ("collision", "blocked", "unstable")
+TYPES = ("collision", "blocked", "unstable", "inaccessible")
 GAP = 0.03  # m between a blocking obstacle and its target
 MIN_TOP = 0.04  # m: an instability obstacle needs a top face at least this wide to rest on
 
@@ -59,6 +62,7 @@ class Obstacle:
     relation: str = "on"
     purpose: str = "collision"
     action: str = ""
+    moves: tuple = ()  # ((node id, its new Box), ...): nodes put inside this one (inaccessible)
 
 
 def injection_seed(scene_id: str, task_name: str, seed: int) -> int:
@@ -226,6 +230,9 @@ def raised(world, ob: Obstacle) -> MotionException | None:
 
 
 def _works(world, ob: Obstacle) -> bool:
+    if ob.purpose == "inaccessible":
+        from epog_cli.executor.inject_access import works
+        return works(world, ob)
     exc = raised(world, ob)
     return exc is not None and exc.type == ob.purpose and exc.objects[:1] == (ob.node.id,)
 
@@ -275,7 +282,14 @@ def _first_working(world, nav, task, assets, kind, chosen, rng, max_trials, bann
     used = {o.action for o in chosen}
     shuffled = list(assets)
     rng.shuffle(shuffled)
-    cands = list(_MAKERS[kind](world.scene, nav, task, shuffled, f"inj|{k}"))
+    if kind == "inaccessible":
+        from epog_cli.executor.inject_access import BOX_TYPE, access_candidates
+        occupied = _Occupied(world.scene)
+        cands = list(access_candidates(world.scene, task, [a for a in shuffled if a.object_type == BOX_TYPE],
+                                       f"{BOX_TYPE}|inj|{k}", world.cfg.wall_m,
+                                       lambda s, box, allowed: occupied.free(box, allowed)))
+    else:
+        cands = list(_MAKERS[kind](world.scene, nav, task, shuffled, f"inj|{k}"))
     rng.shuffle(cands)
     for ob in cands[:max_trials]:
         ob = _renamed(ob, f"{ob.node.category}|inj|{k}")
@@ -284,7 +298,7 @@ def _first_working(world, nav, task, assets, kind, chosen, rng, max_trials, bann
         world.add_obstacle(ob)
         if _works(world, ob) and all(_works(world, o) for o in chosen):
             return ob
-        world.remove_node(ob.node.id)
+        world.remove_obstacle(ob)
     return None
 
 

@@ -61,8 +61,12 @@ class World:
         self.nav = nav
         self.seed = seed
         self.scene = scene.copy()
+        self._moved_from: dict[str, tuple[str, str, Box]] = {}
         for ob in obstacles:
             self.scene.add(ob.node, parent=ob.parent, relation=ob.relation)
+            self._apply_moves(ob)
+        # containers that shut when the robot comes to act on their inside (inaccessibility, once)
+        self._closing: set[str] = {ob.node.id for ob in obstacles if ob.purpose == "inaccessible"}
         self.parking = add_parking(self.scene, nav, config)
         self.cid = B.connect(config.gui)
         self.bodies: dict[str, int] = {}
@@ -126,10 +130,53 @@ class World:
                 p.removeBody(b, physicsClientId=self.cid)
         self.scene.remove(nid)
 
+    def _apply_moves(self, ob) -> list[str]:
+        """Put the nodes ``ob.moves`` names inside ``ob``'s node at their new boxes; return them."""
+        moved = []
+        for m, box in ob.moves:
+            n = self.scene.node(m)
+            self._moved_from[m] = (self.scene.parent(m), self.scene.relation(m) or "on", n.box)
+            self.scene.replace_node(_with_box(n, box))
+            self.scene.move(m, ob.node.id, "in")
+            moved.append(m)
+        return moved
+
     def add_obstacle(self, ob) -> None:
         """Add one obstacle (an :class:`~epog_cli.executor.inject.Obstacle`) to graph and simulation."""
         self.scene.add(ob.node, parent=ob.parent, relation=ob.relation)
         self._add_body(ob.node.id)
+        moved = self._apply_moves(ob)
+        self.pose_bodies({m: self.scene.node(m).box for m in moved})
+        if ob.purpose == "inaccessible":
+            self._closing.add(ob.node.id)
+
+    def remove_obstacle(self, ob) -> None:
+        """Undo :meth:`add_obstacle`: the moved nodes go back where they were, the node goes."""
+        for m, _ in ob.moves:
+            parent, rel, box = self._moved_from.pop(m)
+            self.scene.replace_node(_with_box(self.scene.node(m), box))
+            self.scene.move(m, parent, rel)
+            self.pose_bodies({m: box})
+        self._closing.discard(ob.node.id)
+        self.remove_node(ob.node.id)
+
+    def shut(self, c: str) -> None:
+        """Close container ``c`` in graph and simulation (an event of the world, not an action)."""
+        self._do_close(Action("Close", c), None)
+
+    def reopen(self, c: str) -> None:
+        """Open container ``c`` in graph and simulation (an event of the world, not an action)."""
+        self._do_open(Action("Open", c), None)
+
+    def _spring(self, action: Action) -> None:
+        """Shut an injected open container when the robot comes to act on its inside (once)."""
+        if not self._closing or action.kind not in ("Pick", "Place"):
+            return
+        node = action.obj if action.kind == "Pick" else action.target
+        for c in [node, *self.scene.ancestors(node)]:
+            if c in self._closing and self.scene.node(c).open is True and (c != node or action.kind == "Place"):
+                self._closing.discard(c)
+                self.shut(c)
 
     def quat(self, nid: str, box: Box):
         """Return the body orientation matching ``box`` (a 90° turn when its x/y extents swapped)."""
@@ -263,6 +310,7 @@ class World:
         travel = self._walk(self.action_place(action))
         if action.kind == "Walk":
             return StepResult(action, None, self._perceive(), travel)
+        self._spring(action)
         exc, plan = checks.motion(self, action)
         if exc is not None:
             return StepResult(action, exc, self._perceive(), travel, info={"exception": exc.to_dict()})
@@ -311,9 +359,10 @@ class World:
         from epog_cli.planning.interfaces import TrialResult
 
         saved = (self.scene, self.lids, self._parked_lids, self._place, self._holding, self._travel, self._path,
-                 self._explored, self._last_obs)
+                 self._explored, self._last_obs, self._closing)
         # the trial acts on copies; the originals (and their identity) come back untouched
         self.scene, self.lids, self._parked_lids = self.scene.copy(), dict(self.lids), dict(self._parked_lids)
+        self._closing = set(self._closing)
         self._path, self._explored = list(self._path), set(self._explored)
         state = p.saveState(physicsClientId=self.cid)
         travel = 0.0
@@ -330,7 +379,7 @@ class World:
             p.restoreState(stateId=state, physicsClientId=self.cid)
             p.removeState(state, physicsClientId=self.cid)
             (self.scene, self.lids, self._parked_lids, self._place, self._holding, self._travel, self._path,
-             self._explored, self._last_obs) = saved
+             self._explored, self._last_obs, self._closing) = saved
             self._reset_groups()
 
     def _reset_groups(self) -> None:

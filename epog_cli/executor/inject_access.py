@@ -1,0 +1,120 @@
+"""Inaccessibility injection (DESIGN.md §7): a real container the plan does not expect to be closed.
+
+A goal child ``t`` standing on a receptacle is put inside an open ProcTHOR ``Box`` asset at its real
+size, set down on the same receptacle around it (``t`` keeps its x, y and stands on the box floor).
+The box is *closed after the robot last saw it open*: the robot sees ``t`` in the open box when it
+enters the room and plans ``Pick(t, box)`` without an Open; when it then comes to the box to act
+on its inside, the box is shut (the executor's :meth:`~epog_cli.executor.world.World.step` closes it
+before the motion checks: its lid body is put back), so the Pick raises ``inaccessible`` naming the
+box, from the world's state. The box closes once; opening it again (a repair) keeps it open.
+
+:func:`access_candidates` yields such obstacles (``Obstacle.purpose == "inaccessible"``,
+``Obstacle.moves`` holding ``t``'s new box); :func:`works` verifies one in a probe world; the
+seeded choice among them lives with the other types in :mod:`epog_cli.executor.inject`.
+"""
+
+from __future__ import annotations
+
+from typing import Iterator
+
+from epog_cli.executor.geometry import in_face, top_face
+from epog_cli.planning.primitives import Action
+from epog_cli.scene.assets import assets_of_type
+from epog_cli.scene.model import Box, Node, Scene
+
+BOX_TYPE = "Box"
+CLEARANCE = 0.01  # m between the child and the box walls / lid
+
+
+def box_assets(task) -> list:
+    """Return the Box assets (pickupable, never a task category), sorted by asset id."""
+    if BOX_TYPE in set(task.categories()):
+        return []
+    return sorted((a for a in assets_of_type(BOX_TYPE) if a.pickupable), key=lambda a: a.asset_id)
+
+
+def _dims(a, yaw90: bool) -> tuple[float, float, float]:
+    x, up, z = a.size_xyz  # ProcTHOR (x, y-up, z) → ours (x, y, z-up)
+    return (z, x, up) if yaw90 else (x, z, up)
+
+
+def inner_floor(box: Box, wall: float) -> float:
+    """Return the height of a box body's inner floor (its bottom plate, as bodies.open_box builds it)."""
+    t = min(wall, box.size[0] / 10, box.size[1] / 10, box.size[2] / 10)
+    return box.bottom + t
+
+
+def _fits(a, yaw90: bool, t: Box, wall: float) -> bool:
+    dx, dy, dz = _dims(a, yaw90)
+    w = min(wall, dx / 10, dy / 10, dz / 10)
+    return (dx - 2 * w >= t.size[0] + 2 * CLEARANCE and dy - 2 * w >= t.size[1] + 2 * CLEARANCE
+            and dz - 2 * w >= t.size[2] + CLEARANCE)
+
+
+def _targets(scene: Scene, task) -> list[str]:
+    out = []
+    for cat in task.movable():
+        for n in scene.by_category(cat):
+            rec = scene.parent(n.id)
+            if (n.pickupable and n.box is not None and not scene.children(n.id) and rec is not None
+                    and scene.node(rec).kind == "receptacle" and scene.enclosing_container(n.id) is None
+                    and scene.relation(n.id) == "on"):
+                out.append(n.id)
+    return out
+
+
+def access_candidates(scene: Scene, task, assets, nid: str, wall: float, free) -> Iterator:
+    """Yield inaccessibility obstacles (see the module doc) around goal children of ``task``;
+    ``free(scene, box, allowed)`` says whether a box overlaps nothing outside ``allowed``."""
+    from epog_cli.executor.inject import Obstacle
+
+    for t in _targets(scene, task):
+        tn = scene.node(t)
+        rec = scene.parent(t)
+        rb = scene.node(rec).box
+        if rb is None:
+            continue
+        for a in assets:
+            for yaw90 in (False, True):
+                if not _fits(a, yaw90, tn.box, wall):
+                    continue
+                dx, dy, dz = _dims(a, yaw90)
+                c = (tn.box.center[0], tn.box.center[1], rb.top + dz / 2 + 0.001)
+                box = Box(c, (dx, dy, dz))
+                face = top_face(rb, 0.0)
+                corners = [(c[0] + sx * dx / 2, c[1] + sy * dy / 2) for sx in (-1, 1) for sy in (-1, 1)]
+                if not all(in_face(q, face) for q in corners) or not free(scene, box, {rec, t, *scene.ancestors(rec)}):
+                    continue
+                node = Node(id=nid, category=BOX_TYPE, kind="object", level=scene.node(rec).level + 1,
+                            room=scene.room_of(rec), box=box, pickupable=True, container=True, open=True,
+                            asset_id=a.asset_id)
+                inside = Box((tn.box.center[0], tn.box.center[1], inner_floor(box, wall) + tn.box.size[2] / 2 + 0.001),
+                             tn.box.size, tn.box.yaw)
+                yield Obstacle(node, rec, "on", "inaccessible", str(Action("Pick", t, nid)), moves=((t, inside),))
+                break
+
+
+def works(world, ob) -> bool:
+    """Return whether ``ob`` (already in ``world``) does what it is for: its child is in the open
+    box, picking it is valid, and with the box shut the Pick raises ``inaccessible`` naming the box
+    (the box is opened again afterwards)."""
+    from epog_cli.executor import checks
+    from epog_cli.planning.primitives import parse_action
+
+    a = parse_action(ob.action)
+    box = ob.node.id
+    if box not in world.scene or world.scene.parent(a.obj) != box or world.scene.node(box).open is not True:
+        return False
+    if checks.invalid(world, a):
+        return False
+    if checks.motion(world, a)[0] is not None:  # open, it must be fine: only the closing may stop it
+        return False
+    world.shut(box)
+    try:
+        exc = checks.motion(world, a)[0]
+    finally:
+        world.reopen(box)
+    return exc is not None and exc.type == "inaccessible" and exc.objects[:1] == (box,)
+
+
+__all__ = ["access_candidates", "works", "box_assets", "inner_floor", "BOX_TYPE"]
