@@ -269,3 +269,34 @@ def _print_import(report) -> None:
         typer.echo(f"filter kept: {per_task}" + (" (every task full: stopped reading)" if report.stopped_early else ""))
     typer.echo(f"imported {report.imported} houses into {report.out_dir} ({report.read} read, "
                f"{report.filtered_out} filtered out, {report.skipped_count} skipped); manifest {report.manifest}")
+
+
+@app.command("stats")
+def stats_cmd(sets: List[str] = typer.Argument(..., help="set names (paper) or folders of scene / ProcTHOR house files"),
+              as_json: bool = typer.Option(False, "--json", help="print a JSON object keyed by set name")) -> None:
+    """How hard each set is: per-house sizes, containers, and the shares of objects in containers,
+    not pickupable, out of reach, blocked from the default approach (by a fixed body), L/U counters."""
+    from epog_cli.executor.probe import probe_scene
+    from epog_cli.scene.stats import load_set, set_stats
+
+    loaded = [load_set(s) for s in sets]  # every argument checked before any work
+    names = [n for n, _ in loaded]
+    if len(set(names)) != len(names):
+        raise UserError(" ".join(sets), "names two sets alike", "give folders with different names")
+    result = {name: set_stats(scenes, probe_scene).to_dict() for name, scenes in loaded}
+    if as_json:
+        typer.echo(json.dumps(result, indent=2))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="scene sets")
+    table.add_column("")
+    for name in result:
+        table.add_column(name, justify="right")
+    for key in next(iter(result.values())):
+        vals = [result[n][key] for n in result]
+        texts = [f"{100 * v:.1f} %" if key.endswith("_share") else (f"{v:.2f}" if isinstance(v, float) else str(v))
+                 for v in vals]
+        table.add_row(key, *texts)
+    Console().print(table)
