@@ -120,8 +120,11 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
             raise UserError(f"method.predictor={fixed}", "is not a fixed predictor",
                             f"use one of: {', '.join(NON_GENERATIVE)} (or leave it null for the llm's own)")
         settings = replace(settings, backend=str(fixed))
-    predictor, repairer, usage = make_agents(settings, str(cfg["method"].get("repair") or "auto"),
-                                             int(cfg["method"].get("repair_asks") or 3))
+    repair = str(cfg["method"].get("repair") or "auto")
+    if repair == "auto" and not getattr(method_cls, "world_checked_repairs", False):
+        # a method that cannot hand the search its belief and the world (a plug-in): the backend's own
+        repair = "llm" if is_generative(settings.backend) else "rules"
+    predictor, repairer, usage = make_agents(settings, repair, int(cfg["method"].get("repair_asks") or 3))
     client = getattr(predictor, "client", None)
     if cfg["llm"].get("predictor"):
         predictor = make_predictor(str(cfg["llm"]["predictor"]), client, usage)

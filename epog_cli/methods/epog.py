@@ -15,6 +15,7 @@ class EpogMethod:
     """``method=epog`` (``search=exact``) and ``method=epog_dfs`` (the paper's DFS branch and bound)."""
 
     needs_generative_model = False
+    world_checked_repairs = True  # the planning loop gives the local planner its belief and World.trial
     needs_true_scene = False
 
     def run(self, ctx: EpisodeContext) -> EpisodeOutcome:
