@@ -217,10 +217,19 @@ _MAKERS = {"collision": _collision, "blocked": _blocked, "unstable": _unstable}
 
 
 def raised(world, ob: Obstacle) -> MotionException | None:
-    """Return the exception the obstacle's action raises in ``world`` (None if none or invalid)."""
+    """Return the exception the obstacle's action raises in ``world`` (None if none or invalid);
+    for ``inaccessible``, once its box has shut (it is opened again afterwards)."""
     from epog_cli.executor import checks
     from epog_cli.planning.primitives import parse_action
     a = parse_action(ob.action)
+    if ob.purpose == "inaccessible":
+        if checks.invalid(world, a) or ob.node.id not in world.scene:
+            return None
+        world.shut(ob.node.id)
+        try:
+            return checks.motion(world, a)[0]
+        finally:
+            world.reopen(ob.node.id)
     if a.kind == "Place":
         c = closed_enclosure(world.scene, a.target)
         return MotionException("inaccessible", a, (c,)) if c else checks.place_pose(world, a)[1]
