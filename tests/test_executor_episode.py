@@ -77,6 +77,9 @@ def execute(w: World, plan, repair: bool = False) -> tuple[list, list]:
         if not repair:
             break
         ob = r.exception.objects[0]
+        if r.exception.type == "inaccessible":  # the injected box shut: open it and retry
+            queue = [Action("Open", ob), a] + queue
+            continue
         park = w.parking_place(w.room())
         fix = [Action("Pick", ob, w.scene.parent(ob)), Action("Place", ob, park)]
         if w.holding:
@@ -99,6 +102,17 @@ def test_plan_reaches_goal_on_procthor_house(house_11):
         assert w.travel_distance_m > 10 and w.explored_nodes > 40
 
 
+def in_boxes(plan, obstacles):
+    """Return ``plan`` with each Pick of an object an inaccessibility obstacle put in its box
+    picking it from the box (as a robot that saw it there plans)."""
+    moved = {m: ob.node.id for ob in obstacles for m, _ in ob.moves}
+    out = []
+    for text in plan:
+        a = parse_action(text)
+        out.append(str(Action("Pick", a.obj, moved[a.obj])) if a.kind == "Pick" and a.obj in moved else text)
+    return out
+
+
 def test_injected_exceptions_break_and_repairs_fix_procthor_plan(house_11):
     scene, nav = house_11
     task = load_task("movie_snack")
@@ -110,16 +124,20 @@ def test_injected_exceptions_break_and_repairs_fix_procthor_plan(house_11):
         touched = {x for a in map(parse_action, HOUSE_11_PLAN) for x in (a.obj, a.target)}
         ids = {o.node.id: o.purpose for o in obs if o.parent in touched}
         assert ids
+        plan = in_boxes(HOUSE_11_PLAN, obs)
         with World(scene, nav, start_room=start_room(scene, task), obstacles=obs) as w:
-            excs, errors = execute(w, HOUSE_11_PLAN)
+            excs, errors = execute(w, plan)
             assert not errors and len(excs) == 1 and not w.goal_reached(task)
             assert excs[0].objects[0] in ids and excs[0].type == ids[excs[0].objects[0]]
         with World(scene, nav, start_room=start_room(scene, task), obstacles=obs) as w:
-            excs, errors = execute(w, HOUSE_11_PLAN, repair=True)
+            excs, errors = execute(w, plan, repair=True)
             assert not errors and w.goal_reached(task)
             assert {e.objects[0] for e in excs} == set(ids)  # both injected exceptions met
-            for oid in ids:
-                assert w.scene.node(w.scene.parent(oid)).category == "ParkingArea"
+            for oid, purpose in ids.items():  # moved out of the way, or (a box) opened where it stands
+                if purpose == "inaccessible":
+                    assert w.scene.node(oid).open is True
+                else:
+                    assert w.scene.node(w.scene.parent(oid)).category == "ParkingArea"
 
 
 def test_plan_on_generated_house(generated):

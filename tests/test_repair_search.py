@@ -120,3 +120,15 @@ def test_checked_llm_is_asked_again_with_the_checkers_finding():
     stubborn = Answers([wrong] * 5)
     out = CheckedRepairer(stubborn, max_asks=2).repair(exc, _ctx(b, checker, holding=BREAD))
     assert out.failure == "rejected_by_checker" and len(stubborn.shown) == 2 and len(stubborn.answers) == 3
+
+
+def test_acting_on_the_container_in_the_hand_happens_where_the_robot_is():
+    from epog_cli.scene.model import Box, Node
+
+    s = two_rooms()
+    s.add(Node("Box|x|1", "Box", "object", 3, room="room|1", box=Box((1.9, 3.3, 0.95), (0.2, 0.2, 0.1)),
+               pickupable=True, container=True, open=False), parent=COUNTER)
+    with World(s, build_navmap(s), start_room="room|1") as w:
+        assert w.step(Action("Pick", "Box|x|1", COUNTER)).ok
+        assert w.action_place(Action("Open", "Box|x|1")) == w.robot_place
+        assert w.trial([Action("Open", "Box|x|1")]).failed_at in (None, 0)  # an answer, not a crash

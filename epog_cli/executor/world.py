@@ -277,6 +277,8 @@ class World:
         if action.kind == "Walk":
             return place_of(self.scene, action.obj)
         node = action.target if action.kind == "Place" else action.obj
+        if self._holding is not None and node in self.scene and node in self.scene.subtree(self._holding):
+            return self._place  # acting on (something in) the load in the hand: where the robot is
         return place_of(self.scene, node)
 
     def _walk(self, place: str) -> float:
