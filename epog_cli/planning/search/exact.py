@@ -57,7 +57,7 @@ def exact_search(problem: OrderingProblem) -> SearchResult | None:
             a = acts[i]
             if (a.kind == "Pick" and hand is not None) or (a.kind == "Place" and hand != a.obj):
                 continue
-            if not arr.allowed(i):
+            if not arr.allowed(i) or problem.close_waits(i, mask, hand):
                 continue
             there = arr.place(i) or here
             step = dcache.get((here, there))

@@ -115,7 +115,14 @@ class OrderingProblem:
         a = self.actions[i]
         if (a.kind == "Pick" and hand is not None) or (a.kind == "Place" and hand != a.obj):
             return False
-        return self.state_allows(i, mask)
+        return self.state_allows(i, mask) and not self.close_waits(i, mask, hand)
+
+    def close_waits(self, i: int, mask: int, hand: str | None) -> bool:
+        """Return whether action ``i`` is a Close that must wait: an action still to do touches the
+        inside of its container in state ``mask`` (this depends on the Picks done and the hand, so
+        it is not part of :meth:`state_allows`)."""
+        a = self.actions[i]
+        return a.kind == "Close" and self.inside_needed(a.obj, mask, hand, i)
 
     def state_allows(self, i: int, mask: int) -> bool:
         """Return whether action ``i`` passes the rules that depend on where nodes hang and which
@@ -129,7 +136,7 @@ class OrderingProblem:
             return not self._inside(a.target, a.obj, mask) and not self.closed_around(a.target, mask, True)
         if a.kind == "Open":
             return not self.is_open(a.obj, mask)
-        return self.is_open(a.obj, mask) and not self.inside_needed(a.obj, mask, hand, i)
+        return self.is_open(a.obj, mask)
 
     def enclosed_by(self, node: str, k: str, mask: int, hand: str | None) -> bool:
         """Return whether ``node`` is inside container ``k`` (an ``in`` edge into k on its chain)
