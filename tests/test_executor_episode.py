@@ -159,7 +159,7 @@ def test_plan_on_generated_house(generated):
 def _episode(scene, nav, task, plan, seed):
     obs = plan_obstacles(scene, task, seed, nav=nav)
     with World(scene, nav, start_room=start_room(scene, task), obstacles=obs, seed=seed) as w:
-        excs, errors = execute(w, plan, repair=True)
+        excs, errors = execute(w, in_boxes(plan, obs), repair=True)
         return (obs, [e.to_dict() for e in excs], errors, w.explored_nodes,
                 w.travel_distance_m, w.path, w.explored)
 
