@@ -195,7 +195,7 @@ def test_a_television_on_the_table_sends_the_bread_to_the_other_table():
                    box=Box((6.0, 3.3, 0.375), (1.0, 0.6, 0.75)), supports=True), parent="room|2")
     scene.add(Node("Television|2|2", "Television", "object", 3, room="room|2",
                    box=Box((6.0, 2.0, 1.05), (1.4, 0.8, 0.6))), parent=TABLE)  # covers the whole table
-    _, repairer, _ = make_agents(LLMSettings(backend="offline"))
+    _, repairer, _ = make_agents(LLMSettings(backend="offline"), "rules")  # the rule set under test
     with World(scene, build_navmap(scene), start_room="room|1") as w:
         b = initial_belief(initial_knowledge(w.scene), BREAKFAST, w.robot_place)
         st = EpisodeState(w, BREAKFAST, planner_config(), update_belief(b, w.observe(), BREAKFAST).belief)
