@@ -132,3 +132,21 @@ def test_acting_on_the_container_in_the_hand_happens_where_the_robot_is():
         assert w.step(Action("Pick", "Box|x|1", COUNTER)).ok
         assert w.action_place(Action("Open", "Box|x|1")) == w.robot_place
         assert w.trial([Action("Open", "Box|x|1")]).failed_at in (None, 0)  # an answer, not a crash
+
+
+def test_a_trial_that_meets_another_obstacle_widens_the_next_round():
+    """The statue to move has a vase on it (the trials say so): the next round also moves the vase."""
+    b = _belief_with_obstacle()
+    add_object(b.scene, "Vase|x|2", "Statue|x|1", (0.8, 3.6, 1.15), (0.05, 0.05, 0.1))
+    exc = MotionException("collision", Action("Place", BREAD, PLATE), ("Statue|x|1",))
+    vase_first = Action("Pick", "Vase|x|2", "Statue|x|1")
+
+    def checker(actions):
+        if vase_first in actions:
+            return TrialResult(True)
+        return TrialResult(False, 0, "lifting Statue|x|1 would make Vase|x|2 fall", objects=("Vase|x|2",))
+
+    got = SearchRepairer(max_len=7, max_checks=200).repair(exc, _ctx(b, checker, holding=BREAD))
+    assert got.failure is None and vase_first in got.actions and got.actions[-1] == exc.action
+    once = SearchRepairer(max_len=7, max_checks=200, rounds=1).repair(exc, _ctx(b, checker, holding=BREAD))
+    assert once.failure == "no_clearing_sequence"

@@ -375,7 +375,7 @@ class World:
                 if res.error is not None:
                     return TrialResult(False, i, f"{a} is not possible: {res.error}", travel)
                 if res.exception is not None:
-                    return TrialResult(False, i, res.exception.sentence(), travel)
+                    return TrialResult(False, i, res.exception.sentence(), travel, tuple(res.exception.objects))
             return TrialResult(True, None, "", travel)
         finally:
             p.restoreState(stateId=state, physicsClientId=self.cid)

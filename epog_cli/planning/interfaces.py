@@ -55,6 +55,7 @@ class TrialResult:
     failed_at: int | None = None
     finding: str = ""
     travel_m: float = 0.0
+    objects: tuple[str, ...] = ()  # the nodes the motion exception it met names
 
 
 @dataclass(frozen=True)

@@ -130,11 +130,13 @@ class Candidate:
         return (round(self.travel, 6), len(self.actions), " ".join(map(str, self.actions)))
 
 
-def primitives(exc: MotionException, ctx: RepairContext, b: Belief, free_spots: int = 2) -> list[Action]:
-    """Return the actions a repair sequence is built from (see the module doc), sorted."""
+def primitives(exc: MotionException, ctx: RepairContext, b: Belief, free_spots: int = 2,
+               extra: Sequence[str] = ()) -> list[Action]:
+    """Return the actions a repair sequence is built from (see the module doc; ``extra``: nodes
+    that trials of earlier candidates found in the way), sorted."""
     s = b.scene
     failed = exc.action
-    named = [n for n in exc.objects if n in s]
+    named = [n for n in (*exc.objects, *extra) if n in s]
     movable = [n for n in named if s.node(n).kind == "object" and n != ctx.holding]
     containers = {n for n in named if s.node(n).openable}
     for n in (failed.obj, failed.target):
@@ -178,13 +180,13 @@ def with_failed_nodes(b: Belief, exc: MotionException) -> Belief:
 
 
 def candidates(exc: MotionException, ctx: RepairContext, b: Belief, max_len: int = 6,
-               max_nodes: int = 20000) -> list[Candidate]:
+               max_nodes: int = 20000, extra: Sequence[str] = ()) -> list[Candidate]:
     """Return the symbolically valid sequences (at most ``max_len`` actions, the failed action
     last and once) from the robot's state, cheapest first (:meth:`Candidate.key`)."""
     b = with_failed_nodes(b, exc)
     closed = [exc.objects[0]] if exc.type == "inaccessible" and exc.objects else []
     model = _Model(b, closed)
-    prims = primitives(exc, ctx, b)
+    prims = primitives(exc, ctx, b, extra=extra)
     dist = ctx.dist or (lambda a, c: 0.0)
     start = SymState(ctx.holding)
     out: list[Candidate] = []
@@ -228,22 +230,40 @@ class SearchRepairer:
     max_len: int = 6
     max_nodes: int = 20000
     max_checks: int = 30
+    rounds: int = 3
     usage: Usage = field(default_factory=Usage)
     name: str = "search"
 
     def repair(self, exception: MotionException, context: RepairContext) -> RepairProposal:
         """Return the cheapest sequence that clears ``exception`` in a saved state of the world,
-        or no actions with failure ``no_clearing_sequence`` (``no_checker`` without a world)."""
+        or no actions with failure ``no_clearing_sequence`` (``no_checker`` without a world).
+
+        A round checks up to ``max_checks`` candidates; when their trials meet further motion
+        exceptions (an obstacle resting on the one to move, a closed box and then something on
+        the plate inside), the nodes those name join the search's vocabulary for the next round,
+        at most ``rounds`` rounds."""
         if context.belief is None or context.checker is None:
             return RepairProposal((), raw="", failure="no_checker")
-        cands = candidates(exception, context, context.belief, self.max_len, self.max_nodes)
+        extra: list[str] = []
+        tried: set[tuple[Action, ...]] = set()
         checked: list[tuple[Candidate, TrialResult]] = []
-        for c in cands[:self.max_checks]:
-            t = context.checker(c.actions)
-            if t.ok:
-                return RepairProposal(c.actions, raw=f"[{', '.join(map(str, c.actions))}]")
-            checked.append((c, t))
-        return RepairProposal((), raw=_summary(len(cands), checked), failure="no_clearing_sequence")
+        total = 0
+        for _ in range(max(1, self.rounds)):
+            cands = [c for c in candidates(exception, context, context.belief, self.max_len, self.max_nodes, extra)
+                     if c.actions not in tried]
+            total += len(cands)
+            found: list[str] = []
+            for c in cands[:self.max_checks]:
+                tried.add(c.actions)
+                t = context.checker(c.actions)
+                if t.ok:
+                    return RepairProposal(c.actions, raw=f"[{', '.join(map(str, c.actions))}]")
+                checked.append((c, t))
+                found += [o for o in t.objects if o not in extra and o not in exception.objects]
+            if not found:
+                break
+            extra += sorted(set(found))
+        return RepairProposal((), raw=_summary(total, checked), failure="no_clearing_sequence")
 
 
 def finding_line(actions: Sequence[Action], trial: TrialResult) -> str:
