@@ -6,7 +6,6 @@ import copy
 import hashlib
 import json
 import math
-import sys
 from pathlib import Path
 
 import pytest
@@ -15,7 +14,7 @@ from epog_cli.errors import SceneFormatError, UserError
 from epog_cli.scene.assets import assets
 from epog_cli.scene.io import dumps_scene, load_scene
 from epog_cli.scene.model import Box, Node
-from epog_cli.scene.procthor import (aabb_size, house_to_scene, import_houses, load_procthor10k)
+from epog_cli.scene.procthor import aabb_size, house_to_scene, import_houses
 from epog_cli.scene.validate import point_in_polygon, segment_distance, validate_scene
 
 
@@ -303,12 +302,6 @@ def test_one_bad_file_among_good_ones_writes_nothing(shared_houses, tmp_path):
     with pytest.raises(UserError, match="both would write"):
         import_houses([shared_houses[0], shared_houses[0]], out)
     assert list(out.iterdir()) == []
-
-
-def test_procthor10k_without_prior_names_the_extra(monkeypatch):
-    monkeypatch.setitem(sys.modules, "prior", None)  # makes `import prior` fail
-    with pytest.raises(UserError, match=r"pip install epog\[procthor10k\]"):
-        load_procthor10k("train", 0)
 
 
 # -------------------------------------------------------------------------- scene validation

@@ -27,13 +27,12 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from epog_cli.errors import UserError
 from epog_cli.scene.assets import Asset, assets, counter_arms
-from epog_cli.scene.io import dumps_scene, loads_scene, save_scene
+from epog_cli.scene.io import dumps_scene, loads_scene
 from epog_cli.scene.labels import is_safe_id
 from epog_cli.scene.model import Box, Door, Node, Part, Point, Scene, Wall
 from epog_cli.scene.validate import (EXTERIOR, HOUSE_ID, is_exterior_wall, point_in_polygon,
@@ -42,7 +41,6 @@ from epog_cli.scene.validate import (EXTERIOR, HOUSE_ID, is_exterior_wall, point
 # Openable receptacles whose opening part is not what holds things: a toilet's lid opens, but
 # soap and paper stand on its tank.
 NOT_ENCLOSING = frozenset({"Toilet"})
-PROCTHOR10K_SPLITS = ("train", "val", "test")
 
 
 # ----------------------------------------------------------------------------- per element
@@ -280,17 +278,6 @@ def checked_scene(house: Any, scene_id: str, file: str, sha256: str | None = Non
     return checked_scene_text(house, scene_id, file, sha256)[0]
 
 
-@dataclass(frozen=True)
-class _Planned:
-    path: Path
-    scene: Scene
-
-
-def _write_all(planned: list[_Planned]) -> list[Path]:
-    """Write every planned scene (each atomically); return the paths in input order."""
-    return [save_scene(p.scene, p.path) for p in planned]
-
-
 def import_houses(paths: list[Path], out_dir: Path) -> list[Path]:
     """Import ProcTHOR house files into ``out_dir/<stem>.json`` (scene id ``<out_dir name>/<stem>``)
     with a ``manifest.json``; return the written paths in input order. Every input is read and
@@ -303,41 +290,3 @@ def import_houses(paths: list[Path], out_dir: Path) -> list[Path]:
         raise UserError("import_houses", "takes house JSON files only", "use dataset.import_sources")
     import_sources([s.path for s in sources], out_dir)
     return [Path(out_dir) / f"{s.path.stem}.json" for s in sources]
-
-
-# ------------------------------------------------------------------- ProcTHOR-10k (optional)
-def load_procthor10k(split: str, index: int) -> dict:
-    """Return house ``index`` of ProcTHOR-10k's ``split`` as a dict. Needs the optional ``prior``
-    package and the network; UserError naming the extra when ``prior`` is missing."""
-    try:
-        import prior  # type: ignore[import-not-found]
-    except ImportError:
-        raise UserError("procthor-10k", "needs the optional package `prior`",
-                        "pip install epog[procthor10k]") from None
-    if split not in PROCTHOR10K_SPLITS:
-        raise UserError("procthor-10k", f"unknown split {split!r}", f"use one of {', '.join(PROCTHOR10K_SPLITS)}")
-    try:
-        houses = prior.load_dataset("procthor-10k")[split]
-    except Exception as e:  # network, authentication, cache: all are the user's environment
-        raise UserError("procthor-10k", f"could not load the dataset ({e})",
-                        "check the network connection") from e
-    if not 0 <= index < len(houses):
-        raise UserError("procthor-10k", f"index {index} out of range for split {split!r}",
-                        f"use 0..{len(houses) - 1}")
-    house = houses[index]
-    return json.loads(house) if isinstance(house, str) else dict(house)
-
-
-def import_procthor10k(split: str, indices: list[int], out_dir: Path) -> list[Path]:
-    """Import ProcTHOR-10k houses ``indices`` of ``split`` as ``out_dir/<split>_<index>.json`` with
-    the same checks as :func:`import_houses`; return the written paths (nothing written on error)."""
-    out_dir = Path(out_dir)
-    prefix = scene_prefix(out_dir)
-    planned = []
-    for i in indices:
-        name = f"{split}_{i}"
-        house = load_procthor10k(split, i)
-        scene = checked_scene(house, f"{prefix}/{name}", f"procthor-10k/{split}/{i}")
-        scene.source["file"] = f"procthor-10k/{split}/{i}"
-        planned.append(_Planned(out_dir / f"{name}.json", scene))
-    return _write_all(planned)
