@@ -33,14 +33,14 @@ TASK_OBJECTS = ("Apple", "Bread", "Plate", "Fork", "AlarmClock", "CD", "Pencil",
 
 def test_room_prompt_golden():
     p = render_room_prompt("Apple", ROOMS, frozenset({"room|5"}))
-    assert p.version == "room_v1"
+    assert p.version == "room_v2"
     assert p.messages[0]["role"] == "system" and "Answer with JSON only" in p.messages[0]["content"]
     assert p.messages[1]["content"] == (
         "The robot must find an object of category Apple in a house. It has not seen one yet.\n"
         "The rooms of the house (id: category):\n"
         "- room|4: Bedroom\n- room|5: Bathroom\n- room|6: Kitchen\n- room|7: LivingRoom\n"
         "Already searched without finding it (do not choose these): room|5\n"
-        "Which room is a Apple most likely to be in? Choose exactly one room id from the list above.\n"
+        "Which room is an Apple most likely to be in? Choose exactly one room id from the list above.\n"
         'Answer with JSON only, in this form: {"room": "<room id>"}')
     assert p.schema["properties"]["room"]["enum"] == ["room|4", "room|6", "room|7"]
     assert "Already searched" not in render_room_prompt("Apple", ROOMS, frozenset()).messages[1]["content"]
@@ -51,7 +51,10 @@ def test_receptacle_prompt_offers_only_the_room():
     p = render_receptacle_prompt("Bread", ROOMS[2], recs, frozenset())
     text = p.messages[1]["content"]
     assert "room|6 (Kitchen)" in text and "- Fridge|6|1: Fridge" in text and '{"receptacle":' in text
-    assert p.schema["required"] == ["receptacle"] and p.version == "receptacle_v1"
+    assert p.schema["required"] == ["receptacle"] and p.version == "receptacle_v2"
+    assert "is a Bread most likely" in text
+    assert "is an AlarmClock most likely" in render_receptacle_prompt("AlarmClock", ROOMS[2], recs,
+                                                                       frozenset()).messages[1]["content"]
 
 
 def test_repair_prompt_is_fig5():

@@ -19,8 +19,8 @@ from epog_cli.planning.interfaces import KnownNode, PlaceOption, RepairContext
 from epog_cli.planning.primitives import MotionException
 from epog_cli.scene.labels import is_safe_category, is_safe_id
 
-ROOM_PROMPT = "room_v1"
-RECEPTACLE_PROMPT = "receptacle_v1"
+ROOM_PROMPT = "room_v2"
+RECEPTACLE_PROMPT = "receptacle_v2"
 REPAIR_PROMPT = "repair_v2"
 NEXT_ACTION_PROMPT = "next_action_v1"
 REPAIR_JSON_PROMPT = "repair_json_v2"            # for schema-constrained backends (llm=local)
@@ -83,6 +83,12 @@ def _cat(text: str) -> str:
     return text
 
 
+def with_article(category: str) -> str:
+    """Return ``category`` with its indefinite article: ``an Apple``, ``a Fork`` (by the first
+    letter: a vowel takes ``an``)."""
+    return f"{'an' if category[:1].upper() in 'AEIOU' else 'a'} {category}"
+
+
 def _line(text: str) -> str:
     """Return one feedback/history line made single-line and bounded."""
     flat = " ".join(str(text).split())
@@ -130,7 +136,7 @@ def render_room_prompt(category: str, rooms: Sequence[PlaceOption], excluded: fr
     """Return the room question (paper §IV-A prompt 1) over the rooms not in ``excluded``."""
     allowed = [r for r in rooms if r.id not in excluded]
     t = load_template(ROOM_PROMPT)
-    msgs = _messages(t, category=_cat(category), rooms=_options(rooms),
+    msgs = _messages(t, category=_cat(category), a_category=with_article(_cat(category)), rooms=_options(rooms),
                      excluded_line=_excluded_line([r.id for r in rooms if r.id in excluded], "rooms"))
     return Prompt(msgs, t.name, choice_schema("room", allowed))
 
@@ -140,7 +146,8 @@ def render_receptacle_prompt(category: str, room: PlaceOption, receptacles: Sequ
     """Return the receptacle question (paper §IV-A prompt 2) for ``room``."""
     allowed = [r for r in receptacles if r.id not in excluded]
     t = load_template(RECEPTACLE_PROMPT)
-    msgs = _messages(t, category=_cat(category), room_id=_id(room.id), room_category=_cat(room.category),
+    msgs = _messages(t, category=_cat(category), a_category=with_article(_cat(category)), room_id=_id(room.id),
+                     room_category=_cat(room.category),
                      receptacles=_options(receptacles),
                      excluded_line=_excluded_line([r.id for r in receptacles if r.id in excluded], "receptacles"))
     return Prompt(msgs, t.name, choice_schema("receptacle", allowed))
