@@ -24,6 +24,7 @@ from test_sweep_doubles import fake_run_cell, grid_cells  # noqa: E402
 from epog_cli.bench.cells import cell_id, fingerprint  # noqa: E402
 from epog_cli.bench.records import read_record  # noqa: E402
 from epog_cli.bench.sweep import record_path, run_sweep  # noqa: E402
+from epog_cli.bench.sweep_dir import SweepError  # noqa: E402
 from epog_cli.errors import UserError  # noqa: E402
 
 
@@ -92,7 +93,7 @@ def test_record_of_another_cell_is_rerun(tmp_path):
 def test_ablation_name_is_in_the_fingerprint(tmp_path):
     cells = grid_cells(scenes=1, methods=("epog",))
     run_sweep(cells, fake_run_cell, tmp_path / "s", progress=False, sweep_config={"ablation": {"name": "procthor"}})
-    with pytest.raises(UserError, match="ablation=procthor"):
+    with pytest.raises(SweepError, match="ablation=procthor"):
         run_sweep(cells, fake_run_cell, tmp_path / "s", progress=False, sweep_config={"ablation": {"name": "paper"}})
 
 

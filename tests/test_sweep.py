@@ -23,6 +23,7 @@ from epog_cli.bench.cells import Cell, cell_id  # noqa: E402
 from epog_cli.bench.records import read_record  # noqa: E402
 from epog_cli.bench.sweep import record_path, run_sweep, slurm_parameters  # noqa: E402
 from epog_cli.commands.report import render_report  # noqa: E402
+from epog_cli.bench.sweep_dir import SweepError  # noqa: E402
 from epog_cli.errors import UserError  # noqa: E402
 
 TIMES = ("wall_time_s", "planner_time_s")
@@ -89,11 +90,11 @@ def test_incompatible_directory_is_refused(tmp_path):
     out = tmp_path / "s"
     run_sweep(grid_cells(scenes=1), fake_run_cell, out, progress=False)
     other = grid_cells(scenes=1, settings={"executor": {"reach_m": 2.0}, "llm": {"backend": "offline"}})
-    with pytest.raises(UserError, match="another config"):
+    with pytest.raises(SweepError, match="another config"):
         run_sweep(other, fake_run_cell, out, progress=False)
     tweaked = [c.with_settings({**c.settings(), "method": {"name": c.method, "search": "dfs"}}) if c.method == "epog"
                else c for c in grid_cells(scenes=1)]
-    with pytest.raises(UserError, match="method 'epog'"):
+    with pytest.raises(SweepError, match="method 'epog'"):
         run_sweep(tweaked, fake_run_cell, out, progress=False)
     # narrowing the sweep or adding a method is compatible
     run_sweep(grid_cells(scenes=1, methods=("epog",)), fake_run_cell, out, progress=False)
@@ -102,7 +103,7 @@ def test_incompatible_directory_is_refused(tmp_path):
     assert set(manifest["methods"]) == {"llm", "epog", "oracle", "explore_pog"}
     manifest["code_version"] = "0.0.1"
     (out / "sweep.json").write_text(json.dumps(manifest))
-    with pytest.raises(UserError, match="0.0.1"):
+    with pytest.raises(SweepError, match="0.0.1"):
         run_sweep(grid_cells(scenes=1), fake_run_cell, out, progress=False)
 
 
@@ -110,18 +111,18 @@ def test_records_without_manifest_and_busy_directories_are_refused(tmp_path):
     out = tmp_path / "s"
     (out / "records").mkdir(parents=True)
     (out / "records" / "0123456789abcdef.json").write_text("{}")
-    with pytest.raises(UserError, match="no sweep.json"):
+    with pytest.raises(SweepError, match="no sweep.json"):
         run_sweep(grid_cells(scenes=1), fake_run_cell, out, progress=False)
     busy = tmp_path / "b"
     busy.mkdir()
     fd = os.open(busy / ".sweep.lock", os.O_CREAT | os.O_RDWR)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
-        with pytest.raises(UserError, match="another sweep"):
+        with pytest.raises(SweepError, match="another sweep"):
             run_sweep(grid_cells(scenes=1), fake_run_cell, busy, progress=False)
     finally:
         os.close(fd)
-    with pytest.raises(UserError, match="launcher"):
+    with pytest.raises(SweepError, match="launcher"):
         run_sweep(grid_cells(scenes=1), fake_run_cell, busy, launcher="ray", progress=False)
 
 
@@ -240,7 +241,7 @@ def test_slurm_executor_is_built_from_the_config(tmp_path, monkeypatch):
     from epog_cli.bench.sweep import submitit_executor
 
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))
-    with pytest.raises(UserError, match="SLURM is not available"):
+    with pytest.raises(SweepError, match="SLURM is not available"):
         run_sweep(grid_cells(scenes=1), fake_run_cell, tmp_path / "s", launcher="slurm", progress=False)
     assert not (tmp_path / "s").exists()
     fake_bin = tmp_path / "bin"  # a stand-in srun so submitit builds its SLURM executor offline
@@ -261,3 +262,14 @@ def test_unpicklable_episode_function_is_refused_before_anything_runs(tmp_path):
     with pytest.raises(TypeError, match="module-level function"):
         run_sweep(grid_cells(scenes=1), lambda cell: fake_run_cell(cell), tmp_path / "s", workers=2, progress=False)
     assert not (tmp_path / "s").exists()
+
+
+def test_the_sweep_library_speaks_in_its_own_errors():
+    """Library code raises a domain error; only the command layer makes it the CLI's one-line
+    UserError (tests/test_bench_ablate.py checks that translation)."""
+    import pickle
+
+    err = SweepError("results/x", "another sweep is running in this directory", "wait for it")
+    assert not isinstance(err, UserError) and str(err) == "results/x: another sweep is running in this directory (wait for it)"
+    again = pickle.loads(pickle.dumps(err))
+    assert (again.what, again.problem, again.fix) == (err.what, err.problem, err.fix)

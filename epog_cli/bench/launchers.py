@@ -20,7 +20,7 @@ from typing import Any, Callable, Iterator, Mapping
 from epog_cli.bench.cells import Cell
 from epog_cli.bench.records import write_record
 from epog_cli.bench.resume import complete_record
-from epog_cli.bench.sweep_dir import record_path
+from epog_cli.bench.sweep_dir import SweepError, record_path
 from epog_cli.errors import UserError
 
 LAUNCHERS = ("local", "dask", "slurm")
@@ -169,14 +169,14 @@ def submitit_executor(out_dir: str | Path, workers: int, cluster: str = "slurm",
     """Return the submitit executor of a sweep: jobs' folders under ``out_dir/submitit/``, one CPU
     per episode, at most ``workers`` array tasks at once, the user's ``slurm`` settings applied.
 
-    UserError when ``cluster="slurm"`` and this machine has no SLURM (``srun`` not found).
+    SweepError when ``cluster="slurm"`` and this machine has no SLURM (``srun`` not found).
     """
     import shutil
 
     import submitit
 
     if cluster == "slurm" and shutil.which("srun") is None:
-        raise UserError("launcher=slurm", "SLURM is not available on this machine (no srun on PATH)",
+        raise SweepError("launcher=slurm", "SLURM is not available on this machine (no srun on PATH)",
                         "run `epog ablate` on the cluster's login node, or use launcher=local or dask")
     executor = submitit.AutoExecutor(folder=str(Path(out_dir) / "submitit" / "%j"), cluster=cluster)
     executor.update_parameters(**slurm_parameters(params or {}, workers, cluster))

@@ -27,9 +27,8 @@ from epog_cli.bench.cells import Cell
 from epog_cli.bench.launchers import (LAUNCHERS, Outcome, RunCell, dispatch, execute_cell,  # noqa: F401
                                       slurm_parameters, submitit_executor)
 from epog_cli.bench.resume import complete_record, plan_sweep  # noqa: F401
-from epog_cli.bench.sweep_dir import (DirLock, check_compatible, clear_error, note_error, record_path,  # noqa: F401
+from epog_cli.bench.sweep_dir import (DirLock, SweepError, check_compatible, clear_error, note_error, record_path,  # noqa: F401
                                       records_dir, remove_stale_temps, sweep_manifest)
-from epog_cli.errors import UserError
 from epog_cli.llm.breaker import CircuitBreaker
 from epog_cli.vocabulary import NOT_RESULTS
 
@@ -104,9 +103,9 @@ def _check_picklable(run_cell: RunCell) -> None:
 
 def _check_launch(launcher: str, workers: Any, run_cell: RunCell) -> None:
     if launcher not in LAUNCHERS:
-        raise UserError(f"launcher={launcher}", "is not a launcher", "use launcher=local, dask or slurm")
+        raise SweepError(f"launcher={launcher}", "is not a launcher", "use launcher=local, dask or slurm")
     if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
-        raise UserError(f"workers={workers}", "must be an integer >= 1")
+        raise SweepError(f"workers={workers}", "must be an integer >= 1")
     if launcher != "local" or workers > 1:
         _check_picklable(run_cell)
 
@@ -168,13 +167,13 @@ def run_sweep(cells: Sequence[Cell], run_cell: RunCell, out_dir: str | Path, lau
     ``dask`` (a LocalCluster of ``workers`` processes on 127.0.0.1, or ``dask_address``) or
     ``slurm`` (submitit; ``cluster="debug"``/``"local"`` run the same submission path here).
     ``breaker_after``: stop after that many cells in a row could not reach the model (0: never).
-    UserError: unknown launcher, bad worker count, incompatible or busy directory, or a set-up
+    SweepError: unknown launcher, bad worker count, incompatible or busy directory; UserError: a set-up
     mistake a cell ran into. SweepInterrupted: Ctrl-C or SIGTERM (workers stopped, lock released).
     """
     _check_launch(launcher, workers, run_cell)
     out_dir = Path(out_dir)
     if launcher == "slurm":
-        submitit_executor(out_dir, workers, cluster, slurm)  # fails early (UserError) without SLURM
+        submitit_executor(out_dir, workers, cluster, slurm)  # fails early (SweepError) without SLURM
     t0 = time.perf_counter()
     manifest = sweep_manifest(cells, sweep_config)
     out_dir.mkdir(parents=True, exist_ok=True)

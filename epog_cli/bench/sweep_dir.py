@@ -17,7 +17,21 @@ from typing import Any, Mapping, Sequence
 
 from epog_cli.bench.cells import Cell, cell_id, fingerprint, method_fingerprint, short_hash, strip_config
 from epog_cli.bench.records import SCHEMA, code_version, provenance
-from epog_cli.errors import UserError
+
+
+class SweepError(ValueError):
+    """A sweep that cannot start as asked: an incompatible, unreadable or busy results directory, or
+    bad launcher settings. ``what`` names the thing, ``problem`` says why, ``fix`` what to do; the
+    command layer turns it into its one-line message (exit 2)."""
+
+    def __init__(self, what: str, problem: str, fix: str = "") -> None:
+        self.what, self.problem, self.fix = what, problem, fix
+        super().__init__(f"{what}: {problem}" + (f" ({fix})" if fix else ""))
+
+    def __reduce__(self):
+        """Return how to rebuild the error in another process."""
+        return (type(self), (self.what, self.problem, self.fix))
+
 
 SWEEP_FORMAT = "epog-sweep/1"
 IDENTITY_FIELDS = ("scene", "task", "method", "llm", "seed")
@@ -73,7 +87,7 @@ def read_manifest(out_dir: str | Path) -> dict[str, Any] | None:
 
 
 def check_compatible(out_dir: str | Path, manifest: Mapping[str, Any]) -> dict[str, Any]:
-    """Return the manifest merged with the directory's sweep.json; UserError if incompatible.
+    """Return the manifest merged with the directory's sweep.json; SweepError if incompatible.
 
     Compatible: same code version, schema and fingerprint (so the same ablation), and the same
     config for every method both ran. A directory with records but no sweep.json is refused too.
@@ -81,7 +95,7 @@ def check_compatible(out_dir: str | Path, manifest: Mapping[str, Any]) -> dict[s
     path = Path(out_dir) / "sweep.json"
     if not path.exists():
         if records_dir(out_dir).is_dir() and any(records_dir(out_dir).glob("*.json")):
-            raise UserError(str(out_dir), "holds records but no sweep.json, so they cannot be checked",
+            raise SweepError(str(out_dir), "holds records but no sweep.json, so they cannot be checked",
                             "choose another --out directory")
         return dict(manifest)
     try:
@@ -89,18 +103,18 @@ def check_compatible(out_dir: str | Path, manifest: Mapping[str, Any]) -> dict[s
         old_fp, old_methods = old["fingerprint"], dict(old.get("methods", {}))
         old_cells = dict(old.get("cells") or {})
     except (OSError, ValueError, KeyError, TypeError):
-        raise UserError(str(path), "is not a readable sweep manifest", "choose another --out directory") from None
+        raise SweepError(str(path), "is not a readable sweep manifest", "choose another --out directory") from None
     fix = "use another --out directory, or the code version and overrides that wrote it"
     if old.get("code_version") != manifest["code_version"] or old.get("schema") != manifest["schema"]:
-        raise UserError(str(out_dir), f"was written by epog {old.get('code_version')} (records "
+        raise SweepError(str(out_dir), f"was written by epog {old.get('code_version')} (records "
                         f"{old.get('schema')}), this is epog {manifest['code_version']} ({manifest['schema']})", fix)
     if old_fp != manifest["fingerprint"]:
         was = f"ablation={old.get('ablation')}, " if old.get("ablation") != manifest.get("ablation") else ""
-        raise UserError(str(out_dir), f"was swept with another config ({was}fingerprint {old_fp}, now "
+        raise SweepError(str(out_dir), f"was swept with another config ({was}fingerprint {old_fp}, now "
                         f"{manifest['fingerprint']})", fix)
     for m, h in manifest["methods"].items():
         if m in old_methods and old_methods[m] != h:
-            raise UserError(str(out_dir), f"ran method {m!r} with another method config", fix)
+            raise SweepError(str(out_dir), f"ran method {m!r} with another method config", fix)
     merged = dict(manifest)
     merged["methods"] = dict(sorted({**old_methods, **manifest["methods"]}.items()))
     merged["cells"] = dict(sorted({**old_cells, **manifest["cells"]}.items()))
@@ -122,7 +136,7 @@ class DirLock:
             fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             os.close(self.fd)
-            raise UserError(str(self.path.parent), "another sweep is running in this directory",
+            raise SweepError(str(self.path.parent), "another sweep is running in this directory",
                             "wait for it, or choose another --out directory") from None
         return self
 

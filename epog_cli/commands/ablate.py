@@ -167,7 +167,7 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
     ``DIR/errors/``), ended without a result (``llm_error``, ``timeout``) or the circuit breaker
     stopped the sweep — re-running retries them; with 130 (SIGINT) or 143 (SIGTERM) when interrupted.
     """
-    from epog_cli.bench.sweep import SweepInterrupted, run_sweep
+    from epog_cli.bench.sweep import SweepError, SweepInterrupted, run_sweep
 
     if out is not None:  # the response cache defaults beside the records (llm.cache=${out}/...)
         overrides = [*overrides, f"out={json.dumps(str(out))}"]
@@ -194,6 +194,8 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
         summary = run_sweep(cells, run_cell, out_dir, launcher=launcher, workers=workers, progress=progress,
                             sweep_config=cfg, dask_address=cfg.get("dask_address"), slurm=cfg.get("slurm") or {},
                             breaker_after=int(llm.get("breaker_after") or 0))
+    except SweepError as e:  # the library's own terms → the command's one-line message
+        raise UserError(e.what, e.problem, e.fix) from None
     except SweepInterrupted as stop:
         print(f"epog: interrupted ({stop.signame}): {stop.recorded} of {stop.total} cells recorded, no half "
               f"record left; run the same `epog ablate` again to resume", file=sys.stderr)
