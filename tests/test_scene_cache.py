@@ -5,29 +5,24 @@ from __future__ import annotations
 
 import json
 import shutil
+import sys
 from pathlib import Path
 
 import pytest
 
-from epog_cli.bench import scene_cache
-from epog_cli.bench.scene_cache import SceneWork, cache_path, load, spread_by_scene, store, work_key
-from epog_cli.commands.ablate import ablate_command
-from epog_cli.executor.inject import Obstacle
-from epog_cli.scene.model import Box, Node
-from epog_cli.scene.navigation import NavMap, build_navmap
-from epog_cli.scene.procthor import house_to_scene
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_sweep_doubles import records_without_times as _records  # noqa: E402
+
+from epog_cli.bench import scene_cache  # noqa: E402
+from epog_cli.bench.scene_cache import SceneWork, cache_path, load, spread_by_scene, store, work_key  # noqa: E402
+from epog_cli.commands.ablate import ablate_command  # noqa: E402
+from epog_cli.executor.inject import Obstacle  # noqa: E402
+from epog_cli.scene.model import Box, Node  # noqa: E402
+from epog_cli.scene.navigation import NavMap, build_navmap  # noqa: E402
+from epog_cli.scene.procthor import house_to_scene  # noqa: E402
 
 HOUSES = Path(__file__).resolve().parents[2] / "shared" / "data" / "procthor-houses"
 NARROW = ["ablation.methods=[epog,oracle]", "ablation.scenes=[paper/breakfast_00,paper/bath_00]", "ablation.seeds=[0]"]
-TIMES = ("wall_time_s", "planner_time_s")
-
-
-def _records(out: Path) -> dict[str, dict]:
-    recs = {}
-    for p in sorted((out / "records").glob("*.json")):
-        rec = json.loads(p.read_text())
-        recs[p.stem] = {k: v for k, v in rec.items() if k not in TIMES}
-    return recs
 
 
 def _forbid_building(monkeypatch) -> None:

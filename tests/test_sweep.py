@@ -17,7 +17,13 @@ import pytest
 
 TESTS = Path(__file__).resolve().parent
 sys.path.insert(0, str(TESTS))
-from test_sweep_doubles import broken_run_cell, crashing_run_cell, fake_run_cell, grid_cells  # noqa: E402
+from test_sweep_doubles import (  # noqa: E402
+    broken_run_cell,
+    crashing_run_cell,
+    fake_run_cell,
+    grid_cells,
+    records_without_times as _records,
+)
 
 from epog_cli.bench.cells import Cell, cell_id  # noqa: E402
 from epog_cli.bench.records import read_record  # noqa: E402
@@ -25,18 +31,6 @@ from epog_cli.bench.sweep import record_path, run_sweep, slurm_parameters  # noq
 from epog_cli.commands.report import render_report  # noqa: E402
 from epog_cli.bench.sweep_dir import SweepError  # noqa: E402
 from epog_cli.errors import UserError  # noqa: E402
-
-TIMES = ("wall_time_s", "planner_time_s")
-
-
-def _records(out: Path) -> dict[str, dict]:
-    """Return {cell id: record without timings} for a sweep directory."""
-    out_recs = {}
-    for p in sorted((out / "records").glob("*.json")):
-        rec = json.loads(p.read_text())
-        out_recs[p.stem] = {k: v for k, v in rec.items() if k not in TIMES}
-    return out_recs
-
 
 def _runs(markers: Path) -> dict[tuple, int]:
     counts: dict[tuple, int] = {}

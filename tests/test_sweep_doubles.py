@@ -9,11 +9,13 @@ holds no tests; the sweep tests import it as a top-level module so worker proces
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import time
 import uuid
 from pathlib import Path
 
+TIMES = ("wall_time_s", "planner_time_s")  # fields that differ between identical runs
 FAIL_EVERY = 4  # about one episode in four fails
 
 
@@ -83,3 +85,12 @@ def grid_cells(scenes: int = 3, tasks=("breakfast", "tea_relax", "bath"), method
 def broken_run_cell(cell) -> dict:
     """Return a record missing its required fields (tests that invalid records are refused)."""
     return {"success": True}
+
+
+def records_without_times(out: Path) -> dict[str, dict]:
+    """Return {cell id: record without its timings} for the sweep directory ``out``."""
+    recs = {}
+    for p in sorted((out / "records").glob("*.json")):
+        rec = json.loads(p.read_text())
+        recs[p.stem] = {k: v for k, v in rec.items() if k not in TIMES}
+    return recs

@@ -24,8 +24,9 @@ def audit_records(directory: str | Path, records: Sequence[Any]) -> tuple[list[A
     kept, mismatched, not_results = [], [], Counter()
     for r in records:
         ident = cells.get(r.cell_id)
-        if isinstance(ident, dict) and identity_mismatch(r, ident) is not None:
-            mismatched.append(f"{r.cell_id} ({identity_mismatch(r, ident)})")
+        wrong = identity_mismatch(r, ident) if isinstance(ident, dict) else None
+        if wrong is not None:
+            mismatched.append(f"{r.cell_id} ({wrong})")
         elif r.failure_reason in NOT_RESULTS:
             not_results[r.failure_reason] += 1
         else:
