@@ -2,7 +2,9 @@
 
 ``StandIn(mode)`` serves ``GET /v1/models`` and ``POST /v1/chat/completions`` from a thread
 (``models_ok``: the model list answers even when the mode makes completions fail, as when a
-server breaks in the middle of a sweep).
+server breaks in the middle of a sweep), and Ollama's routes (``/api/chat``, ``/api/generate``,
+``/api/show``) for the self-hosted recipes. ``requests`` lists (path, JSON body) of every POST;
+``usage`` is the (prompt, completion) token count each answer reports.
 Modes: ``ok`` (a scripted answer, or one built by ``answer(messages)``), ``500``, ``404``,
 ``hang`` (never answers until stopped), ``garbage`` (not JSON), ``truncated`` (half a JSON body),
 ``big`` (a 1 MB answer), ``surrogate`` (an answer holding a lone surrogate), ``empty``
@@ -29,19 +31,30 @@ def refused() -> str:
     return f"http://127.0.0.1:{port}/v1"
 
 
-def _completion(text: str, finish: str = "stop") -> dict:
+def _completion(text: str, finish: str = "stop", usage: tuple[int, int] = (10, 5)) -> dict:
     return {"id": "chatcmpl-standin", "object": "chat.completion", "created": 0, "model": MODEL,
             "choices": [{"index": 0, "message": {"role": "assistant", "content": text}, "finish_reason": finish}],
-            "usage": {"prompt_tokens": 10, "completion_tokens": 5, "total_tokens": 15}}
+            "usage": {"prompt_tokens": usage[0], "completion_tokens": usage[1], "total_tokens": sum(usage)}}
+
+
+def _ollama(path: str, model: str | None, text: str, usage: tuple[int, int]) -> dict:
+    """Return Ollama's answer body for ``/api/chat`` or ``/api/generate``."""
+    body = {"model": model, "done": True, "prompt_eval_count": usage[0], "eval_count": usage[1]}
+    if path.endswith("/api/generate"):
+        return {**body, "response": text}
+    return {**body, "message": {"role": "assistant", "content": text}}
 
 
 class StandIn:
     """The server; ``calls`` counts chat completions, ``mode`` may be changed while it runs."""
 
     def __init__(self, mode: str = "ok", answer: Callable[[list], str] | str = "[]",
-                 models: tuple[str, ...] = (MODEL,), models_ok: bool = False) -> None:
+                 models: tuple[str, ...] = (MODEL,), models_ok: bool = False,
+                 usage: tuple[int, int] = (10, 5)) -> None:
         self.mode, self.answer, self.models, self.models_ok = mode, answer, models, models_ok
+        self.usage = usage
         self.calls = 0
+        self.requests: list[tuple[str, dict]] = []
         self._stop = threading.Event()
         outer = self
 
@@ -69,6 +82,9 @@ class StandIn:
             def do_POST(self):
                 length = int(self.headers.get("Content-Length") or 0)
                 body = json.loads(self.rfile.read(length) or b"{}")
+                outer.requests.append((self.path, body))
+                if self.path.endswith("/api/show"):  # Ollama's model info, asked before a call
+                    return self._send(200, json.dumps({"model_info": {}, "details": {}, "template": ""}).encode())
                 outer.calls += 1
                 mode = outer.mode
                 if mode in ("500", "404", "hang"):
@@ -78,14 +94,17 @@ class StandIn:
                 if mode == "truncated":
                     full = json.dumps(_completion("[]")).encode()
                     return self._send(200, full[: len(full) // 2])
-                text = outer.answer(body.get("messages", [])) if callable(outer.answer) else outer.answer
+                messages = body.get("messages") or [{"role": "user", "content": body.get("prompt", "")}]
+                text = outer.answer(messages) if callable(outer.answer) else outer.answer
                 if mode == "big":
                     text = "x" * 1_000_000
                 elif mode == "surrogate":
                     text = "Kitchen \ud800"
                 elif mode == "empty":
                     text = ""
-                raw = json.dumps(_completion(text), ensure_ascii=True).encode()
+                if self.path.endswith(("/api/chat", "/api/generate")):
+                    return self._send(200, json.dumps(_ollama(self.path, body.get("model"), text, outer.usage)).encode())
+                raw = json.dumps(_completion(text, usage=outer.usage), ensure_ascii=True).encode()
                 self._send(200, raw)
 
         self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
@@ -105,9 +124,14 @@ class StandIn:
         h.wfile.write(msg)
 
     @property
+    def root(self) -> str:
+        """Return the server's address (``http://127.0.0.1:PORT``: Ollama's api_base)."""
+        return f"http://127.0.0.1:{self.server.server_address[1]}"
+
+    @property
     def base(self) -> str:
-        """Return the api_base of the server (``http://127.0.0.1:PORT/v1``)."""
-        return f"http://127.0.0.1:{self.server.server_address[1]}/v1"
+        """Return the OpenAI-compatible api_base of the server (``http://127.0.0.1:PORT/v1``)."""
+        return f"{self.root}/v1"
 
     def __enter__(self) -> "StandIn":
         self.thread.start()

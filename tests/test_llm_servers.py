@@ -1,5 +1,5 @@
 """The README's recipes for self-hosted servers, each against a stand-in server on 127.0.0.1
-(``standin_server.py``; never the network): Ollama (``ollama/NAME``), vLLM (``hosted_vllm/NAME``)
+(``openai_standin.py``; never the network): Ollama (``ollama/NAME``), vLLM (``hosted_vllm/NAME``)
 and llama.cpp's server (``openai/NAME`` with ``api_base``) — the right route is called, no key is
 needed, and the cost is 0 rather than a price guessed from the model's name."""
 
@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 
 import pytest
-from standin_server import answer, standin_server
+from openai_standin import StandIn
 
 from epog_cli.llm.backends import is_self_hosted
 from epog_cli.llm.client import LLMClient
@@ -20,6 +21,26 @@ from epog_cli.llm.settings import LLMSettings
 ROOM_PROMPT = ("The rooms of the house (id: category):\n- room|2: Kitchen\n- room|3: Bedroom\n"
                "Already searched without finding it (do not choose these): room|2\n"
                "Which room is a Apple most likely to be in?")
+
+_OPTION = re.compile(r"^- (\S+): \S+$", re.M)
+_EXCLUDED = re.compile(r"do not choose these\): (.+)$", re.M)
+
+
+def answer(prompt: str) -> str:
+    """Return the answer to one of EPoG's location prompts: the first listed option not excluded."""
+    excluded = set(x.strip() for m in _EXCLUDED.findall(prompt) for x in m.split(","))
+    options = [o for o in _OPTION.findall(prompt) if o not in excluded]
+    key = "room" if "Which room" in prompt else "receptacle" if "which receptacle" in prompt else None
+    if key and options:
+        return json.dumps({key: options[0]})
+    return json.dumps({"analysis": "no idea", "actions": []})
+
+
+def standin_server() -> StandIn:
+    """Return the stand-in, answering EPoG's prompts, with the token counts the tests expect."""
+    return StandIn(answer=lambda messages: answer(str(messages[-1].get("content", ""))), usage=(120, 9),
+                   models=("Qwen/Qwen2.5-7B-Instruct",))
+
 
 RECIPES = [  # (llm.model, api_base suffix, the route the server must see)
     ("ollama/qwen2.5:7b-instruct", "", "/api/generate"),
@@ -38,7 +59,7 @@ def test_the_stand_in_answers_the_first_option_not_searched():
 def test_recipe_reaches_the_server_without_a_key_and_costs_nothing(monkeypatch, tmp_path, model, suffix, route):
     monkeypatch.delenv("OPENAI_API_KEY", raising=False)
     with standin_server() as srv:
-        settings = LLMSettings(backend="litellm", model=model, api_base=srv.base + suffix, timeout_s=10,
+        settings = LLMSettings(backend="litellm", model=model, api_base=srv.root + suffix, timeout_s=10,
                                max_retries=0, cache_path=str(tmp_path / "c.sqlite"))
         client = LLMClient(settings)
         done = client.complete([{"role": "user", "content": ROOM_PROMPT}], purpose="room", prompt_version="room_v1")
@@ -72,7 +93,7 @@ def test_epog_run_against_a_vllm_server_end_to_end(tmp_path, monkeypatch):
     with standin_server() as srv:
         p = subprocess.run([sys.executable, "-m", "epog_cli.cli", "run", "--json", "--out", str(tmp_path / "out"),
                             "scene.id=paper/breakfast_00", "task=breakfast", "method=epog", "llm=litellm",
-                            "llm.model=hosted_vllm/Qwen/Qwen2.5-7B-Instruct", f"llm.api_base={srv.base}/v1",
+                            "llm.model=hosted_vllm/Qwen/Qwen2.5-7B-Instruct", f"llm.api_base={srv.root}/v1",
                             f"llm.cache={tmp_path / 'c.sqlite'}"],
                            capture_output=True, text=True, env=env, timeout=600)
     assert p.returncode == 0, p.stderr
@@ -81,7 +102,7 @@ def test_epog_run_against_a_vllm_server_end_to_end(tmp_path, monkeypatch):
     # a question asked again with the same options (the room of a category after one of its Boxes was
     # searched) is answered from the response cache: no second request
     assert 1 <= sum(path.endswith("/chat/completions") for path, _ in srv.requests) <= rec["llm_calls"]
-    assert f"model: litellm hosted_vllm/Qwen/Qwen2.5-7B-Instruct at {srv.base}/v1 (self-hosted" in p.stderr
+    assert f"model: litellm hosted_vllm/Qwen/Qwen2.5-7B-Instruct at {srv.root}/v1 (self-hosted" in p.stderr
 
 
 def test_ablate_names_the_model_before_any_cell_runs(tmp_path, capsys):

@@ -232,14 +232,24 @@ WRONG_FIRST = ListPredictor({"Apple": ["LivingRoom|2", "Kitchen|1"], "Bread": ["
                             {"Apple": ["Sofa|1", "Fridge|1"], "Bread": ["CounterTop|2"], "Plate": ["CounterTop|1"]})
 
 
-class OutOfReach(FakeWorld):
-    """Rejects every Pick of the apple as invalid (the executor's "out of reach")."""
+class Rejecting(FakeWorld):
+    """Rejects every action ``REJECT = (kind, obj, error)`` names as invalid with that error (the
+    robot stays where it is); steps every other action as FakeWorld does."""
+
+    REJECT: tuple[str, str, str]
 
     def step(self, action):
-        if action.kind == "Pick" and action.obj == "Apple|1":
+        kind, obj, error = self.REJECT
+        if action.kind == kind and action.obj == obj:
             res = super().step(Action("Walk", self.robot_place))
-            return replace(res, action=action, error="Apple|1 is out of reach")
+            return replace(res, action=action, error=error)
         return super().step(action)
+
+
+class OutOfReach(Rejecting):
+    """Rejects every Pick of the apple as invalid (the executor's "out of reach")."""
+
+    REJECT = ("Pick", "Apple|1", "Apple|1 is out of reach")
 
 
 class NeverDone(FakeWorld):
@@ -262,14 +272,10 @@ def test_the_replan_budget_ends_the_episode_with_replan_budget():
     assert out.success and out.replans >= 1
 
 
-class StuckFridge(FakeWorld):
+class StuckFridge(Rejecting):
     """Rejects every Open of the fridge as invalid (no goal instance to give up)."""
 
-    def step(self, action):
-        if action.kind == "Open" and action.obj == "Fridge|1":
-            res = super().step(Action("Walk", self.robot_place))
-            return replace(res, action=action, error="Fridge|1 is stuck")
-        return super().step(action)
+    REJECT = ("Open", "Fridge|1", "Fridge|1 is stuck")
 
 
 def test_an_invalid_action_on_the_only_instance_is_tried_once_then_fails_invalid_action():

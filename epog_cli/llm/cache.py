@@ -16,6 +16,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import sqlite3
 import threading
 import time
@@ -106,10 +107,13 @@ WHERE responses.parsed = 0
 """
 
 
-def _storable(text: str) -> str:
-    """Return ``text`` with lone surrogates replaced by U+FFFD (SQLite stores UTF-8 only)."""
-    return text.encode("utf-8", "surrogatepass").decode("utf-8", "replace") if any(
-        "\ud800" <= ch <= "\udfff" for ch in text) else text
+_SURROGATE = re.compile("[\ud800-\udfff]")
+
+
+def clean_text(text: str) -> str:
+    """Return ``text`` with lone surrogates (which no UTF-8 file or database can hold) replaced
+    by U+FFFD."""
+    return _SURROGATE.sub("\ufffd", text) if _SURROGATE.search(text) else text
 
 
 def _set_up(conn: sqlite3.Connection, attempts: int = 50) -> None:
@@ -172,7 +176,7 @@ class ResponseCache:
         """Store ``answer`` under ``key`` unless a parsed answer is there; return whether it was stored."""
         with self._lock:
             cur = self._connection().execute(
-                _UPSERT, (key, _storable(answer.text), int(answer.tokens_in), int(answer.tokens_out),
+                _UPSERT, (key, clean_text(answer.text), int(answer.tokens_in), int(answer.tokens_out),
                           float(answer.cost_usd), answer.finish_reason, provider, model, purpose, prompt_version,
                           time.time(), int(bool(answer.parsed))))
             return cur.rowcount == 1

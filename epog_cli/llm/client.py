@@ -23,14 +23,13 @@
 from __future__ import annotations
 
 import logging
-import re
 import time
 from dataclasses import asdict, dataclass, replace
 from typing import Any, Callable, Sequence
 
 from epog_cli.errors import UserError
 from epog_cli.llm.backends import Backend, RawResponse, Request, make_backend
-from epog_cli.llm.cache import CachedAnswer, CacheKeyFields, ResponseCache, cache_key, messages_tuple
+from epog_cli.llm.cache import CachedAnswer, CacheKeyFields, ResponseCache, cache_key, clean_text, messages_tuple
 from epog_cli.llm.parsing import MAX_ANSWER_CHARS
 from epog_cli.llm.redact import scrub
 from epog_cli.llm.settings import LLMSettings
@@ -39,7 +38,6 @@ from epog_cli.planning.interfaces import Usage
 log = logging.getLogger("epog.llm")
 MAX_BACKOFF_S = 30.0
 _RETRYABLE_STATUS = frozenset({408, 429})  # and every 5xx
-_SURROGATE = re.compile("[\ud800-\udfff]")
 
 Accept = Callable[["Completion"], bool]
 
@@ -100,12 +98,6 @@ class EpisodeTimeout(LLMCallError):
     """The episode's wall-clock bound (``llm.episode_timeout_s``) ran out (reason ``timeout``)."""
 
     reason = "timeout"
-
-
-def clean_text(text: str) -> str:
-    """Return ``text`` with lone surrogates (which no UTF-8 file or database can hold) replaced
-    by U+FFFD."""
-    return _SURROGATE.sub("\ufffd", text) if _SURROGATE.search(text) else text
 
 
 def status_of(exc: BaseException) -> int | None:
