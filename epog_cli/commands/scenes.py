@@ -210,7 +210,6 @@ def import_cmd(paths: List[Path] = typer.Argument(..., help="ProcTHOR house JSON
                                                  help="pass over malformed houses (listed) instead of stopping")) -> None:
     """Import ProcTHOR houses as a scene set, streaming (validated; nothing written on error)."""
     import shlex
-    import sys
 
     from epog_cli.scene.dataset import import_sources
 

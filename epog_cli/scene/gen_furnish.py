@@ -11,7 +11,8 @@ from typing import Mapping, Sequence
 from epog_cli.scene.assets import Asset, assets_of_type, load_database
 from epog_cli.scene.floorgrid import CELL, ROBOT_CLEARANCE, Rect, room_walkable
 from epog_cli.scene.model import Box, Door, Node, Relation, Scene
-from epog_cli.scene.gen_plan import (ANCHORS, DENSITY, FRONT_SHARE, GenerationError, INCLUDE_P, MAX_COPIES, MAX_OBJECT_P, MORE_P, MOUNTED, NOT_ENCLOSING, PRIOR_KEY, TASK_HALO, _multiple_per_room, _r, floor_categories, keep_out_zones, receptacle_prior, room_prior)
+from epog_cli.scene.procthor import is_container  # things go *in* it exactly as the importer decides
+from epog_cli.scene.gen_plan import (ANCHORS, DENSITY, FRONT_SHARE, GenerationError, INCLUDE_P, MAX_COPIES, MAX_OBJECT_P, MORE_P, MOUNTED, PRIOR_KEY, TASK_HALO, _multiple_per_room, _r, floor_categories, keep_out_zones, receptacle_prior, room_prior)
 
 # ------------------------------------------------------------------------------ the build state
 @dataclass
@@ -253,11 +254,6 @@ def populate(b: _Build, room: _Room, host: Node) -> list[Node]:
             if node is not None:
                 out.append(node)
     return out
-
-
-def is_container(asset: Asset) -> bool:
-    """Return whether things go *in* the asset (it opens and encloses), as the importer decides."""
-    return asset.openable and asset.receptacle and asset.object_type not in NOT_ENCLOSING
 
 
 def _weighted(rng: random.Random, items: Sequence[tuple[float, object]]) -> list[object]:

@@ -27,7 +27,6 @@ PRIOR_KEY = {"Kitchen": "inKitchens", "LivingRoom": "inLivingRooms", "Bedroom": 
 INCLUDE_P = {1: 0.3, 2: 0.7}     # chance to furnish a room with a category of room prior 1 / 2
 MORE_P = 0.5                     # chance of each further piece (up to MAX_COPIES) if ``multiplePerRoom``
 MAX_COPIES = 3
-NOT_ENCLOSING = frozenset({"Toilet"})  # its lid opens, but things stand on its tank
 MOUNTED = EXTRA_SUPPORT_TYPES  # sit on a receptacle and support things (paper Table I, bath task)
 MAX_OBJECT_P = 0.8
 FRONT_SHARE = 0.25               # required objects stand in this share of the top nearest the room

@@ -26,6 +26,7 @@ from typing import Callable, Iterable, Sequence
 
 from epog_cli.errors import UserError
 from epog_cli.scene.model import Scene
+from epog_cli.scene.validate import polygon_area as signed_area
 
 LU_COUNTER = re.compile(r"^Countertop_[LC]_", re.IGNORECASE)
 SHARE_KEYS = ("in_container_share", "not_pickupable_share", "out_of_reach_share", "blocked_share",
@@ -86,8 +87,7 @@ def polygon_area(poly: Sequence[tuple[float, float]] | None) -> float:
     """Return the area of a simple polygon (shoelace formula; 0 for none)."""
     if not poly or len(poly) < 3:
         return 0.0
-    s = sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(poly, list(poly[1:]) + [poly[0]]))
-    return abs(s) / 2.0
+    return abs(signed_area(poly))
 
 
 def is_lu_counter(node) -> bool:
