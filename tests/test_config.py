@@ -94,6 +94,22 @@ def test_defaults_live_in_the_schema_only():
     assert to_container(load_config("run"))["executor"]["reach_m"] == ExecutorConfig().reach_m
 
 
+def test_the_plugin_budget_defaults_are_the_schemas():
+    """``api.Budget`` (what a plug-in gets when a key is missing) holds the schema's budget
+    defaults, field for field, and a composed ``method`` group gives the same budget."""
+    from dataclasses import fields
+
+    from epog_cli.config import MethodConf
+    from epog_cli.methods.base import Budget
+
+    schema = MethodConf()
+    for f in fields(Budget):
+        assert getattr(Budget(), f.name) == getattr(schema, f.name), f"Budget.{f.name} differs from MethodConf"
+    assert Budget.from_method_cfg({}) == Budget()
+    assert Budget.from_method_cfg(to_container(load_config("run"))["method"]) == Budget()
+    assert Budget.from_method_cfg({"max_steps": 7}).max_steps == 7
+
+
 def test_production_planner_defaults():
     """What `epog run` runs: no Close after use, 300 steps, 3 invalid actions tolerated."""
     cfg = to_container(load_config("run"))["method"]
