@@ -100,6 +100,20 @@ def test_limit_reads_only_the_first_houses(train_gz, tmp_path):
     assert sorted(p.name for p in (tmp_path / "lim").glob("train_*.json")) == ["train_0.json", "train_1.json", "train_2.json"]
 
 
+def test_the_renames_are_synced_by_the_one_directory_fsync(train_gz, tmp_path, monkeypatch):
+    """The import makes its renames durable with ``atomic.fsync_dir`` (the atomic writer's own),
+    after the manifest is in place; that helper is best effort on a folder it cannot open."""
+    import epog_cli.atomic as atomic
+    import epog_cli.scene.dataset as dataset
+
+    assert dataset.fsync_dir is atomic.fsync_dir
+    synced: list[tuple[Path, bool]] = []
+    monkeypatch.setattr(dataset, "fsync_dir", lambda d: synced.append((Path(d), (Path(d) / "manifest.json").is_file())))
+    import_sources([train_gz], tmp_path / "sync", limit=1)
+    assert synced == [(tmp_path / "sync", True)]
+    atomic.fsync_dir(tmp_path / "no such folder")  # returns quietly
+
+
 def _with_bad(houses: list[dict], path: Path) -> Path:
     bad = json.loads(json.dumps(houses[5]))
     bad["walls"][0]["roomId"] = "room|nowhere"

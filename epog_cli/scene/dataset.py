@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, cast
 
+from epog_cli.atomic import fsync_dir
 from epog_cli.errors import SceneFormatError, UserError
 from epog_cli.scene.labels import is_safe_id
 
@@ -251,7 +252,7 @@ class Staging:
             os.replace(self.dir / name, self.out_dir / name)
         path = self.out_dir / MANIFEST
         os.replace(staged_manifest, path)
-        _fsync_dir(self.out_dir)
+        fsync_dir(self.out_dir)
         self.discard(keep_parents=True)
         return path
 
@@ -281,18 +282,6 @@ def _read_manifest(path: Path) -> dict:
 
 def _indent(text: str, pad: str) -> str:
     return "\n".join(pad + line for line in text.splitlines())
-
-
-def _fsync_dir(folder: Path) -> None:
-    """Make the renames into ``folder`` durable (best effort where directories cannot be opened)."""
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def _manifest_pieces(head: dict, kept: list[dict], staging: Path) -> Iterator[str]:
