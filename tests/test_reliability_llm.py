@@ -15,7 +15,7 @@ from openai_standin import MODEL, StandIn, refused
 from epog_cli.errors import SceneFormatError, UserError
 from epog_cli.llm.cache import ResponseCache
 from epog_cli.llm.client import EpisodeTimeout, LLMCallError, LLMClient
-from epog_cli.llm.parsing import MAX_ANSWER_CHARS
+from epog_cli.llm.parsing import MAX_ANSWER_CHARS, parse_choice
 from epog_cli.llm.predictor import LLMLocationPredictor
 from epog_cli.llm.settings import LLMSettings
 from epog_cli.planning.interfaces import PlaceOption
@@ -92,6 +92,27 @@ def test_unparsed_answers_are_kept_capped_and_asked_again(mode, key, tmp_path):
         assert rows(tmp_path) == [(len(GOOD), 1)]
         client, third = predict(settings(server.base, tmp_path))  # now served from the cache
         assert server.calls == 2 and third.node == "room|6" and client.usage.cached_calls == 1
+
+
+@pytest.mark.parametrize("answer", [GOOD, "not an answer"])
+def test_each_answer_is_parsed_once_whether_fresh_or_cached(answer, key, tmp_path, monkeypatch):
+    """The parse that marks a fresh answer in the cache is the one the predictor uses; a cached
+    answer is parsed once when served."""
+    import epog_cli.llm.predictor as predictor
+
+    parses: list[str] = []
+
+    def counted(text, *args, **kw):
+        parses.append(text)
+        return parse_choice(text, *args, **kw)
+
+    monkeypatch.setattr(predictor, "parse_choice", counted)
+    with StandIn("ok", answer=answer) as server:
+        _, fresh = predict(settings(server.base, tmp_path))
+        assert parses == [answer] and rows(tmp_path)[0][1] == (answer == GOOD)
+        client, again = predict(settings(server.base, tmp_path))
+    assert server.calls == (1 if answer == GOOD else 2) and client.usage.cached_calls == (answer == GOOD)
+    assert parses == [answer, answer] and (fresh.node, fresh.failure) == (again.node, again.failure)
 
 
 def test_replay_serves_recorded_parse_failures_too(key, tmp_path):

@@ -11,10 +11,10 @@
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from typing import Callable, Sequence, TypeVar
 
 from epog_cli.llm.backends import needs_generative_model
-from epog_cli.llm.client import LLMClient
+from epog_cli.llm.client import Completion, LLMClient
 from epog_cli.llm.local import PROVIDER as LOCAL_PROVIDER
 from epog_cli.llm.parsing import NEXT_ACTIONS, NO_OPTIONS, REPAIR_ACTIONS, keep_raw, parse_action_list, parse_choice
 from epog_cli.llm.priors import rank_nearest, rank_receptacles, rank_rooms
@@ -25,13 +25,26 @@ from epog_cli.planning.interfaces import (LocationPredictor, PlaceOption, Predic
                                           RepairPlanner, RepairProposal, Usage)
 from epog_cli.planning.primitives import MotionException
 
+T = TypeVar("T")
 
-def _ask(client: LLMClient, prompt: Prompt, purpose: str, accept):
-    """Return the completion of one prompt, ``accept(completion)`` telling the cache whether it
-    parsed. A call that got no answer raises LLMCallError: the episode ends with ``llm_error``
-    (never a default guess under the model's name)."""
-    return client.complete(list(prompt.messages), schema=prompt.schema, purpose=purpose,
+
+def _ask(client: LLMClient, prompt: Prompt, purpose: str, parse: Callable[[Completion], T],
+         usable: Callable[[T], bool]) -> tuple[Completion, T]:
+    """Return the completion of one prompt and its parse, parsed once: ``usable(parsed)`` tells
+    the cache whether a fresh answer parsed (a cached one is parsed here). A call that got no
+    answer raises LLMCallError: the episode ends with ``llm_error`` (never a default guess under
+    the model's name)."""
+    fresh: list[tuple[Completion, T]] = []
+
+    def accept(done: Completion) -> bool:
+        fresh.append((done, parse(done)))
+        return usable(fresh[-1][1])
+
+    done = client.complete(list(prompt.messages), schema=prompt.schema, purpose=purpose,
                            prompt_version=prompt.version, accept=accept)
+    if fresh and fresh[-1][0] is done:
+        return done, fresh[-1][1]
+    return done, parse(done)
 
 
 def _reject(usage: Usage, purpose: str, failure: str, raw: str) -> None:
@@ -50,9 +63,9 @@ class LLMLocationPredictor:
     def _choose(self, prompt: Prompt, key: str, options: Sequence[PlaceOption], excluded: frozenset[str]) -> Prediction:
         if not [o for o in options if o.id not in excluded]:
             return self._failed(key, "", NO_OPTIONS)
-        done = _ask(self.client, prompt, key,
-                    lambda d: parse_choice(d.text, key, options, excluded, truncated=d.truncated).node is not None)
-        got = parse_choice(done.text, key, options, excluded, truncated=done.truncated)
+        done, got = _ask(self.client, prompt, key,
+                         lambda d: parse_choice(d.text, key, options, excluded, truncated=d.truncated),
+                         lambda g: g.node is not None)
         if got.node is None:
             return self._failed(key, done.text, got.failure or NO_OPTIONS)
         return Prediction(got.node, keep_raw(done.text), None)
@@ -106,9 +119,9 @@ class LLMRepairPlanner:
         """Return the model's corrective actions, or no actions with a classified failure."""
         ids = context_ids(exception, context)
         prompt = render_repair_prompt(exception, context, structured_ids=sorted(ids) if self.structured else None)
-        parse = lambda d: parse_action_list(d.text, ids, kinds=REPAIR_ACTIONS, truncated=d.truncated)  # noqa: E731
-        done = _ask(self.client, prompt, "repair", lambda d: not parse(d).failure)
-        got = parse(done)
+        done, got = _ask(self.client, prompt, "repair",
+                         lambda d: parse_action_list(d.text, ids, kinds=REPAIR_ACTIONS, truncated=d.truncated),
+                         lambda g: not g.failure)
         if got.failure:
             _reject(self.usage, "repair", got.failure, done.text)
         return RepairProposal(got.actions, keep_raw(done.text), got.failure)
@@ -128,10 +141,10 @@ class LLMActionPlanner:
         if ctx.holding:
             known.add(ctx.holding)
         prompt = render_next_action_prompt(ctx, structured_ids=sorted(known) if self.structured else None)
-        parse = lambda d: parse_action_list(d.text, frozenset(known), kinds=NEXT_ACTIONS,  # noqa: E731
-                                            truncated=d.truncated)
-        done = _ask(self.client, prompt, "next_action", lambda d: not parse(d).failure)
-        got = parse(done)
+        done, got = _ask(self.client, prompt, "next_action",
+                         lambda d: parse_action_list(d.text, frozenset(known), kinds=NEXT_ACTIONS,
+                                                     truncated=d.truncated),
+                         lambda g: not g.failure)
         if got.failure:
             _reject(self.usage, "next_action", got.failure, done.text)
         return RepairProposal(got.actions, keep_raw(done.text), got.failure)
