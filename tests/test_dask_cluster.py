@@ -5,7 +5,6 @@ and the sweep still completes with the same records as a serial run."""
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import socket
@@ -15,13 +14,13 @@ import time
 from pathlib import Path
 
 import pytest
+from test_sweep_doubles import records_without_times as _records
 
 from epog_cli.commands.ablate import ablate_command
 
 DASK = Path(sys.executable).with_name("dask")
 CELLS = ["ablation=paper", "llm=offline", "ablation.seeds=[0]", "ablation.methods=[epog,oracle,explore_pog]",
          "ablation.scenes=[paper/bath_00,paper/breakfast_00]"]
-TIMES = ("wall_time_s", "planner_time_s")
 
 pytestmark = pytest.mark.skipif(not DASK.exists(), reason="the dask command is not installed")
 
@@ -61,11 +60,6 @@ def _wait_for(what, timeout: float = 120.0, every: float = 0.2):
             return got
         time.sleep(every)
     raise AssertionError("timed out waiting")
-
-
-def _records(out: Path) -> dict[str, dict]:
-    return {p.stem: {k: v for k, v in json.loads(p.read_text()).items() if k not in TIMES}
-            for p in sorted((out / "records").glob("*.json"))}
 
 
 def _workers_up(address: str, n: int) -> bool:
