@@ -1,10 +1,12 @@
 """``exact`` against a brute force that shares nothing of the compiled ordering problem: every order
 of the edit actions is played by the symbolic simulator (planning/simulate.py) on belief graphs,
 walking to each action's place first; the cheapest complete order that reaches the goal is the
-reference. Also: the named bounds are lower bounds of the true cost-to-go in every state."""
+reference. Also: the named bounds (and the parts of the lead-in bound) are lower bounds of the
+true cost-to-go in every reachable state, and the assignment solver equals a brute force."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import random
 
@@ -15,7 +17,9 @@ from epog_cli.planning.belief import apply_action, location
 from epog_cli.planning.edits import constraints, edit_actions, goal_holds
 from epog_cli.planning.primitives import Action
 from epog_cli.planning.search import build_problem, exact_search
-from epog_cli.planning.search.exact import _Bounds, metric_closure
+from epog_cli.planning.search.assignment import solve, with_each_column_free
+from epog_cli.planning.search.bounds import Bounds
+from epog_cli.planning.search.exact import metric_closure
 from epog_cli.planning.simulate import check
 
 
@@ -66,31 +70,89 @@ def test_exact_equals_the_simulated_brute_force(seed):
     assert compared >= 60
 
 
-def test_both_bounds_never_exceed_the_cost_to_go():
+@pytest.mark.parametrize("seed", range(2))
+def test_exact_equals_the_simulated_brute_force_on_larger_instances(seed):
+    """4-5 objects, where the lead-in assignment has more than one way to go."""
+    rng = random.Random(6100 + seed)
+    compared = 0
+    for _ in range(14):
+        b, goal, dist = random_instance(rng, rng.randint(4, 5), metric=rng.random() < 0.7, hold=rng.random() < 0.3,
+                                        p_closed=0.35, p_nested=0.4)
+        close_after = rng.random() < 0.7
+        ref = simulated_optimum(b, goal, dist, close_after)
+        got = exact_search(build_problem(b, goal, dist, close_after))
+        if ref is None:
+            assert got is None
+            continue
+        compared += 1
+        assert got is not None and math.isclose(got.cost, ref, abs_tol=1e-9)
+    assert compared >= 10
+
+
+def _costs_to_go(p) -> dict:
+    """Return the exact cost to go of every reachable state (mask, place), by exhaustive
+    backward induction over the valid orders (inf where no valid completion exists)."""
+    memo: dict = {}
+
+    def togo(mask: int, here: str, hand) -> float:
+        key = (mask, here)
+        if key not in memo:
+            if mask == p.full:
+                memo[key] = 0.0
+            else:
+                memo[key] = min([p.step_cost(here, p.place(i, mask, here))
+                                 + togo(mask | 1 << i, p.place(i, mask, here), p.next_hand(i, hand))
+                                 for i in range(len(p.actions))
+                                 if not mask >> i & 1 and p.applicable(i, mask, hand)] or [math.inf])
+        return memo[key]
+
+    togo(0, p.start, p.holding)
+    return memo
+
+
+def test_every_bound_never_exceeds_the_cost_to_go():
+    """tour_bound, delivery_bound and each of its parts (the coupled rest when the robot stands
+    where the held object was picked, the assignment from any other place) against the exhaustive
+    cost to go, in every reachable state — held objects, closed containers, nesting, non-metric."""
     rng = random.Random(77)
-    for _ in range(25):
-        b, goal, dist = random_instance(rng, rng.randint(2, 4), metric=rng.random() < 0.6, p_closed=0.3, p_nested=0.4)
-        p = build_problem(b, goal, dist)
-        bounds = _Bounds(p, metric_closure(p))
-        # cost-to-go of every reachable state by exhaustive backward induction over valid orders
-        memo: dict = {}
-
-        def togo(mask: int, here: str, hand) -> float:
-            key = (mask, here)
-            if key not in memo:
-                if mask == p.full:
-                    memo[key] = 0.0
-                else:
-                    memo[key] = min([p.step_cost(here, p.place(i, mask, here))
-                                     + togo(mask | 1 << i, p.place(i, mask, here), p.next_hand(i, hand))
-                                     for i in range(len(p.actions))
-                                     if not mask >> i & 1 and p.applicable(i, mask, hand)] or [math.inf])
-            return memo[key]
-
-        togo(0, p.start, p.holding)
-        for (mask, here), rest in memo.items():
+    held_states = firsts = 0
+    for _ in range(40):
+        b, goal, dist = random_instance(rng, rng.randint(2, 5), metric=rng.random() < 0.6, hold=rng.random() < 0.3,
+                                        p_closed=0.3, p_nested=0.4)
+        p = build_problem(b, goal, dist, close_after=rng.random() < 0.7)
+        bounds = Bounds(p, metric_closure(p))
+        for (mask, here), rest in _costs_to_go(p).items():
             if math.isinf(rest):
                 continue
             s = bounds.summary(mask)
             assert bounds.tour_bound(s, here) <= rest + 1e-9
             assert bounds.delivery_bound(s, here) <= rest + 1e-9
+            if s.held is not None:
+                held_states += 1
+                assert bounds.from_here(mask, here) <= rest + 1e-9
+                if s.rest is not None and here in s.held_from:
+                    assert s.rest <= rest + 1e-9
+            elif s.firsts:
+                firsts += 1
+                assert min(min(bounds.d[(here, x)] for x in wp) + f for wp, f in s.firsts) <= rest + 1e-9
+    assert held_states > 100 and firsts > 100
+
+
+def test_the_assignment_equals_a_brute_force_over_permutations():
+    rng = random.Random(3)
+    for _ in range(300):
+        n = rng.randint(0, 5)
+        cost = [[rng.choice([rng.uniform(0, 10), 0.0, float(rng.randint(0, 3))]) for _ in range(n + 1)] for _ in range(n)]
+        for r in range(n):
+            if rng.random() < 0.5:
+                cost[r][r] = 1e6  # a forbidden pair (a Place leading into its own Pick)
+        free = with_each_column_free(cost)
+        for c in range(n + 1):
+            cols = [x for x in range(n + 1) if x != c]
+            ref = min(sum(cost[r][q[r]] for r in range(n)) for q in itertools.permutations(cols, n)) if n else 0.0
+            assert math.isclose(free[c], ref, abs_tol=1e-7)
+        if n:
+            total, col, u, v = solve(cost)
+            assert math.isclose(total, min(free), abs_tol=1e-7) and len(set(col)) == n
+            assert all(u[r] + v[c] <= cost[r][c] + 1e-9 for r in range(n) for c in range(n + 1))
+            assert all(x <= 1e-9 for x in v)
