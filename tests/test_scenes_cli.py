@@ -202,3 +202,71 @@ def test_generate_refuses_a_folder_with_other_scenes(tmp_path):
         gen.write_scene_set(gen.generate_houses(1, 2, "set"), out, "set", "cmd", {}, [None])
     assert not isinstance(e.value, UserError) and e.value.others == ("house_0001.json",)
     assert "UserError" not in inspect.getsource(gen)
+
+
+def _l_counter_scene(yaw: float):
+    """A 4 m Kitchen with one L-shaped CounterTop (two abutting arms, turned by ``yaw``) and nothing
+    else; returns the scene and a point inside the arms' hull but on neither arm, and one on an arm."""
+    import math
+
+    from epog_cli.scene.model import Box, Node, Part, Scene
+
+    c, s_ = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+
+    def at(u: float, v: float) -> tuple[float, float]:  # the L's own frame, centred at (2, 2)
+        return (2.0 + u * c - v * s_, 2.0 + u * s_ + v * c)
+
+    # back arm 2.0 x 0.6 along -v, side arm 0.6 x 1.4 up the +u edge: an L in a 2 x 2 hull
+    arms = (Part((*at(0.0, -0.7), 0.45), (2.0, 0.6, 0.9), yaw), Part((*at(0.7, 0.3), 0.45), (0.6, 1.4, 0.9), yaw))
+    hull = [p for part in arms for p in (part.hull().footprint()[:2], part.hull().footprint()[2:])]
+    xs, ys = [p[0] for p in hull], [p[1] for p in hull]
+    box = Box(((min(xs) + max(xs)) / 2, (min(ys) + max(ys)) / 2, 0.45), (max(xs) - min(xs), max(ys) - min(ys), 0.9))
+    scene = Scene.empty("synth/l_counter")
+    room = ((0.0, 0.0), (4.0, 0.0), (4.0, 4.0), (0.0, 4.0))
+    scene.add(Node("room|1", "Kitchen", "room", 1, room="room|1", polygon=room))
+    scene.add(Node("CounterTop|1", "CounterTop", "receptacle", 2, room="room|1", box=box, supports=True, parts=arms),
+              parent="room|1")
+    return scene, at(0.1, -0.1), at(-0.5, -0.7)  # 0.3 m off both arms; the back arm's middle
+
+
+@pytest.mark.parametrize("yaw", [0.0, 30.0])
+def test_png_draws_an_l_counter_as_its_arms_not_their_hull(yaw):
+    """A pixel in the notch of an L-shaped counter (inside the hull, outside both arms) keeps the
+    room's colour; a pixel on an arm is painted as the counter."""
+    import numpy as np
+    from matplotlib import pyplot as plt
+
+    from epog_cli.bench.floorplan import ROOM_COLOURS, floorplan_figure
+
+    scene, notch, arm = _l_counter_scene(yaw)
+    x0, y0, x1, y1 = scene.node("CounterTop|1").box.footprint()
+    assert x0 < notch[0] < x1 and y0 < notch[1] < y1  # inside the hull the old drawing filled
+    fig, ax = floorplan_figure(scene)
+    try:
+        fig.canvas.draw()
+        img = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].astype(int)
+
+        def pixel(p):
+            x, y = ax.transData.transform(p)
+            return img[int(round(img.shape[0] - y)), int(round(x))]
+
+        room = np.array([int(ROOM_COLOURS["Kitchen"][k:k + 2], 16) for k in (1, 3, 5)])
+        assert np.abs(pixel(notch) - room).max() <= 2, "the notch is painted as the counter"
+        assert np.abs(pixel(arm) - room).max() > 20, "the arm is not painted"
+    finally:
+        plt.close(fig)
+
+
+def test_union_outline_drops_the_edge_two_arms_share():
+    """The outline of an L of two abutting arms is the L's perimeter (brute force: 8 m for a
+    2 x 2 L with 0.6 m arms), with no piece along the edge they share."""
+    import math
+
+    from epog_cli.bench.floorplan import union_outline
+
+    scene, _, _ = _l_counter_scene(0.0)
+    segments = union_outline(scene.node("CounterTop|1").parts)
+    assert math.isclose(sum(math.dist(a, b) for a, b in segments), 8.0, abs_tol=1e-9)
+    shared_y = 2.0 - 0.4  # the back arm's top edge, where the side arm stands on it
+    assert not any(abs(a[1] - shared_y) < 1e-9 and abs(b[1] - shared_y) < 1e-9 and min(a[0], b[0]) >= 2.4 - 1e-9
+                   for a, b in segments)
