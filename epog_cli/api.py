@@ -48,7 +48,7 @@ from epog_cli.planning.interfaces import (Environment, GoalCheck, KnownNode, Loc
                                           Prediction, RepairContext, RepairPlanner, RepairProposal, Usage)
 from epog_cli.planning.loop import EpisodeOutcome
 from epog_cli.planning.primitives import (ACTION_KINDS, Action, MotionException, Observation, SeenNode,
-                                          StepResult, parse_action)
+                                          StepResult, is_out_of_reach, parse_action)
 from epog_cli.scene.model import Node, Scene
 from epog_cli.scene.tasks import GoalRelation, Task
 from epog_cli.vocabulary import EXCEPTION_TYPES, FAILURE_REASONS
@@ -107,7 +107,8 @@ class BackendPlugin(Protocol):
 __all__ = [
     "API_VERSION", "ACTION_KINDS", "EXCEPTION_TYPES", "FAILURE_REASONS",
     "EpisodeContext", "Budget", "Result", "EpisodeOutcome",
-    "Environment", "GoalCheck", "Action", "parse_action", "StepResult", "Observation", "SeenNode", "MotionException",
+    "Environment", "GoalCheck", "Action", "parse_action", "StepResult", "is_out_of_reach", "Observation", "SeenNode",
+    "MotionException",
     "Scene", "Node", "Task", "GoalRelation",
     "LocationPredictor", "PlaceOption", "Prediction", "RepairPlanner", "RepairContext", "RepairProposal",
     "KnownNode", "Usage",

@@ -43,8 +43,11 @@ RECORD_SCHEMA: str = get_args(RecordSchema)[0]
 
 #: ``failure_reason`` of a record (``None`` when the episode succeeded) → what it means.
 FAILURE_REASONS = MappingProxyType({
-    "object_not_found": "a task category is not in the house (furniture: known at once; small objects: "
-                        "after covering the house); the record's missing_categories names them",
+    "object_not_found": "a task category has no usable instance in the house: none at all, none that can "
+                        "be picked up, walked to or reached by the arm from any side of its place, or none "
+                        "with room for its goal objects (furniture: known at once; small objects: after "
+                        "covering the house); the record's missing_categories names them, its "
+                        "invalid_actions the executor's sentence for an instance out of reach",
     "unresolved_exception": "a motion exception that the local planner could not repair",
     "repair_budget": "the episode's repair budget ran out",
     "replan_budget": "the global planner's replan budget ran out",

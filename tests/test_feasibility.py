@@ -5,10 +5,13 @@ the navigation map's moves, not its distance table)."""
 from __future__ import annotations
 
 import json
+import math
 from collections import deque
+from dataclasses import replace
 
 import pytest
 
+from epog_cli.executor.config import ExecutorConfig
 from epog_cli.scene.catalog import load_task
 from epog_cli.scene.feasibility import (
     feasible_tasks,
@@ -21,6 +24,9 @@ from epog_cli.scene.navigation import build_navmap, place_of
 from epog_cli.scene.procthor import house_to_scene
 from epog_cli.scene.tasks import start_room
 from epog_cli.vocabulary import TASKS
+
+
+REACH_M = ExecutorConfig().reach_m
 
 
 def _rect(x0, y0, x1, y1):
@@ -82,6 +88,19 @@ def test_goal_parent_behind_a_wall_is_unreachable(tasks):
     assert f.unreachable == ("DiningTable",) and not f.feasible
 
 
+def test_an_object_the_arm_reaches_from_no_side_is_unreachable(tasks):
+    """The Fork in the middle of a 2 m Bed: walkable to, but more than a short arm's reach from
+    every approach pose of the Bed; with the executor's default reach it is in reach."""
+    scene = breakfast_house()
+    scene.add(Node(id="Bed|A|9", category="Bed", kind="receptacle", level=2, room="room|A",
+                   box=Box((2.6, 1.5, 0.3), (2.0, 2.0, 0.6)), supports=True), "room|A")
+    scene.move("Fork|A|3", "Bed|A|9", "on")
+    scene.replace_node(replace(scene.node("Fork|A|3"), box=Box((2.6, 1.5, 0.65), (0.1, 0.1, 0.1))))
+    short = task_feasibility(scene, tasks["breakfast"], reach_m=0.8)
+    assert short.unreachable == ("Fork",) and not short.feasible
+    assert task_feasibility(scene, tasks["breakfast"]).feasible  # ExecutorConfig.reach_m = 1.5
+
+
 def test_feasible_and_filter_task_lists(tasks):
     scene = breakfast_house()
     assert feasible_tasks(scene, tasks.values()) == ["breakfast"]
@@ -102,6 +121,27 @@ def _bfs_reach(navmap, start_cell):
     return seen
 
 
+def _gap(point, corners) -> float:
+    """Return the distance from ``point`` to the convex polygon ``corners`` (0 inside): the least
+    distance to its edges, by projection."""
+    px, py = point
+    inside, best = True, math.inf
+    for (ax, ay), (bx, by) in zip(corners, corners[1:] + corners[:1]):
+        ex, ey = bx - ax, by - ay
+        inside &= ex * (py - ay) - ey * (px - ax) >= -1e-9
+        t = min(max(((px - ax) * ex + (py - ay) * ey) / (ex * ex + ey * ey), 0.0), 1.0)
+        best = min(best, math.hypot(px - ax - t * ex, py - ay - t * ey))
+    return 0.0 if inside else best
+
+
+def _arm_reaches(scene: Scene, navmap, node, reach_m: float) -> bool:
+    if node.box is None:
+        return True
+    cells = navmap.approach_cells(place_of(scene, node.id)) or (navmap.cell_of(place_of(scene, node.id)),)
+    return any(_gap(navmap.center(rc), list(part.corners())) <= reach_m
+               for rc in cells for part in node.solid_parts())
+
+
 def _brute(scene: Scene, task, navmap) -> bool:
     start = start_room(scene, task)
     reach = _bfs_reach(navmap, navmap.cell_of(start))
@@ -110,7 +150,8 @@ def _brute(scene: Scene, task, navmap) -> bool:
         nodes = [d["node"] for _, d in scene.graph.nodes(data=True) if d["node"].category == cat]
         if cat in movable:
             nodes = [n for n in nodes if n.pickupable]
-        if not any(navmap.cell_of(place_of(scene, n.id)) in reach for n in nodes):
+        if not any(navmap.cell_of(place_of(scene, n.id)) in reach and _arm_reaches(scene, navmap, n, REACH_M)
+                   for n in nodes):
             return False
     return True
 
@@ -128,3 +169,15 @@ def test_real_houses_agree_with_brute_force(shared_houses, tasks):
             feasible += f.feasible
     assert agree == 14 * 5
     assert 0 < feasible < agree  # the shared houses hold some tasks, not all
+
+
+def test_a_real_alarm_clock_in_the_middle_of_a_bed_is_unreachable(shared_houses, tasks):
+    """house_13's only AlarmClock lies on a Bed against the walls, beyond the arm's reach from
+    every approach pose (the executor says so too: ``benchmarks/real_assets.py``)."""
+    path = next(p for p in shared_houses if p.stem == "house_13")
+    scene = house_to_scene(json.loads(path.read_text()), "t/house_13", str(path))
+    nm = build_navmap(scene)
+    assert [n.id for n in scene.by_category("AlarmClock")] == ["AlarmClock|4|3"]
+    assert not _arm_reaches(scene, nm, scene.node("AlarmClock|4|3"), REACH_M)
+    f = task_feasibility(scene, tasks["bedroom_work"], nm)
+    assert (f.missing, f.unreachable) == (("CD", "Laptop"), ("AlarmClock",))

@@ -89,3 +89,21 @@ def test_llm_limit_with_a_room_left_unsearched_stays_a_limit(tmp_path, answers, 
     answers.policy = _walker(2)
     rec = _episode(tmp_path, houses["no_bread"], "breakfast", "llm", "method.max_steps=8")
     assert (rec["success"], rec["failure_reason"], rec["missing_categories"]) == (False, "step_limit", [])
+
+
+def test_explore_llm_on_a_goal_object_out_of_reach_ends_naming_it(tmp_path, answers):  # noqa: F811
+    """house_13's only AlarmClock lies beyond the arm's reach on a Bed: after the tour covered the
+    house, the model's attempts at it end ``object_not_found`` naming it, not ``attempt_limit``."""
+    import json
+    from pathlib import Path
+
+    from epog_cli.scene.procthor import house_to_scene
+
+    src = Path(__file__).resolve().parents[2] / "shared" / "data" / "procthor-houses" / "house_13.json"
+    scene = save_scene(house_to_scene(json.loads(src.read_text()), "t/house_13", str(src)), tmp_path / "h13.json")
+    answers.policy = staticmethod(lambda text: "[Pick(AlarmClock|4|3, Bed|4|0)]")
+    rec = _episode(tmp_path, scene, "bedroom_work", "explore_llm", "method.max_failed_attempts=2",
+                   'task.goals=[{child: AlarmClock, relation: "on", parent: Desk}]')
+    assert (rec["success"], rec["failure_reason"], rec["missing_categories"]) == (False, "object_not_found",
+                                                                                   ["AlarmClock"])
+    assert rec["invalid_actions"][-1].endswith("AlarmClock|4|3 is out of reach from every side of Bed|4|0")

@@ -12,7 +12,7 @@ from test_planning_world import BREAKFAST, FakeWorld, dist, house, judged
 from epog_cli.planning.belief import initial_knowledge
 from epog_cli.planning.interfaces import RepairProposal
 from epog_cli.planning.loop import run_epog
-from epog_cli.planning.primitives import MotionException, StepResult
+from epog_cli.planning.primitives import MotionException, StepResult, out_of_reach_error
 from epog_cli.scene.model import Node
 from epog_cli.scene.tasks import GoalRelation, Task
 
@@ -67,17 +67,20 @@ def test_only_non_pickupable_instances_count_as_missing():
 
 
 class RefusingWorld(FakeWorld):
-    """Rejects every action on one node as invalid (an object out of the arm's reach)."""
+    """Rejects every Pick of one node as invalid: by default out of the arm's reach (the
+    executor's sentence), or with the ``error`` given."""
 
-    def __init__(self, scene, start, refused: str) -> None:
+    def __init__(self, scene, start, refused: str, error: str | None = None) -> None:
         super().__init__(scene, start)
         self.refused = refused
+        self.error = error
         self.refusals = 0
 
     def step(self, action):
         if action.kind == "Pick" and action.obj == self.refused:
             self.refusals += 1
-            return StepResult(action, None, self.observe(), 0.0, error=f"{self.refused} is out of reach")
+            error = self.error or out_of_reach_error(self.refused, self.scene.parent(self.refused))
+            return StepResult(action, None, self.observe(), 0.0, error=error)
         return super().step(action)
 
 
@@ -94,11 +97,22 @@ def test_invalid_action_rebinds_to_another_known_instance():
 
 def test_invalid_action_on_the_only_instance_fails_with_that_reason_not_missing():
     scene = house(OBJECTS)
-    env = RefusingWorld(scene, "Bedroom|3", "Apple|1")
+    env = RefusingWorld(scene, "Bedroom|3", "Apple|1", error="Apple|1 cannot be picked up")
     _, out = run(scene, env=env)
     assert not out.success and out.failure_reason == "invalid_action"
     assert out.missing_categories == ()
     assert env.refusals == 1
+
+
+def test_the_only_instance_out_of_reach_fails_as_missing_after_covering_the_house():
+    """An Apple the arm reaches from no side of its place can never serve: the search goes on for
+    another, and with none the category is named missing; the record keeps the executor's why."""
+    scene = house(OBJECTS)
+    env = RefusingWorld(scene, "Bedroom|3", "Apple|1")
+    _, out = run(scene, env=env)
+    assert (out.success, out.failure_reason, out.missing_categories) == (False, "object_not_found", ("Apple",))
+    assert out.invalid == ("Pick(Apple|1, Fridge|1): Apple|1 is out of reach from every side of Fridge|1",)
+    assert env.refusals == 1 and walked_rooms(env) == set(ROOMS)
 
 
 class FailingRepair:

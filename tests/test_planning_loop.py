@@ -11,7 +11,7 @@ from epog_cli.planning.interfaces import Prediction, RepairProposal
 from schema_defaults import planner_config
 
 from epog_cli.planning.loop import run_epog
-from epog_cli.planning.primitives import Action, MotionException
+from epog_cli.planning.primitives import Action, MotionException, out_of_reach_error
 from epog_cli.planning.rules import RuleRepairer
 from epog_cli.scene.tasks import GoalRelation, Task
 
@@ -246,10 +246,17 @@ class Rejecting(FakeWorld):
         return super().step(action)
 
 
-class OutOfReach(Rejecting):
-    """Rejects every Pick of the apple as invalid (the executor's "out of reach")."""
+class WrongParent(Rejecting):
+    """Rejects every Pick of the apple as invalid for another reason than reach (the executor's
+    "not on or in" after a mistaken belief)."""
 
-    REJECT = ("Pick", "Apple|1", "Apple|1 is out of reach")
+    REJECT = ("Pick", "Apple|1", "Apple|1 is not on or in Fridge|1")
+
+
+class OutOfReach(Rejecting):
+    """Rejects every Pick of the apple as out of the arm's reach (the executor's own sentence)."""
+
+    REJECT = ("Pick", "Apple|1", out_of_reach_error("Apple|1", "Fridge|1"))
 
 
 class NeverDone(FakeWorld):
@@ -280,12 +287,22 @@ class StuckFridge(Rejecting):
 
 def test_an_invalid_action_on_the_only_instance_is_tried_once_then_fails_invalid_action():
     for limit in (0, 3):
-        env = OutOfReach(house(OBJECTS), "Bedroom|3")
+        env = WrongParent(house(OBJECTS), "Bedroom|3")
         out = judged(env, BREAKFAST, run_epog(env, initial_knowledge(env.scene), BREAKFAST, GOOD, NoRepair(),
                                               dist, planner_config(max_invalid=limit)))
-        assert (out.success, out.failure_reason) == (False, "invalid_action")
+        assert (out.success, out.failure_reason, out.missing_categories) == (False, "invalid_action", ())
         # given up at once (no other Apple to re-bind to, none elsewhere): not retried limit+1 times
-        assert out.invalid == ("Pick(Apple|1, Fridge|1): Apple|1 is out of reach",)
+        assert out.invalid == ("Pick(Apple|1, Fridge|1): Apple|1 is not on or in Fridge|1",)
+
+
+def test_the_only_instance_out_of_reach_is_a_missing_category_not_an_invalid_action():
+    """Out of the arm's reach from every side is no planner's mistake: the instance could never
+    serve, so with no other the category is missing (named), and the executor's sentence stays."""
+    env = OutOfReach(house(OBJECTS), "Bedroom|3")
+    out = judged(env, BREAKFAST, run_epog(env, initial_knowledge(env.scene), BREAKFAST, GOOD, NoRepair(),
+                                          dist, planner_config(max_invalid=0)))
+    assert (out.success, out.failure_reason, out.missing_categories) == (False, "object_not_found", ("Apple",))
+    assert out.invalid == ("Pick(Apple|1, Fridge|1): Apple|1 is out of reach from every side of Fridge|1",)
 
 
 def test_repeated_invalid_actions_with_no_instance_to_give_up_end_with_invalid_action():

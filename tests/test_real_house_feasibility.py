@@ -28,9 +28,9 @@ def real_house(name: str):
     return house_to_scene(json.loads(f.read_text()), f"procthor/{name}", str(f))
 
 
-def episode(scene_file: Path, task: str, method: str) -> dict:
+def episode(scene_file: Path, task: str, method: str, *more: str) -> dict:
     cfg = to_container(load_config("run", [f"scene.id={scene_file}", f"task={task}", f"method={method}",
-                                           "llm=offline", "seed=0"]))
+                                           "llm=offline", "seed=0", *more]))
     rec = run_episode(cfg)
     rec["cell_id"] = "0123456789abcdef"
     validate_record(rec)  # the record with missing_categories is a valid record
@@ -97,3 +97,28 @@ def test_bread_in_nested_closed_boxes_on_a_counter_is_found(house_11_boxed, meth
     assert rec["success"], (rec["failure_reason"], rec.get("invalid_actions"), rec["exceptions"])
     assert "Open(Box|t|0)" in rec["actions"] and "Open(Box|t|1)" in rec["actions"]
     assert rec["missing_categories"] == []
+
+
+@pytest.fixture(scope="module")
+def house_13(tmp_path_factory):
+    return save_scene(real_house("house_13"), tmp_path_factory.mktemp("h13") / "house_13.json")
+
+
+# house_13's only AlarmClock lies on a Bed, beyond the arm's reach from every side (benchmarks/real_assets.py)
+ALARM_ON_DESK = ['task.goals=[{child: AlarmClock, relation: "on", parent: Desk},'
+                 '{child: Pencil, relation: "on", parent: Desk}]', "executor.inject_exceptions=false"]
+
+
+@pytest.mark.parametrize("method", ["epog", "explore_pog", "oracle"])
+def test_a_goal_object_out_of_reach_is_named_not_counted_as_an_invalid_action(house_13, method):
+    """Out of reach from every side is no planner's mistake: the AlarmClock is named in
+    missing_categories (the house has no usable one), the executor's sentence in invalid_actions;
+    the oracle knows it before any step."""
+    rec = episode(house_13, "bedroom_work", method, *ALARM_ON_DESK)
+    assert (rec["success"], rec["failure_reason"], rec["missing_categories"]) == (False, "object_not_found",
+                                                                                   ["AlarmClock"])
+    if method == "oracle":
+        assert rec["actions"] == [] and rec["travel_distance_m"] == 0.0
+    else:
+        assert rec["invalid_actions"] == ["Pick(AlarmClock|4|3, Bed|4|0): AlarmClock|4|3 is out of reach "
+                                          "from every side of Bed|4|0"]

@@ -68,3 +68,16 @@ def test_run_summary_names_the_missing_categories(capsys):
     print_summary(rec, Path("x.json"))
     out = capsys.readouterr().out
     assert "object_not_found" in out and "Desk, CD" in out
+
+
+def test_run_summary_says_why_an_instance_was_rejected(capsys):
+    """A failed episode's summary prints the executor's sentence for its rejected actions (which
+    node is out of reach, from which place), so the user can act on it."""
+    from epog_cli.commands.run import print_summary
+
+    why = "Pick(AlarmClock|4|3, Bed|4|0): AlarmClock|4|3 is out of reach from every side of Bed|4|0"
+    rec = make_record(success=False, failure_reason="object_not_found", missing_categories=["AlarmClock"],
+                      actions=[], exceptions=[], invalid_actions=[why])
+    print_summary(rec, Path("x.json"))
+    out = " ".join(capsys.readouterr().out.split())
+    assert "no usable AlarmClock" in out and f"rejected {why}" in out

@@ -135,11 +135,12 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
     try:
         env = _Observed(ep.world, on_step) if on_step else ep.world
         true_scene = ep.world.scene if getattr(method_cls, "needs_true_scene", False) else None
+        reach = _reach_test(ep) if true_scene is not None else None
         ctx = EpisodeContext(env=env, knowledge=initial_knowledge(ep.world.scene), true_scene=true_scene,
                              task=ep.task, dist=ep.nav.distance, predictor=predictor, repairer=repairer,
                              usage=usage, method_cfg=dict(cfg["method"]), llm_settings=settings,
                              seed=int(cfg.get("seed", 0)), llm=client,
-                             budget=Budget.from_method_cfg(cfg["method"]))
+                             budget=Budget.from_method_cfg(cfg["method"]), reach=reach)
         outcome, error = _play_method(str(cfg["method"]["name"]), method_cls, ctx, ep)
         if snapshot:
             ep.world.snapshot_png(snapshot)
@@ -149,6 +150,14 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
         return record
     finally:
         ep.world.close()
+
+
+def _reach_test(ep: Episode) -> Callable[[str], bool]:
+    """Return the executor's reach test on the episode's world: whether the arm gets to a node
+    from an approach pose of its place (``executor.reach_m``)."""
+    from epog_cli.executor.geometry import poses_in_reach
+
+    return lambda node: bool(poses_in_reach(ep.world.scene, ep.nav, node, ep.world.cfg.reach_m))
 
 
 def _play_method(name: str, method_cls: Any, ctx: Any, ep: Episode) -> tuple[Any, str | None]:

@@ -132,6 +132,9 @@ def print_summary(record: dict, path: Path) -> None:
         ok += f": the house has no usable {', '.join(record['missing_categories'])}"
     c.print(f"[bold]{record['method']}[/bold] on [bold]{record['scene']}[/bold], task {record['task']}, "
             f"llm {record['llm']}, seed {record['seed']}: {ok}")
+    if not record["success"]:
+        for line in record.get("invalid_actions", [])[:3]:  # the executor's why, naming the node
+            c.print(f"  rejected {line}", markup=False, highlight=False)
     plan = Table(title="Actions executed", show_lines=False)
     plan.add_column("#", justify="right")
     plan.add_column("action")

@@ -61,10 +61,11 @@ from collections import Counter
 import pybullet as p
 
 from epog_cli.executor import bodies as B
-from epog_cli.executor.geometry import (approach_point, approach_poses, dist_xy, face_overlap, footprint_gap,
-                                        grid_points, in_face, nearest_point_of_face, subtree_boxes, top_face)
+from epog_cli.executor.geometry import (approach_point, dist_xy, face_overlap, grid_points, in_face,
+                                        nearest_point_of_face, subtree_boxes, top_face)
+from epog_cli.executor.geometry import poses_in_reach as geometry_poses_in_reach
 from epog_cli.executor.observe import closed_enclosure
-from epog_cli.planning.primitives import Action, MotionException
+from epog_cli.planning.primitives import Action, MotionException, out_of_reach_error
 from epog_cli.scene.navigation import place_of
 
 RESTING_TOL = 0.01  # m: an underside this close to a top face rests on it
@@ -124,17 +125,15 @@ def _precondition(w, a: Action) -> str | None:
 def _reach(w, a: Action) -> str | None:
     node = a.obj if a.kind == "Pick" else a.target
     if not poses_in_reach(w, node):
-        return f"{node} is out of reach from every side of {place_of(w.scene, node)}"
+        return out_of_reach_error(node, place_of(w.scene, node))
     return None
 
 
 def poses_in_reach(w, node: str) -> list[tuple[float, float]]:
     """Return the approach poses (base positions) of ``node``'s place from which the arm reaches
-    its footprint (an L-shaped counter: the nearest of its arms), nearest to it first."""
-    n = w.scene.node(node)
-    parts = n.solid_parts()
-    poses = approach_poses(w.nav, place_of(w.scene, node), n.box.center[:2])
-    return [ap for ap in poses if footprint_gap(parts, ap) <= w.cfg.reach_m]
+    its footprint (an L-shaped counter: the nearest of its arms), nearest to it first
+    (:func:`~epog_cli.executor.geometry.poses_in_reach`, which feasibility shares)."""
+    return geometry_poses_in_reach(w.scene, w.nav, node, w.cfg.reach_m)
 
 
 # ---- dispatch ---------------------------------------------------------------------------------

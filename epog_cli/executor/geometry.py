@@ -8,7 +8,8 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-from epog_cli.scene.model import Box, Part
+from epog_cli.scene.model import Box, Part, Scene
+from epog_cli.scene.navigation import place_of
 
 Face = tuple[float, float, float, float]
 XY = tuple[float, float]
@@ -83,6 +84,18 @@ def footprint_gap(parts: Sequence[Part], p: XY) -> float:
     """Return the horizontal distance from ``p`` to the nearest point of the union of ``parts``'
     footprints (0 on them)."""
     return min((dist_xy(p, q.nearest_xy(p)) for q in parts), default=math.inf)
+
+
+def poses_in_reach(scene: Scene, nav, node: str, reach_m: float) -> list[XY]:
+    """Return the approach poses (base positions, :func:`approach_poses`) of ``node``'s place
+    from which an arm of reach ``reach_m`` gets to its footprint (furniture of several parts: the
+    nearest part), nearest to it first; empty when the node is out of reach from every side."""
+    n = scene.node(node)
+    if n.box is None:
+        raise ValueError(f"node {node!r} has no box, so no reach can be judged")
+    parts = n.solid_parts()
+    return [ap for ap in approach_poses(nav, place_of(scene, node), n.box.center[:2])
+            if footprint_gap(parts, ap) <= reach_m]
 
 
 def parts_overlap(a: Part, b: Part, tol: float = 0.0) -> bool:

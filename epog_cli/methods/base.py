@@ -50,7 +50,8 @@ class EpisodeContext:
     LLM client (``None`` with ``llm=offline``) and ``llm_settings`` lets the LLM-only planners
     make their next-action client; all count into ``usage``. ``method_cfg`` is the composed
     ``method`` group (a plug-in's own knobs are under ``method_cfg["params"]``), ``budget`` its
-    limits.
+    limits. ``reach(node_id)``, handed along with ``true_scene`` only, is the executor's reach
+    test: whether the arm gets to the node from an approach pose of its place.
     """
 
     env: Environment
@@ -66,6 +67,7 @@ class EpisodeContext:
     seed: int = 0
     llm: Any = None
     budget: Budget = Budget()
+    reach: Callable[[str], bool] | None = None
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,7 @@ pick up — ``object_not_found`` naming them either way.
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import replace
 
 from epog_cli.methods.base import EpisodeContext
@@ -33,14 +34,15 @@ def explored_knowledge(ctx: EpisodeContext):
     return b.scene, steps
 
 
-def unfound_categories(known: Scene, task: Task) -> tuple[str, ...]:
+def unfound_categories(known: Scene, task: Task, unusable: Collection[str] = ()) -> tuple[str, ...]:
     """Return the task categories with no usable node in ``known`` (task order): none at all, or,
     for a category that must be moved, none that can be picked up or already sits on its goal
-    parent's category."""
+    parent's category; nodes in ``unusable`` (found out of the arm's reach) never count."""
     b = Belief(scene=known, robot_place="")
     movable = set(task.movable())
     return tuple(c for c in task.categories()
-                 if not any(can_serve(b, n, c in movable, goal_parent_category(task, c)) for n in known.by_category(c)))
+                 if not any(n.id not in unusable and can_serve(b, n, c in movable, goal_parent_category(task, c))
+                            for n in known.by_category(c)))
 
 
 def explore_checked(ctx: EpisodeContext):
@@ -50,9 +52,14 @@ def explore_checked(ctx: EpisodeContext):
     naming them, with the tour's steps; else None)."""
     knowledge, steps = explored_knowledge(ctx)
     missing = unfound_categories(knowledge, ctx.task)
-    if missing and all(s.ok for s in steps if s.action.kind == "Open"):
+    if missing and tour_covered(steps):
         return knowledge, steps, with_prefix(infeasible_outcome(missing), steps)
     return knowledge, steps, None
+
+
+def tour_covered(steps) -> bool:
+    """Return whether an exploration tour's ``steps`` covered the house: every Open succeeded."""
+    return all(s.ok for s in steps if s.action.kind == "Open")
 
 
 def with_prefix(out: EpisodeOutcome, steps) -> EpisodeOutcome:

@@ -11,21 +11,23 @@ the initial graph lacks fails ``object_not_found`` before any step (both baselin
 is asked (``explore_pog.explore_checked``); for ``llm`` an episode that ends on a limit after the
 robot searched every room without seeing a usable instance of a goal category fails
 ``object_not_found`` naming it (the model decides where to look; a limit is only its fault while
-some room is left unsearched).
+some room is left unsearched). An instance the executor found out of the arm's reach from every
+side (``primitives.is_out_of_reach``) is not usable.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Collection
 from dataclasses import dataclass, field
 
 from epog_cli.methods.base import EpisodeContext
 from epog_cli.methods.common import epog_config
-from epog_cli.methods.explore_pog import explore_checked, unfound_categories, with_prefix
+from epog_cli.methods.explore_pog import explore_checked, tour_covered, unfound_categories, with_prefix
 from epog_cli.planning.belief import (Belief, absent_furniture, house_searched, initial_belief, known_nodes,
                                       update_belief)
 from epog_cli.planning.loop import EpisodeOutcome, EpisodeState, infeasible_outcome
-from epog_cli.planning.primitives import Action, StepResult
+from epog_cli.planning.primitives import Action, StepResult, is_out_of_reach
 from epog_cli.scene.assets import furniture_types
 from epog_cli.scene.tasks import goal_satisfied
 
@@ -40,6 +42,7 @@ class _Attempts:
     feedback: list[str] = field(default_factory=list)
     failed: int = 0
     llm_time: float = 0.0
+    out_of_reach: set[str] = field(default_factory=set)
 
     def record(self, st: EpisodeState, action: Action, res: StepResult) -> bool:
         """Fold the planner's view of one executed step in (``st`` has already counted it: steps,
@@ -55,6 +58,8 @@ class _Attempts:
             self.feedback.append(f"{action} failed: {res.exception.sentence()}.")
         else:
             self.feedback.append(f"{action} is not possible: {res.error}")
+            if is_out_of_reach(res.error):
+                self.out_of_reach.add(action.obj if action.kind == "Pick" else str(action.target))
         return False
 
 
@@ -69,20 +74,21 @@ def believed_done(belief: Belief, task) -> bool:
     return goal_satisfied(belief.scene, task)
 
 
-def play_llm(ctx: EpisodeContext, knowledge) -> EpisodeOutcome:
+def play_llm(ctx: EpisodeContext, knowledge, covered: bool = False) -> EpisodeOutcome:
     """Let the model plan from ``knowledge`` until the goal holds or the budgets run out; return
-    the outcome. A call that gets no answer raises LLMCallError (the episode's ``llm_error``);
-    the usage of the calls made so far still counts."""
+    the outcome (``covered``: an exploration tour already searched the whole house). A call that
+    gets no answer raises LLMCallError (the episode's ``llm_error``); the usage of the calls made
+    so far still counts."""
     from epog_cli.llm.predictor import make_action_planner
 
     planner = make_action_planner(ctx.llm_settings)
     try:
-        return _plan_with(ctx, knowledge, planner)
+        return _plan_with(ctx, knowledge, planner, covered)
     finally:
         _merge_usage(ctx, planner.usage)
 
 
-def _plan_with(ctx: EpisodeContext, knowledge, planner) -> EpisodeOutcome:
+def _plan_with(ctx: EpisodeContext, knowledge, planner, covered: bool = False) -> EpisodeOutcome:
     """Return the outcome of asking ``planner`` for actions until the robot believes the goal
     holds or a budget runs out."""
     from epog_cli.llm.prompts import NextActionContext
@@ -115,18 +121,20 @@ def _plan_with(ctx: EpisodeContext, knowledge, planner) -> EpisodeOutcome:
                 break
             if believed_done(st.belief, ctx.task):
                 break
-    reason, missing = _limit_or_not_found(st.belief, ctx.task, reason)
+    reason, missing = _limit_or_not_found(st.belief, ctx.task, reason, at.out_of_reach, covered)
     return EpisodeOutcome(reason, tuple(st.actions), tuple(st.exceptions), 0, (), at.llm_time, st.travel,
                           len(st.belief.observed), st.steps, 0, tuple(st.errors), missing)
 
 
-def _limit_or_not_found(belief: Belief, task, reason: str | None) -> tuple[str | None, tuple[str, ...]]:
+def _limit_or_not_found(belief: Belief, task, reason: str | None, out_of_reach: Collection[str] = (),
+                        covered: bool = False) -> tuple[str | None, tuple[str, ...]]:
     """Return (the episode's failure reason, the missing categories): a limit reached after every
-    room was searched while a goal category has no usable node is ``object_not_found`` naming
+    room was searched (in the episode, or by the tour before it: ``covered``) while a goal
+    category has no usable node (nodes ``out_of_reach`` are not) is ``object_not_found`` naming
     those categories; any other ending stays as it is."""
-    if reason not in ("attempt_limit", "step_limit") or not house_searched(belief):
+    if reason not in ("attempt_limit", "step_limit") or not (covered or house_searched(belief)):
         return reason, ()
-    missing = unfound_categories(belief.scene, task)
+    missing = unfound_categories(belief.scene, task, out_of_reach)
     return ("object_not_found", missing) if missing else (reason, ())
 
 
@@ -173,4 +181,4 @@ class ExploreLLMPlannerMethod:
         knowledge, steps, infeasible = explore_checked(ctx)
         if infeasible is not None:
             return infeasible
-        return with_prefix(play_llm(ctx, knowledge), steps)
+        return with_prefix(play_llm(ctx, knowledge, tour_covered(steps)), steps)

@@ -4,8 +4,9 @@ on a counter) still have to be opened to act inside them.
 
 The oracle knows whether the task can succeed: when a task category has no usable instance in the
 true scene (none at all; for a goal child, none that can be picked up; none whose place can be
-walked to; for a goal parent, none with room for its goal children together:
-``scene.feasibility.has_room``) it fails ``object_not_found`` naming them, before any step.
+walked to, or that the arm reaches from no side of it: the executor's reach test, ``ctx.reach``;
+for a goal parent, none with room for its goal children together: ``scene.feasibility.has_room``)
+it fails ``object_not_found`` naming them, before any step.
 
 With several instances of a goal category (two Plates, three CounterTops) the oracle also
 chooses *which* ones to use: every combination of usable goal-object instances (up to
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from typing import Callable, Optional
 
 from epog_cli.methods.base import EpisodeContext
 from epog_cli.methods.common import epog_config
@@ -37,35 +39,40 @@ from epog_cli.scene.navigation import place_of
 from epog_cli.scene.tasks import Task
 
 MAX_BINDINGS = 64
+Reach = Optional[Callable[[str], bool]]  # the executor's reach test on a node id (None: not judged)
 
 
-def usable(scene: Scene, node: Node, task: Task, here: str, dist) -> bool:
+def usable(scene: Scene, node: Node, task: Task, here: str, dist, reach: Reach = None) -> bool:
     """Return whether ``node`` can serve its goal category for a robot at ``here``: when the
     category must be moved, pickupable or already on a node of its goal parent category; when it
-    is a goal parent, with room for its goal children together; and at a place a finite walk away."""
+    is a goal parent, with room for its goal children together; within the arm's reach from its
+    place (``reach(node_id)``, when given); and at a place a finite walk away."""
     if node.category in task.movable() and not node.pickupable:
         p = scene.parent(node.id)
         if p is None or scene.node(p).category != goal_parent_category(task, node.category):
             return False
     if not has_room(scene, task, node):
         return False
+    if reach is not None and node.box is not None and not reach(node.id):
+        return False
     there = place_of(scene, node.id)
     return there == here or math.isfinite(float(dist(here, there)))
 
 
-def missing_categories(scene: Scene, task: Task, here: str, dist) -> tuple[str, ...]:
+def missing_categories(scene: Scene, task: Task, here: str, dist, reach: Reach = None) -> tuple[str, ...]:
     """Return the task categories with no usable instance in the true ``scene`` (task order)."""
     return tuple(c for c in task.categories()
-                 if not any(usable(scene, n, task, here, dist) for n in scene.by_category(c)))
+                 if not any(usable(scene, n, task, here, dist, reach) for n in scene.by_category(c)))
 
 
-def candidate_bindings(scene: Scene, task: Task, here: str, dist) -> list[dict[str, str]]:
+def candidate_bindings(scene: Scene, task: Task, here: str, dist, reach: Reach = None) -> list[dict[str, str]]:
     """Return up to MAX_BINDINGS {category: node id} assignments of distinct usable goal-object
     nodes, candidates of each category taken nearest to ``here`` first."""
     cats = goal_object_categories(scene, task)
     pools = []
     for c in cats:
-        ids = [n.id for n in scene.by_category(c) if n.kind == "object" and usable(scene, n, task, here, dist)]
+        ids = [n.id for n in scene.by_category(c)
+               if n.kind == "object" and usable(scene, n, task, here, dist, reach)]
         pools.append(sorted(ids, key=lambda i: (dist(here, place_of(scene, i)), i)))
     out = []
     for combo in itertools.product(*pools):
@@ -76,10 +83,10 @@ def candidate_bindings(scene: Scene, task: Task, here: str, dist) -> list[dict[s
     return out
 
 
-def cheapest_binding(scene: Scene, task: Task, here: str, dist, cfg) -> dict[str, str] | None:
+def cheapest_binding(scene: Scene, task: Task, here: str, dist, cfg, reach: Reach = None) -> dict[str, str] | None:
     """Return the candidate binding whose optimal plan walks least (``None`` if none plans)."""
     best, best_cost = None, math.inf
-    for binding in candidate_bindings(scene, task, here, dist):
+    for binding in candidate_bindings(scene, task, here, dist, reach):
         b = initial_belief(scene, task, here, binding)
         try:
             goal = bind_goal(b, task, dist)
@@ -103,8 +110,8 @@ class OracleMethod:
         cfg = epog_config(ctx.method_cfg)
         knowledge = ctx.true_scene.copy()
         here = ctx.env.robot_place
-        missing = missing_categories(knowledge, ctx.task, here, ctx.dist)
+        missing = missing_categories(knowledge, ctx.task, here, ctx.dist, ctx.reach)
         if missing:
             return infeasible_outcome(missing)
-        binding = cheapest_binding(knowledge, ctx.task, here, ctx.dist, cfg)
+        binding = cheapest_binding(knowledge, ctx.task, here, ctx.dist, cfg, ctx.reach)
         return run_epog(ctx.env, knowledge, ctx.task, ctx.predictor, RuleRepairer(), ctx.dist, cfg, binding)

@@ -17,10 +17,13 @@ category the search covered the house without finding (or found only in instance
 picked up or walked to) fails ``object_not_found`` when no place is left to look. Either way the
 outcome names them (``missing_categories``).
 
-Instance choice: when an action on a goal instance is invalid (e.g. out of reach) or its motion
-exception cannot be repaired, the planner gives that instance up and re-binds the category to
-another known instance, or searches on for one; only when none is left does the episode fail,
-with that instance's reason. A goal parent instance with no room for one more goal object (a
+Instance choice: when an action on a goal instance is invalid or its motion exception cannot be
+repaired, the planner gives that instance up and re-binds the category to another known instance,
+or searches on for one; only when none is left does the episode fail, with that instance's reason.
+An instance out of the arm's reach from every side of its place (the executor's
+:func:`~epog_cli.planning.primitives.out_of_reach_error`) could never serve, like one the robot
+cannot walk to: with none left its category fails ``object_not_found``, named in
+``missing_categories``, and the executor's sentence naming the node stays in ``invalid``. A goal parent instance with no room for one more goal object (a
 Place onto it collides with, or is blocked by, a goal object already standing on it in its goal
 relation) is given up at once, with every known instance of its category no bigger: moving that object away would undo the goal, and the two would
 only take turns (the repairs looping until a budget ends). With no other instance left the
@@ -40,7 +43,7 @@ from epog_cli.planning.belief import (Belief, PredictionRecord, absent_furniture
                                       is_placeholder, location, mark_unusable, needs_estimate, update_belief)
 from epog_cli.planning.edits import UnboundGoal, bind_goal
 from epog_cli.planning.interfaces import Environment, LocationPredictor, RepairPlanner
-from epog_cli.planning.primitives import Action, MotionException, StepResult
+from epog_cli.planning.primitives import Action, MotionException, StepResult, is_out_of_reach
 from epog_cli.planning.search import Dist, SearchResult, plan_order
 from epog_cli.scene.model import Scene
 from epog_cli.scene.tasks import Task
@@ -365,8 +368,15 @@ def _follow(st: EpisodeState, plan: SearchResult, repairer: RepairPlanner) -> No
             if node is None:
                 st.count_invalid()
             else:
-                st.give_up(node, "invalid_action")
+                st.give_up(node, None if _out_of_reach(action, res.error, node) else "invalid_action")
             return
+
+
+def _out_of_reach(action: Action, error: str | None, node: str) -> bool:
+    """Return whether the invalid ``action`` failed because ``node`` (the Pick's object, the
+    Place's target) is out of the arm's reach from every side: no planner's mistake, the node
+    can never serve."""
+    return is_out_of_reach(error) and node == (action.obj if action.kind == "Pick" else action.target)
 
 
 def _failed_instance(st: EpisodeState, action: Action) -> str | None:

@@ -119,7 +119,8 @@ class StepResult:
 
     ``exception`` is a motion exception raised from geometry (the action did not run);
     ``error`` is a reason the action is not valid at all (precondition failed: hand full, wrong
-    parent, unknown node...), as a short sentence; both ``None`` when the action ran.
+    parent, unknown node, a node out of the arm's reach: :func:`out_of_reach_error`...), as a
+    short sentence; both ``None`` when the action ran.
     ``travel_m`` is the distance walked by this step (including an implicit walk to the action's
     place).
     """
@@ -135,3 +136,20 @@ class StepResult:
     def ok(self) -> bool:
         """Return whether the action was executed (no motion exception and no invalid action)."""
         return self.exception is None and self.error is None
+
+
+#: The executor's words for a Pick's object or a Place's target that the arm reaches from no
+#: approach pose of its place (node ids never hold a space, so the phrase cannot come from an id).
+_OUT_OF_REACH = " is out of reach from every side of "
+
+
+def out_of_reach_error(node: str, place: str) -> str:
+    """Return the executor's invalid-action sentence for ``node`` out of the arm's reach from
+    every approach pose of ``place``."""
+    return f"{node}{_OUT_OF_REACH}{place}"
+
+
+def is_out_of_reach(error: str | None) -> bool:
+    """Return whether an invalid action's ``error`` is :func:`out_of_reach_error`'s: its node
+    can never be acted on from where the robot can stand (not a planner's mistake)."""
+    return error is not None and _OUT_OF_REACH in error

@@ -5,8 +5,11 @@ instance that is pickupable (the node's ``pickupable`` flag, set by the importer
 object is) and reachable, and every goal parent category (where things go) has a reachable
 instance. *Reachable* means the node's place (:func:`~epog_cli.scene.navigation.place_of`: its
 receptacle, or its room) is a finite walk from the task's start room
-(:func:`~epog_cli.scene.tasks.start_room`) on the navigation map. Objects inside closed containers
-count: a plan opens them.
+(:func:`~epog_cli.scene.tasks.start_room`) on the navigation map, and the arm reaches the node from
+one of that place's approach poses: the executor's own reach test
+(:func:`~epog_cli.executor.geometry.poses_in_reach`, plain geometry, with ``reach_m``, by default
+the executor's). An object in the middle of a bed against the walls is not reachable. Objects
+inside closed containers count: a plan opens them.
 
 A goal parent must also have *room*: every goal child of its category goes onto the same instance
 (:func:`~epog_cli.scene.tasks.goal_bindings`), so an instance too small to hold two of them side by
@@ -37,7 +40,8 @@ class Feasibility:
 
     ``missing``: goal categories with no node in the scene; ``not_pickupable``: goal children
     present, none pickupable; ``unreachable``: present (and pickupable where it must be moved) but
-    no such instance reachable from ``start``, the task's start room; ``no_room``: goal parents
+    no such instance reachable from ``start``, the task's start room (no walk to its place, or out
+    of the arm's reach from every side of it); ``no_room``: goal parents
     reachable, but no reachable instance can hold its goal children together (:func:`has_room`).
     """
 
@@ -113,29 +117,39 @@ def has_room(scene: Scene, task: Task, parent: Node) -> bool:
     return True
 
 
-def _reachable_from(scene: Scene, navmap, start: str):
-    """Return a predicate: is a node's place a finite walk from place ``start`` on ``navmap``."""
+def _reachable_from(scene: Scene, navmap, start: str, reach_m: float):
+    """Return a predicate: is a node's place a finite walk from place ``start`` on ``navmap``,
+    and does an arm of reach ``reach_m`` get to the node from one of the place's approach poses
+    (a node without a box: the walk alone)."""
+    from epog_cli.executor.geometry import poses_in_reach
     from epog_cli.scene.navigation import place_of
 
     def ok(node: Node) -> bool:
         try:
-            return math.isfinite(navmap.distance(start, place_of(scene, node.id)))
+            if not math.isfinite(navmap.distance(start, place_of(scene, node.id))):
+                return False
         except (KeyError, ValueError):
             return False
+        return node.box is None or node.kind == "room" or bool(poses_in_reach(scene, navmap, node.id, reach_m))
 
     return ok
 
 
-def task_feasibility(scene: Scene, task: Task, navmap=None) -> Feasibility:
+def task_feasibility(scene: Scene, task: Task, navmap=None, reach_m: float | None = None) -> Feasibility:
     """Return the :class:`Feasibility` of ``task`` in ``scene``. ``navmap`` is the scene's
-    :class:`~epog_cli.scene.navigation.NavMap` (built here when omitted; pass it to reuse one)."""
+    :class:`~epog_cli.scene.navigation.NavMap` (built here when omitted; pass it to reuse one);
+    ``reach_m`` the arm's reach (``None``: the executor's default, ``ExecutorConfig.reach_m``)."""
     start = start_room(scene, task)
     missing = set(missing_categories(scene, task))
     if navmap is None:
         from epog_cli.scene.navigation import build_navmap
 
         navmap = build_navmap(scene)
-    reachable = _reachable_from(scene, navmap, start)
+    if reach_m is None:
+        from epog_cli.executor.config import ExecutorConfig
+
+        reach_m = ExecutorConfig.reach_m
+    reachable = _reachable_from(scene, navmap, start, reach_m)
     children = set(task.movable())
     not_pick: list[str] = []
     unreach: list[str] = []
@@ -159,15 +173,15 @@ def task_feasibility(scene: Scene, task: Task, navmap=None) -> Feasibility:
                        not_pickupable=tuple(not_pick), unreachable=tuple(unreach), no_room=tuple(no_room))
 
 
-def feasible_tasks(scene: Scene, tasks: Iterable[Task], navmap=None) -> list[str]:
+def feasible_tasks(scene: Scene, tasks: Iterable[Task], navmap=None, reach_m: float | None = None) -> list[str]:
     """Return the names of ``tasks`` feasible in ``scene`` (input order); the navigation map is
-    built once for all of them when ``navmap`` is omitted."""
+    built once for all of them when ``navmap`` is omitted (``reach_m`` as in :func:`task_feasibility`)."""
     tasks = list(tasks)
     if navmap is None and tasks:
         from epog_cli.scene.navigation import build_navmap
 
         navmap = build_navmap(scene)
-    return [t.name for t in tasks if task_feasibility(scene, t, navmap).feasible]
+    return [t.name for t in tasks if task_feasibility(scene, t, navmap, reach_m).feasible]
 
 
 def filter_tasks(scene: Scene, tasks: Sequence[Task]) -> list[str]:
