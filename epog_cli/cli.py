@@ -99,12 +99,13 @@ def report(
     allow_mixed: bool = typer.Option(False, "--allow-mixed", help="Report records of different code/config versions side by side."),
     total: str = typer.Option("scenes", "--total", help="Total EN/TD: pooled over all scenes (scenes) or the mean of the task columns, as the paper's Table II (tasks)."),
     ci: bool = typer.Option(False, "--ci", help="95% bootstrap intervals over scenes; * marks a difference a paired test over the same scenes finds significant."),
+    exceptions: bool = typer.Option(False, "--exceptions", help="Instead of the table: motion exceptions raised and resolved per method and type, and which planner resolved them."),
 ) -> None:
     """Turn a sweep's records into the paper's Table II (and figures)."""
     from epog_cli.commands.report import report_command
 
     report_command(directory, fmt=fmt, compare_paper=compare_paper, figures=figures,
-                   episodes=episodes, allow_mixed=allow_mixed, total=total, ci=ci)
+                   episodes=episodes, allow_mixed=allow_mixed, total=total, ci=ci, exceptions=exceptions)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -61,3 +61,28 @@ def test_local_planner_repairs_each_exception_type(kind, repair):
             assert w.holding == failing.obj
         else:
             assert w.scene.parent(failing.obj) == failing.target
+
+
+@pytest.mark.parametrize("repair", ["rules", "search"])
+def test_local_planner_repairs_an_injected_blocking_shield(repair):
+    """The injected shield (bodies on every side the bread is reached from) blocks the Pick from
+    every pose; the local planner moves the body it names and the Pick then runs."""
+    from test_inject_block import _shield
+
+    scene = two_rooms()
+    nav = build_navmap(scene)
+    ob = _shield(scene, nav)
+    assert ob.companions  # more than one body: a single one in front would be reached around
+    _, repairer, _ = make_agents(LLMSettings(backend="offline"), repair)
+    with World(scene, nav, start_room="room|1", obstacles=[ob]) as w:
+        b = initial_belief(initial_knowledge(w.scene), BREAKFAST, w.robot_place)
+        st = EpisodeState(w, BREAKFAST, planner_config(), update_belief(b, w.observe(), BREAKFAST).belief,
+                          dist=nav.distance)
+        pick = Action("Pick", BREAD, COUNTER)
+        res = st.execute(pick)
+        assert res.exception is not None and res.exception.type == "blocked"
+        assert res.exception.objects == (ob.node.id,)
+        assert local.resolve(st, res.exception, repairer, max_depth=3) is None
+        assert st.exceptions[0]["resolved"] and st.exceptions[0]["repaired_by"] == repair
+        assert w.holding == BREAD and w.scene.parent(ob.node.id) != COUNTER  # the named body was moved
+        assert all(w.scene.parent(c.id) == COUNTER for c in ob.companions)  # the others stayed

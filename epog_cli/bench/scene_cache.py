@@ -28,7 +28,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-FORMAT = "epog-scene-work/1"
+FORMAT = "epog-scene-work/2"  # 2: obstacles carry companions and shifts (blocking shields)
 _MEMORY: "OrderedDict[str, SceneWork]" = OrderedDict()
 _MEMORY_SIZE = 4
 
@@ -116,26 +116,42 @@ def load(folder: Path, key: str) -> SceneWork | None:
         return None
 
 
+def _box_to_dict(b) -> dict[str, Any]:
+    return {"center": list(b.center), "size": list(b.size), "yaw": b.yaw}
+
+
+def _box_from_dict(d: Mapping[str, Any]):
+    from epog_cli.scene.model import Box
+
+    return Box(tuple(d["center"]), tuple(d["size"]), d["yaw"])
+
+
+def _node_to_dict(n) -> dict[str, Any]:
+    return {"id": n.id, "category": n.category, "kind": n.kind, "level": n.level, "room": n.room,
+            "box": _box_to_dict(n.box), "pickupable": n.pickupable, "supports": n.supports,
+            "container": n.container, "open": n.open, "asset_id": n.asset_id}
+
+
+def _node_from_dict(d: Mapping[str, Any]):
+    from epog_cli.scene.model import Node
+
+    nd = dict(d)
+    return Node(**{**nd, "box": _box_from_dict(nd["box"])})
+
+
 def obstacle_to_dict(ob) -> dict[str, Any]:
     """Return an injected obstacle as JSON-ready data (floats round-trip exactly)."""
-    n = ob.node
-    return {"node": {"id": n.id, "category": n.category, "kind": n.kind, "level": n.level, "room": n.room,
-                     "box": {"center": list(n.box.center), "size": list(n.box.size), "yaw": n.box.yaw},
-                     "pickupable": n.pickupable, "supports": n.supports, "container": n.container,
-                     "open": n.open, "asset_id": n.asset_id},
-            "parent": ob.parent, "relation": ob.relation, "purpose": ob.purpose, "action": ob.action,
-            "moves": [{"id": m, "box": {"center": list(b.center), "size": list(b.size), "yaw": b.yaw}}
-                      for m, b in ob.moves]}
+    return {"node": _node_to_dict(ob.node), "parent": ob.parent, "relation": ob.relation, "purpose": ob.purpose,
+            "action": ob.action, "moves": [{"id": m, "box": _box_to_dict(b)} for m, b in ob.moves],
+            "companions": [_node_to_dict(c) for c in ob.companions],
+            "shifts": [{"id": m, "box": _box_to_dict(b)} for m, b in ob.shifts]}
 
 
 def obstacle_from_dict(d: Mapping[str, Any]):
     """Return the obstacle :func:`obstacle_to_dict` described."""
     from epog_cli.executor.inject import Obstacle
-    from epog_cli.scene.model import Box, Node
 
-    nd = dict(d["node"])
-    b = nd.pop("box")
-    node = Node(**nd, box=Box(tuple(b["center"]), tuple(b["size"]), b["yaw"]))
-    moves = tuple((m["id"], Box(tuple(m["box"]["center"]), tuple(m["box"]["size"]), m["box"]["yaw"]))
-                  for m in d.get("moves", ()))
-    return Obstacle(node, d["parent"], d["relation"], d["purpose"], d["action"], moves)
+    return Obstacle(_node_from_dict(d["node"]), d["parent"], d["relation"], d["purpose"], d["action"],
+                    tuple((m["id"], _box_from_dict(m["box"])) for m in d.get("moves", ())),
+                    tuple(_node_from_dict(c) for c in d.get("companions", ())),
+                    tuple((m["id"], _box_from_dict(m["box"])) for m in d.get("shifts", ())))

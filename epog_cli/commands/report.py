@@ -1,5 +1,6 @@
-"""``epog report DIR [--format rich|markdown|latex|csv] [--compare-paper] [--ci] [--figures DIR]``:
-a sweep's records as the paper's Table II (and figures)."""
+"""``epog report DIR [--format rich|markdown|latex|csv] [--compare-paper] [--ci] [--figures DIR]
+[--exceptions]``: a sweep's records as the paper's Table II (and figures), or with ``--exceptions``
+the motion exceptions raised and resolved per method, type and repairing planner."""
 
 from __future__ import annotations
 
@@ -68,10 +69,30 @@ def render_groups(groups: Sequence, fmt: str, compare_paper: bool = False, total
     return ("" if fmt == "csv" else "\n").join(parts)
 
 
+def render_exception_groups(groups: Sequence, fmt: str) -> str:
+    """Return ``markdown``, ``latex`` or ``csv`` text with one exception-count table per record group."""
+    from epog_cli.bench.report import exception_counts, group_heading, render_exceptions
+
+    parts = []
+    for i, g in enumerate(groups):
+        text = render_exceptions(exception_counts(g.records), fmt)
+        if fmt == "csv" and i > 0:
+            text = text.split("\n", 1)[1]
+        if len(groups) > 1 and fmt != "csv":
+            text = f"{'%' if fmt == 'latex' else '###'} {group_heading(g)}\n\n{text}"
+        parts.append(text)
+    return ("" if fmt == "csv" else "\n").join(parts)
+
+
 def render_report(directory: str | Path, fmt: str = "markdown", compare_paper: bool = False,
-                  allow_mixed: bool = False, total: str = "scenes", ci: bool = False) -> str:
-    """Return the report of a sweep directory as ``markdown``, ``latex`` or ``csv`` text."""
-    return render_groups(load_groups(directory, allow_mixed), fmt, compare_paper, total, ci)
+                  allow_mixed: bool = False, total: str = "scenes", ci: bool = False,
+                  exceptions: bool = False) -> str:
+    """Return the report of a sweep directory as ``markdown``, ``latex`` or ``csv`` text (with
+    ``exceptions``: the exception counts instead of the table)."""
+    groups = load_groups(directory, allow_mixed)
+    if exceptions:
+        return render_exception_groups(groups, fmt)
+    return render_groups(groups, fmt, compare_paper, total, ci)
 
 
 def print_rich(groups: Sequence, compare_paper: bool = False, total: str = "scenes", ci: bool = False) -> None:
@@ -92,12 +113,26 @@ def print_rich(groups: Sequence, compare_paper: bool = False, total: str = "scen
             console.print(below)
 
 
+def print_rich_exceptions(groups: Sequence) -> None:
+    """Print one rich exception-count table per record group on stdout."""
+    from rich.console import Console
+
+    from epog_cli.bench.report import exception_counts, group_heading, rich_exceptions
+
+    console = Console()
+    for g in groups:
+        title = "Motion exceptions" if len(groups) == 1 else f"Motion exceptions — {group_heading(g)}"
+        console.print(rich_exceptions(exception_counts(g.records), title))
+
+
 def report_command(directory: str | Path, fmt: str = "rich", compare_paper: bool = False,
                    figures: str | Path | None = None, episodes: str | Sequence[str] | None = None,
-                   allow_mixed: bool = False, total: str = "scenes", ci: bool = False) -> str | None:
+                   allow_mixed: bool = False, total: str = "scenes", ci: bool = False,
+                   exceptions: bool = False) -> str | None:
     """Print the report of ``directory`` on stdout (and write figures into ``figures``); return
-    the text printed (``None`` for the rich table). UserError for a bad format, directory, mix of
-    record groups or episode id."""
+    the text printed (``None`` for the rich table). With ``exceptions`` the exception counts are
+    printed instead of the table. UserError for a bad format, directory, mix of record groups or
+    episode id."""
     if fmt not in FORMATS:
         raise UserError(f"--format {fmt}", "is not a report format", f"use one of: {', '.join(FORMATS)}")
     if total not in ("scenes", "tasks"):
@@ -105,9 +140,10 @@ def report_command(directory: str | Path, fmt: str = "rich", compare_paper: bool
     groups = load_groups(directory, allow_mixed)
     text = None
     if fmt == "rich":
-        print_rich(groups, compare_paper, total, ci)
+        print_rich_exceptions(groups) if exceptions else print_rich(groups, compare_paper, total, ci)
     else:
-        text = render_groups(groups, fmt, compare_paper, total, ci)
+        text = render_exception_groups(groups, fmt) if exceptions else render_groups(groups, fmt, compare_paper,
+                                                                                      total, ci)
         sys.stdout.write(text)
         sys.stdout.flush()
     if figures is not None:

@@ -10,17 +10,24 @@ the true scene (``Box|inj|0``...) and can be moved to a parking place by a repai
 
 * ``collision`` — on the goal surface: an obstacle covering the top (or interior) of a node of a
   goal relation's parent category, so the goal child finds no free pose (``Place(child, parent)``).
-* ``blocked`` — in front of a goal child: on the surface it stands on, between it and the robot's
-  approach point, facing the robot with its wider side (``Pick(child, its parent)``).
+* ``blocked`` — a *shield* around a goal child (:mod:`~epog_cli.executor.inject_block`): up to three
+  bodies on the surface it stands on, one on each side through which an approach pose in reach sees
+  it, so the Pick is blocked from every pose the executor tries; the body on the nearest pose's side
+  is ``Obstacle.node`` (the one the exception names; moving it away repairs it), the others
+  ``Obstacle.companions``; a child too near the edge for a body in front is first pushed back on
+  its receptacle (``Obstacle.shifts``) (``Pick(child, its parent)``).
 * ``unstable`` — on top of a goal child, overhanging its far edge (centre of mass outside its top
   face, half of the obstacle still on it): lifting the child drops it (``Pick(child, its parent)``).
 * ``inaccessible`` — around a goal child on a receptacle: a Box holding it (``Pick(child, Box)``).
 
 Every candidate is verified in a probe :class:`~epog_cli.executor.world.World`: it must raise its
-exception type naming itself, and once both are placed each must still do so; finally the choice
+exception type naming itself and (but an inaccessible box) be picked up itself without an exception,
+and once both are placed each must still do so (re-checked when the newer one is within reach of
+what the older one's checks look at); finally the choice
 is checked again in a fresh world built exactly as an episode builds it (a candidate failing there
-is banned and the search rerun). Candidates are
-tried in an order shuffled by a generator seeded from sha256(scene id, task name, seed), so the
+is banned and the search rerun). Candidates (for ``blocked`` the goal children, whose shields are
+computed lazily) are tried in an order shuffled by a generator seeded from sha256(scene id, task
+name, seed), so the
 same seed gives the same obstacles. When a type has no feasible candidate, the next type is used,
 then a type already used on another action; a scene offering fewer feasible exceptions gets fewer
 obstacles (``Obstacle.purpose`` says which).
@@ -29,6 +36,7 @@ obstacles (``Obstacle.purpose`` says which).
 from __future__ import annotations
 
 import hashlib
+import itertools
 import random
 from dataclasses import dataclass
 from typing import Iterator
@@ -36,7 +44,7 @@ from typing import Iterator
 import numpy as np
 
 from epog_cli.executor.config import ExecutorConfig
-from epog_cli.executor.geometry import approach_point, in_face, top_face
+from epog_cli.executor.geometry import approach_point, top_face
 from epog_cli.executor.observe import closed_enclosure
 from epog_cli.planning.primitives import Action, MotionException
 from epog_cli.scene.assets import Asset, assets_of_type
@@ -45,7 +53,6 @@ from epog_cli.scene.navigation import place_of
 
 OBSTACLE_TYPES = ("Box", "Statue", "Book", "Pot", "TeddyBear", "BasketBall", "Bowl", "Vase")
 TYPES = ("collision", "blocked", "unstable", "inaccessible")
-GAP = 0.03  # m between a blocking obstacle and its target
 MIN_TOP = 0.04  # m: an instability obstacle needs a top face at least this wide to rest on
 
 
@@ -63,6 +70,12 @@ class Obstacle:
     purpose: str = "collision"
     action: str = ""
     moves: tuple = ()  # ((node id, its new Box), ...): nodes put inside this one (inaccessible)
+    companions: tuple = ()  # more nodes of this obstacle on the same parent (a blocking shield's other sides)
+    shifts: tuple = ()  # ((node id, its new Box), ...): nodes moved on their own parent (pushed back, blocked)
+
+    def nodes(self) -> tuple[Node, ...]:
+        """Return every node the obstacle adds: its own, then its companions."""
+        return (self.node, *self.companions)
 
 
 def injection_seed(scene_id: str, task_name: str, seed: int) -> int:
@@ -83,9 +96,10 @@ def _dims(a: Asset, yaw90: bool) -> tuple[float, float, float]:
     return (z, x, up) if yaw90 else (x, z, up)
 
 
-def _node(a: Asset, nid: str, parent: Node, scene: Scene, box: Box) -> Node:
+def _node(a: Asset, nid: str, parent: Node, scene: Scene, box: Box, room: str | None = None) -> Node:
+    """Return the node of an obstacle of asset ``a`` at ``box`` on ``parent`` (``room``: its room, if known)."""
     return Node(id=nid, category=a.object_type, kind="object", level=parent.level + 1,
-                room=scene.room_of(parent.id), box=box, pickupable=True, asset_id=a.asset_id)
+                room=room or scene.room_of(parent.id), box=box, pickupable=True, asset_id=a.asset_id)
 
 
 class _Occupied:
@@ -101,6 +115,16 @@ class _Occupied:
         centre = np.array([n.box.center for n in nodes], dtype=float).reshape(-1, 3)
         half = np.array([n.box.size for n in nodes], dtype=float).reshape(-1, 3) / 2
         self.lo, self.hi = centre - half, centre + half
+
+    def free_many(self, boxes: list[Box], allowed: set[str]) -> np.ndarray:
+        """Return, per box of ``boxes``, whether it overlaps no node box outside ``allowed``."""
+        c = np.array([b.center for b in boxes], dtype=float).reshape(-1, 1, 3)
+        h = np.array([b.size for b in boxes], dtype=float).reshape(-1, 1, 3) / 2
+        gap = np.minimum(self.hi[None], c + h) - np.maximum(self.lo[None], c - h)
+        hit = (gap > self.TOL).all(axis=2)
+        skip = [self.index[i] for i in allowed if i in self.index]
+        hit[:, skip] = False
+        return ~hit.any(axis=1)
 
     def free(self, box: Box, allowed: set[str]) -> bool:
         """Return whether ``box`` overlaps no node box outside ``allowed``."""
@@ -157,35 +181,23 @@ def _collision(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
                                "collision", str(Action("Place", child, y)))
 
 
-def _blocked(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
+def _blocked(world, nav, task, assets, nid, targets=None) -> Iterator[Obstacle]:
+    """Yield blocking shields (:mod:`~epog_cli.executor.inject_block`) around goal children
+    (``targets``, in that order; default: every goal child), lazily."""
+    from epog_cli.executor.inject_block import pick_of, shields
+
+    scene = world.scene
     occupied = _Occupied(scene)
-    for t in _targets(scene, task):
-        tb = scene.node(t).box
+    for t in _targets(scene, task) if targets is None else targets:
         rec = scene.receptacle_of(t)
         if rec is None or scene.node(rec).box is None:
             continue
-        rb = scene.node(rec).box
-        ax, ay = approach_point(nav, place_of(scene, t), tb.center[:2])
-        ux, uy = ax - tb.center[0], ay - tb.center[1]
-        along_x = abs(ux) >= abs(uy)
-        sign = 1.0 if (ux if along_x else uy) >= 0 else -1.0
-        allowed = {rec, *scene.ancestors(rec)}
-        for a in assets:
-            dims = _dims(a, not along_x)  # wide side across the line of sight
-            dx, dy, dz = dims
-            if dz < tb.size[2]:
-                continue
-            if along_x:
-                c = (tb.center[0] + sign * (tb.size[0] / 2 + dx / 2 + GAP), tb.center[1])
-            else:
-                c = (tb.center[0], tb.center[1] + sign * (tb.size[1] / 2 + dy / 2 + GAP))
-            if not in_face(c, top_face(rb, 0.02)) or not any(
-                    q.contains_xy(c, 0.02) for q in scene.node(rec).solid_parts()):
-                continue  # off the surface (an L/U counter: over the floor inside it)
-            box = Box((c[0], c[1], rb.top + dz / 2 + 0.001), dims)
-            if occupied.free(box, allowed):
-                yield Obstacle(_node(a, nid, scene.node(rec), scene, box), rec, "on", "blocked",
-                               str(Action("Pick", t, scene.parent(t))))
+        for boxes, members in shields(scene, nav, t, world.cfg, assets, occupied.free_many):
+            rn = scene.node(rec)
+            nodes = [_node(a, nid if j == 0 else f"{nid}|{j}", rn, scene, box) for j, (a, box) in enumerate(members)]
+            shifts = tuple((i, b) for i, b in boxes.items() if b != scene.node(i).box)
+            yield Obstacle(nodes[0], rec, "on", "blocked", pick_of(scene, t), companions=tuple(nodes[1:]),
+                           shifts=shifts)
 
 
 def _unstable(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
@@ -197,23 +209,30 @@ def _unstable(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
             continue
         ax, ay = approach_point(nav, place_of(scene, t), tb.center[:2])
         ux, uy = tb.center[0] - ax, tb.center[1] - ay  # away from the robot
-        allowed = {t, *scene.ancestors(t)}
-        for a in assets:
-            for along_x in ((abs(ux) >= abs(uy)), not (abs(ux) >= abs(uy))):
-                sign = 1.0 if (ux if along_x else uy) >= 0 else -1.0
-                dims = _dims(a, False)
-                dx, dy, dz = dims
-                half = dx / 2 if along_x else dy / 2
-                off = (tb.size[0] if along_x else tb.size[1]) / 2 + half / 2
-                c = (tb.center[0] + sign * off, tb.center[1]) if along_x else (tb.center[0], tb.center[1] + sign * off)
-                box = Box((c[0], c[1], tb.top + dz / 2 + 0.001), dims)
-                if occupied.free(box, allowed):
-                    yield Obstacle(_node(a, nid, tn, scene, box), t, "on", "unstable",
-                                   str(Action("Pick", t, scene.parent(t))))
-                    break
+        first = abs(ux) >= abs(uy)
+        boxes = [_overhang(tb, _dims(a, False), along_x, ux, uy) for a in assets for along_x in (first, not first)]
+        if not boxes:
+            continue
+        free = occupied.free_many(boxes, {t, *scene.ancestors(t)}).reshape(-1, 2)
+        room, action = scene.room_of(t), str(Action("Pick", t, scene.parent(t)))
+        for a, ok, pair in zip(assets, free, zip(boxes[::2], boxes[1::2])):
+            if ok.any():  # the first orientation that is free
+                yield Obstacle(_node(a, nid, tn, scene, pair[0] if ok[0] else pair[1], room), t, "on", "unstable",
+                               action)
 
 
-_MAKERS = {"collision": _collision, "blocked": _blocked, "unstable": _unstable}
+def _overhang(tb: Box, dims, along_x: bool, ux: float, uy: float) -> Box:
+    """Return an obstacle of extents ``dims`` on ``tb``, overhanging its far edge along x or y
+    (away from the robot: ``(ux, uy)``) by half its own length there."""
+    sign = 1.0 if (ux if along_x else uy) >= 0 else -1.0
+    dx, dy, dz = dims
+    half = dx / 2 if along_x else dy / 2
+    off = (tb.size[0] if along_x else tb.size[1]) / 2 + half / 2
+    c = (tb.center[0] + sign * off, tb.center[1]) if along_x else (tb.center[0], tb.center[1] + sign * off)
+    return Box((c[0], c[1], tb.top + dz / 2 + 0.001), dims)
+
+
+_MAKERS = {"collision": _collision, "unstable": _unstable}
 
 
 def raised(world, ob: Obstacle) -> MotionException | None:
@@ -239,11 +258,26 @@ def raised(world, ob: Obstacle) -> MotionException | None:
 
 
 def _works(world, ob: Obstacle) -> bool:
+    """Return whether ``ob`` (in ``world``) raises its exception naming itself, and — but for an
+    inaccessible box, which holds its target — can itself be picked up without one (a repair
+    that moves it away meets no second exception)."""
     if ob.purpose == "inaccessible":
         from epog_cli.executor.inject_access import works
         return works(world, ob)
-    exc = raised(world, ob)
-    return exc is not None and exc.type == ob.purpose and exc.objects[:1] == (ob.node.id,)
+    if ob.purpose == "blocked":
+        from epog_cli.executor.inject_block import works as shield_works
+        ok = shield_works(world, ob)
+    else:
+        exc = raised(world, ob)
+        ok = exc is not None and exc.type == ob.purpose and exc.objects[:1] == (ob.node.id,)
+    return ok and _removable(world, ob)
+
+
+def _removable(world, ob: Obstacle) -> bool:
+    """Return whether ``Pick(ob's node, its parent)`` is valid and raises no motion exception."""
+    from epog_cli.executor import checks
+    a = Action("Pick", ob.node.id, world.scene.parent(ob.node.id))
+    return checks.invalid(world, a) is None and checks.motion(world, a)[0] is None
 
 
 def plan_obstacles(scene: Scene, task, seed: int, *, nav=None, config: ExecutorConfig = ExecutorConfig(),
@@ -297,20 +331,49 @@ def _first_working(world, nav, task, assets, kind, chosen, rng, max_trials, bann
         cands = list(access_candidates(world.scene, task, [a for a in shuffled if a.object_type == BOX_TYPE],
                                        f"{BOX_TYPE}|inj|{k}", world.cfg.wall_m,
                                        lambda s, box, allowed: occupied.free(box, allowed)))
+    elif kind == "blocked":  # shields are costly to compute: the targets in a seeded order, lazily
+        targets = _targets(world.scene, task)
+        rng.shuffle(targets)
+        cands = _blocked(world, nav, task, shuffled, f"inj|{k}", targets)
     else:
         cands = list(_MAKERS[kind](world.scene, nav, task, shuffled, f"inj|{k}"))
-    rng.shuffle(cands)
-    for ob in cands[:max_trials]:
+    if isinstance(cands, list):
+        rng.shuffle(cands)
+    for ob in itertools.islice(cands, max_trials):
         ob = _renamed(ob, f"{ob.node.category}|inj|{k}")
-        if ob.node.id in world.scene or ob.action in used or _key(ob) in banned:
+        if any(n.id in world.scene for n in ob.nodes()) or ob.action in used or _key(ob) in banned:
             continue
         world.add_obstacle(ob)
-        if _works(world, ob) and all(_works(world, o) for o in chosen):
+        if _works(world, ob) and all(_works(world, o) for o in chosen if _near(world, ob, o)):
             return ob
         world.remove_obstacle(ob)
     return None
 
 
+def _zone(world, ob: Obstacle) -> list[Box]:
+    """Return the boxes around which ``ob``'s checks look: its bodies, and its action's nodes."""
+    from epog_cli.planning.primitives import parse_action
+    a = parse_action(ob.action)
+    ids = [n.id for n in ob.nodes()] + [i for i in (a.obj, a.target) if i is not None]
+    return [world.scene.node(i).box for i in ids if i in world.scene and world.scene.node(i).box is not None]
+
+
+def _near(world, new: Obstacle, old: Obstacle) -> bool:
+    """Return whether ``new`` can change what ``old``'s checks see: a body of it (or a node it
+    moves) within reach (plus a metre) of what ``old`` looks at. Farther, no ray from a pose in
+    reach, no placed pose and no lifted body meets it; the fresh world checks everything at the end."""
+    mine = [n.box for n in new.nodes()] + [b for _, b in (*new.moves, *new.shifts)]
+    margin = world.cfg.reach_m + 1.0
+    for a in mine:
+        for b in _zone(world, old):
+            if all(abs(a.center[i] - b.center[i]) <= (a.size[i] + b.size[i]) / 2 + margin for i in (0, 1)):
+                return True
+    return False
+
+
 def _renamed(ob: Obstacle, nid: str) -> Obstacle:
+    """Return ``ob`` with its node called ``nid`` and its companions ``<category>|<nid's tail>|1``, ..."""
     from dataclasses import replace
-    return replace(ob, node=replace(ob.node, id=nid))
+    tail = nid.split("|", 1)[1]
+    return replace(ob, node=replace(ob.node, id=nid),
+                   companions=tuple(replace(c, id=f"{c.category}|{tail}|{j}") for j, c in enumerate(ob.companions, 1)))

@@ -63,7 +63,8 @@ class World:
         self.scene = scene.copy()
         self._moved_from: dict[str, tuple[str, str, Box]] = {}
         for ob in obstacles:
-            self.scene.add(ob.node, parent=ob.parent, relation=ob.relation)
+            for node in ob.nodes():
+                self.scene.add(node, parent=ob.parent, relation=ob.relation)
             self._apply_moves(ob)
         # containers that shut when the robot comes to act on their inside (inaccessibility, once)
         self._closing: set[str] = {ob.node.id for ob in obstacles if ob.purpose == "inaccessible"}
@@ -131,7 +132,8 @@ class World:
         self.scene.remove(nid)
 
     def _apply_moves(self, ob) -> list[str]:
-        """Put the nodes ``ob.moves`` names inside ``ob``'s node at their new boxes; return them."""
+        """Put the nodes ``ob.moves`` names inside ``ob``'s node, and those ``ob.shifts`` names on
+        their own parents, at their new boxes; return them."""
         moved = []
         for m, box in ob.moves:
             n = self.scene.node(m)
@@ -139,12 +141,18 @@ class World:
             self.scene.replace_node(_with_box(n, box))
             self.scene.move(m, ob.node.id, "in")
             moved.append(m)
+        for m, box in ob.shifts:  # pushed back on its own parent (a blocking shield in front)
+            n = self.scene.node(m)
+            self._moved_from[m] = (self.scene.parent(m), self.scene.relation(m) or "on", n.box)
+            self.scene.replace_node(_with_box(n, box))
+            moved.append(m)
         return moved
 
     def add_obstacle(self, ob) -> None:
         """Add one obstacle (an :class:`~epog_cli.executor.inject.Obstacle`) to graph and simulation."""
-        self.scene.add(ob.node, parent=ob.parent, relation=ob.relation)
-        self._add_body(ob.node.id)
+        for node in ob.nodes():
+            self.scene.add(node, parent=ob.parent, relation=ob.relation)
+            self._add_body(node.id)
         moved = self._apply_moves(ob)
         self.pose_bodies({m: self.scene.node(m).box for m in moved})
         if ob.purpose == "inaccessible":
@@ -152,13 +160,14 @@ class World:
 
     def remove_obstacle(self, ob) -> None:
         """Undo :meth:`add_obstacle`: the moved nodes go back where they were, the node goes."""
-        for m, _ in ob.moves:
+        for m, _ in (*ob.moves, *ob.shifts):
             parent, rel, box = self._moved_from.pop(m)
             self.scene.replace_node(_with_box(self.scene.node(m), box))
             self.scene.move(m, parent, rel)
             self.pose_bodies({m: box})
         self._closing.discard(ob.node.id)
-        self.remove_node(ob.node.id)
+        for node in ob.nodes():
+            self.remove_node(node.id)
 
     def shut(self, c: str) -> None:
         """Close container ``c`` in graph and simulation (an event of the world, not an action)."""
