@@ -4,6 +4,8 @@ A plug-in targets a version of this API (``epog_api = "1.0"`` on the class its e
 names). :data:`API_VERSION` is ``MAJOR.MINOR``: a plug-in runs when its major version equals
 ours and its minor is not newer; a change that breaks plug-ins bumps the major version, one
 that only adds (a new field with a default, a new optional capability) bumps the minor.
+1.1 added :func:`is_out_of_reach` (does a rejection say the object is out of the arm's reach?)
+and ``EpisodeContext.reach`` (handed to methods that read the true scene).
 
 **A method** (entry-point group ``epog.methods``) is a class with ``epog_api``,
 ``needs_generative_model`` (optional, default ``False``; ``needs_true_scene`` is refused: only
@@ -54,7 +56,7 @@ from epog_cli.scene.tasks import GoalRelation, Task
 from epog_cli.vocabulary import EXCEPTION_TYPES, FAILURE_REASONS
 
 #: The plug-in API this epog provides (MAJOR.MINOR).
-API_VERSION = "1.0"
+API_VERSION = "1.1"
 
 
 @runtime_checkable

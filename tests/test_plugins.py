@@ -139,8 +139,8 @@ def test_a_plugin_taking_a_builtin_name_or_another_plugins_name_is_refused(site)
 
 
 @pytest.mark.parametrize("declared, needle", [
-    ("'2.0'", "targets epog plug-in API 2.0, which this epog (API 1.0) does not provide"),
-    ("'1.7'", "targets epog plug-in API 1.7, which this epog (API 1.0) does not provide"),
+    ("'2.0'", "targets epog plug-in API 2.0, which this epog (API 1.1) does not provide"),
+    ("'1.7'", "targets epog plug-in API 1.7, which this epog (API 1.1) does not provide"),
     ("None", "does not say which epog plug-in API it targets"),
     ("'one'", "declares epog_api 'one', which is not a version"),
 ])
@@ -170,9 +170,9 @@ def test_api_versions_are_compatible_within_a_major_version():
     from epog_cli.api import API_VERSION
     from epog_cli.plugins import api_compatible, parse_api_version
 
-    assert parse_api_version(API_VERSION) == (1, 0) and parse_api_version("1") == (1, 0)
+    assert parse_api_version(API_VERSION) == (1, 1) and parse_api_version("1") == (1, 0)
     assert parse_api_version("1.0.0") is None and parse_api_version(1.0) is None
-    cases = {((1, 0), (1, 0)): True, ((1, 0), (1, 4)): True, ((1, 5), (1, 4)): False,
+    cases = {((1, 0), (1, 0)): True, ((1, 0), (1, 1)): True, ((1, 2), (1, 1)): False, ((1, 0), (1, 4)): True, ((1, 5), (1, 4)): False,
              ((0, 9), (1, 0)): False, ((2, 0), (1, 9)): False}
     assert {k: api_compatible(*k) for k in cases} == cases
 
