@@ -30,6 +30,9 @@ def solve(cost: Matrix) -> tuple[float, list[int], list[float], list[float]]:
     ``v[c] <= 0``. (Shortest augmenting paths, one row at a time, O(rows² · columns).)"""
     n = len(cost)
     m = len(cost[0]) if n else 0
+    if n == 1:  # one row: its cheapest column (u = that cost, v = 0 is a dual solution)
+        best = min(range(m), key=cost[0].__getitem__)
+        return cost[0][best], [best], [cost[0][best]], [0.0] * m
     inf = float("inf")
     u = [0.0] * (n + 1)
     v = [0.0] * (m + 1)
@@ -85,6 +88,8 @@ def with_each_column_free(cost: Matrix) -> list[float]:
     n = len(cost)
     if n == 0:
         return [0.0]
+    if n == 1:
+        return [cost[0][1], cost[0][0]]
     total, col, u, v = solve(cost)
     m = n + 1
     taken = set(col)
