@@ -14,7 +14,7 @@ from pathlib import Path
 import networkx as nx
 import pytest
 
-from epog_cli.scene import generator as gen
+from epog_cli.scene import gen_plan, generator as gen
 from epog_cli.scene.assets import assets
 from epog_cli.scene.catalog import load_task
 from epog_cli.scene.io import dumps_scene, loads_scene
@@ -107,13 +107,65 @@ def test_walls_cover_every_room_boundary(houses):
 
 
 def test_furniture_inside_rooms_without_overlap(houses):
+    """Floor furniture never overlaps, except a chair tucked under the one table or desk it faces
+    (by at most the tuck plus its turn), and paintings hang on a wall above low furniture only."""
+    from epog_cli.scene.gen_plan import NO_PAINTINGS_ABOVE_M, TUCK_M
+    tucked = 0
     for h in houses:
         for r in h.rooms():
             room = gen.Rect(*_bbox(r.polygon))
-            fps = [gen.Rect(*n.box.footprint()) for n in h.receptacles(r.id)]
-            assert all(fp.inside(room.grow(1e-5)) for fp in fps)
-            assert all(not a.grow(-1e-5).overlaps(b) for i, a in enumerate(fps) for b in fps[i + 1:])
-            assert all(not fp.grow(-1e-5).overlaps(z) for fp in fps for z in gen.keep_out_zones(room, h.doors))
+            recs = h.receptacles(r.id)
+            floor = [n for n in recs if n.category != "Painting"]
+            fps = {n.id: gen.Rect(*n.box.footprint()) for n in recs}
+            assert all(fp.inside(room.grow(1e-5)) for fp in fps.values())
+            for i, a in enumerate(floor):
+                for b in floor[i + 1:]:
+                    if not fps[a.id].grow(-1e-5).overlaps(fps[b.id]):
+                        continue
+                    chair, table = (a, b) if a.category == "Chair" else (b, a)
+                    assert chair.category == "Chair" and table.category in ("DiningTable", "Desk"), (a.id, b.id)
+                    ov = fps[chair.id].grow(0).x1 - fps[table.id].x0, fps[table.id].x1 - fps[chair.id].x0, \
+                        fps[chair.id].y1 - fps[table.id].y0, fps[table.id].y1 - fps[chair.id].y0
+                    assert min(ov) <= TUCK_M + 0.05 + 0.3, (chair.id, table.id)  # tucked, not stood on the table
+                    tucked += 1
+            assert all(not fps[n.id].grow(-1e-5).overlaps(z) for n in floor for z in gen.keep_out_zones(room, h.doors))
+            for p in (n for n in recs if n.category == "Painting"):
+                fp = fps[p.id]
+                assert min(fp.w, fp.h) < 0.06 and (abs(fp.x0 - room.x0) < 1e-6 or abs(fp.x1 - room.x1) < 1e-6
+                                                   or abs(fp.y0 - room.y0) < 1e-6 or abs(fp.y1 - room.y1) < 1e-6)
+                for n in floor:
+                    if fps[n.id].overlaps(fp.grow(0.01)):
+                        assert n.box.top <= NO_PAINTINGS_ABOVE_M and p.box.bottom > n.box.top, (p.id, n.id)
+    assert tucked > 0  # the fixture houses do tuck chairs
+
+
+def test_l_and_u_counters_stand_open_to_the_room():
+    """An L/U counter is the importer's union of 2-ft arms (the same ``parts``), its back on a wall,
+    the floor between its arms free and reachable: objects on it stand on an arm."""
+    from epog_cli.scene.assets import assets as _assets, counter_arms
+    from epog_cli.scene.procthor import object_parts
+    seen = 0
+    for seed in range(12):
+        h = gen.generate_house(seed, 0)
+        for n in h.by_category("CounterTop"):
+            a = _assets()[n.asset_id]
+            if counter_arms(a) is None:
+                assert n.parts is None
+                continue
+            seen += 1
+            obj = {"position": {"x": n.box.center[0], "y": n.box.center[2], "z": n.box.center[1]},
+                   "rotation": {"x": 0, "y": n.box.yaw, "z": 0}}
+            want = object_parts(obj, a)
+            assert len(n.parts) == len(want) == (2 if "_L_" in n.asset_id else 3)
+            for q, w in zip(n.parts, want):
+                assert all(math.isclose(x, y, abs_tol=1e-5) for x, y in zip(q.center + q.size, w.center + w.size))
+            fp = gen.Rect(*n.box.footprint())
+            room = gen.Rect(*_bbox(h.node(n.room).polygon))
+            assert any(abs(u - v) < 1e-6 for u, v in ((fp.x0, room.x0), (fp.x1, room.x1), (fp.y0, room.y0), (fp.y1, room.y1)))
+            for c in h.children(n.id):
+                cx, cy = h.node(c).box.center[:2]
+                assert any(q.contains_xy((cx, cy)) for q in n.parts), c
+    assert seen >= 3
 
 
 def test_ids_flags_and_relations_follow_procthor(houses):
@@ -137,6 +189,8 @@ def test_small_objects_follow_receptacle_priors(houses):
             parent = h.node(h.parent(o.id))
             if o.category == "Faucet" and parent.category == "Sink":
                 continue  # every bathroom sink carries a faucet
+            if o.category == "Television" and parent.category == "TVStand":
+                continue  # ProcTHOR's television group
             assert gen.receptacle_prior(parent.category).get(o.category, 0) > 0, (o.id, parent.id)
             assert gen.room_prior(h.node(o.room).category, o.category) > 0 or o.category not in \
                 gen.load_database("placement-annotations.json")["inKitchens"]
@@ -146,6 +200,10 @@ def test_large_receptacles_follow_room_priors(houses):
     for h in houses:
         for n in h.receptacles():
             rtype = h.node(n.room).category
+            if n.category == "Painting":  # wall decor, hung in every room type as ProcTHOR does
+                continue
+            if n.category == "TVStand" and rtype in gen_plan.TV_GROUP_ROOMS:
+                continue  # ProcTHOR's television group stands in bedrooms too
             assert n.category in gen.ANCHORS[rtype] or gen.room_prior(rtype, n.category) > 0, n.id
 
 
@@ -214,7 +272,12 @@ def test_generated_places_are_mutually_reachable(houses):
     nav = pytest.importorskip("epog_cli.scene.navigation")
     for h in houses:
         nm = nav.build_navmap(h)
-        assert not nm.notes, nm.notes
+        # like ProcTHOR's own houses, a painting or a piece no task needs may stand hemmed in
+        # (noted; it stands at its nearest cell), but every place stays a finite walk away
+        anchors = {c for cs in gen.ANCHORS.values() for c in cs}
+        for note in nm.notes:
+            nid = note.split()[1]
+            assert note.startswith("receptacle ") and h.node(nid).category not in anchors, note
         for a in nm.places:
             for b in nm.places:
                 assert math.isfinite(nm.distance(a, b)), (h.id, a, b)
@@ -248,11 +311,19 @@ def test_paper_set_regenerates_byte_for_byte(tmp_path):
 
 def test_paper_scenes_are_fully_reachable():
     nav = pytest.importorskip("epog_cli.scene.navigation")
-    # one scene per task here (all 46 were checked when the set was built; see the report)
+    from epog_cli.scene.feasibility import task_feasibility
+    # one scene per task here (all 46 were checked when the set was built: generator.usable_for)
+    m = {e["file"]: e["task"] for e in json.loads((PAPER / "manifest.json").read_text())["scenes"]}
     for f in sorted(PAPER.glob("*_00.json")):
-        nm = nav.build_navmap(loads_scene(f.read_text(), str(f)))
-        assert not nm.notes, (f.name, nm.notes)
+        s = loads_scene(f.read_text(), str(f))
+        task = load_task(m[f.name])
+        nm = nav.build_navmap(s)
         assert all(math.isfinite(nm.distance(nm.places[0], p)) for p in nm.places), f.name
+        assert task_feasibility(s, task, nm).feasible, f.name
+        for note in nm.notes:  # a hemmed-in piece is never one the task needs, nor holds its objects
+            node = s.node(note.split()[1])
+            assert node.category not in task.categories(), (f.name, note)
+            assert not any(s.node(c).category in task.categories() for c in s.children(node.id)), (f.name, note)
 
 
 def test_objects_of_pickupable_types_are_pickupable(houses):

@@ -127,10 +127,12 @@ def door_strip(d: Door, rect: Rect) -> Rect | None:
     return None
 
 
-def room_walkable(rect: Rect, doors: Sequence[Door], footprints: Sequence[Rect]) -> bool:
+def room_walkable(rect: Rect, doors: Sequence[Door], footprints: Sequence[Rect],
+                  boxed_in_ok: Sequence[Rect] = ()) -> bool:
     """Return whether one room is walkable with ``footprints`` in it: its free cells (not touching
     a footprint grown by ROBOT_CLEARANCE) form one 4-connected region that covers the cells just
-    inside each door on its boundary and touches an approach cell of every footprint."""
+    inside each door on its boundary and touches an approach cell of every footprint but those in
+    ``boxed_in_ok`` (pieces that may stand hemmed in, as in ProcTHOR's own houses)."""
     b = _board(rect)
     grown = [fp.grow(ROBOT_CLEARANCE) for fp in footprints]
     blocked = 0
@@ -146,18 +148,18 @@ def room_walkable(rect: Rect, doors: Sequence[Door], footprints: Sequence[Rect])
         strip = door_strip(d, rect)
         if strip is not None and b.mask(strip) & ~reach:
             return False
-    return all(b.mask(g.grow(CELL)) & reach for g in grown)
+    return all(b.mask(g.grow(CELL)) & reach for fp, g in zip(footprints, grown) if fp not in boxed_in_ok)
 
 
 def walkable(rooms: Mapping[str, Rect], doors: Sequence[Door], footprints: Sequence[Rect],
-             room_ids: Mapping[str, str] | None = None) -> bool:
+             room_ids: Mapping[str, str] | None = None, boxed_in_ok: Sequence[Rect] = ()) -> bool:
     """Return whether a house is walkable: every room (with the footprints inside it) passes
-    :func:`room_walkable` and the doors join all rooms. ``room_ids`` maps the keys of ``rooms``
-    to the ids doors use (identity when omitted)."""
+    :func:`room_walkable` (``boxed_in_ok`` as there) and the doors join all rooms. ``room_ids``
+    maps the keys of ``rooms`` to the ids doors use (identity when omitted)."""
     ids = dict(room_ids or {k: k for k in rooms})
     for rect in rooms.values():
         mine = [fp for fp in footprints if fp.grow(-1e-6).inside(rect)]
-        if not room_walkable(rect, doors, mine):
+        if not room_walkable(rect, doors, mine, boxed_in_ok):
             return False
     if any(not any(fp.grow(-1e-6).inside(r) for r in rooms.values()) for fp in footprints):
         return False  # a footprint straddles rooms

@@ -12,7 +12,7 @@ from epog_cli.scene.floorgrid import CELL, Rect, door_strip
 from epog_cli.scene.model import Door, Wall
 from epog_cli.vocabulary import ROOM_TYPES
 
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"
 DOOR_WIDTH = 1.0
 DOOR_CLEAR = 1.0                 # free depth kept in front of each door
 CENTRE_CLEAR = 1.0               # free square at each room centre (the robot's start pose)
@@ -24,14 +24,73 @@ ANCHORS = {"Kitchen": ("CounterTop", "Fridge"), "LivingRoom": ("Sofa",), "Bedroo
            "Bathroom": ("Toilet", "Sink")}
 PRIOR_KEY = {"Kitchen": "inKitchens", "LivingRoom": "inLivingRooms", "Bedroom": "inBedrooms",
              "Bathroom": "inBathrooms"}
-INCLUDE_P = {1: 0.3, 2: 0.7}     # chance to furnish a room with a category of room prior 1 / 2
-MORE_P = 0.5                     # chance of each further piece (up to MAX_COPIES) if ``multiplePerRoom``
+# ProcTHOR's floor-object sampler (facts from procthor/constants.py and generation/objects.py):
+# its PRIORITY_ASSET_TYPES are placed first in each room, and a type of room weight 1
+# ("sometimes") is skipped with P_W1_ASSET_SKIPPED = 0.8 whenever it is drawn.
+PRIORITY = {"Kitchen": ("CounterTop", "Fridge"), "LivingRoom": ("DiningTable", "Sofa"),
+            "Bedroom": ("Bed", "Dresser"), "Bathroom": ("Toilet", "Sink")}
+P_W1_ASSET_SKIPPED = 0.8
+# chance to furnish a room with a further type of room prior 1 / 2: ProcTHOR fills a room's free
+# rectangles one type at a time, drawn uniformly, so a non-priority type of prior 2 stands in about
+# 0.3 of the rooms that allow it (0.07-0.79 in the 14 shared real houses, mean 0.3); prior 1 too,
+# but skipped with P_W1_ASSET_SKIPPED.
+INCLUDE_P = {1: 0.3 * (1 - P_W1_ASSET_SKIPPED), 2: 0.3}
+# Asset groups (procthor/databases/asset_groups): a TVStand carries a Television (group
+# "television", room weights LivingRoom 1, Bedroom 1, allowed in a room with P_ALLOW_TV_GROUP = 0.5);
+# a DiningTable comes with chairs (chair-diningtable-N) and a Desk with one (desk-with-chair), each
+# chair tucked TUCK_M under the top (the groups' z offset of 0.1 m), turned by up to CHAIR_DTHETA.
+# A Bed takes one of the pillow groups (single-pillow, double-pillow) with P_CHOOSE_ASSET_GROUP:
+# pillows at its head, PILLOW_FROM_HEAD_M from the head edge (two: at its left and right edges,
+# 5 cm in).
+P_CHOOSE_ASSET_GROUP = 0.6
+PILLOW_FROM_HEAD_M = 0.25
+TV_GROUP_ROOMS = ("LivingRoom", "Bedroom")
+P_ALLOW_TV_GROUP = 0.5
+TUCK_M = 0.1
+CHAIR_DTHETA = 27.0
+CHAIR_DTUCK = 0.11               # the groups' randomness: dz 0.11 m, dtheta 27 deg
+CHAIR_PITCH = 0.65               # one chair per this much free table edge (at most 2 a side)
+# Where furniture stands along its wall: flush in a corner when ProcTHOR allows the type ``inCorner``,
+# with the share of its pieces that touch two walls in the 14 real houses (CORNER_SHARE; P_CORNER,
+# their mean over all types, for the others), else 5 cm beside
+# a piece already on that wall with P_FLUSH (ProcTHOR fills the free rectangle left next to what it
+# placed: beds side by side, a bed against a dresser), else anywhere along it.
+P_CORNER = 0.25
+CORNER_SHARE = {"Bed": 0.39, "Dresser": 0.47, "CounterTop": 0.36, "Fridge": 0.29, "GarbageCan": 0.32,
+                "Sofa": 0.25, "DiningTable": 0.11, "TVStand": 0.08}  # types seen >= 12 times there
+P_FLUSH = 1.0
+MORE_P = 0.25                    # chance of each further piece (up to MAX_COPIES) if ``multiplePerRoom``
 MAX_COPIES = 3
 MOUNTED = EXTRA_SUPPORT_TYPES  # sit on a receptacle and support things (paper Table I, bath task)
-MAX_OBJECT_P = 0.8
 FRONT_SHARE = 0.25               # required objects stand in this share of the top nearest the room
 TASK_HALO = 0.15                 # free surface kept around objects placed for ``require``
-DENSITY = 2.5                    # receptacle-prior p is scaled by this (capped at MAX_OBJECT_P)
+# ProcTHOR's small-object sampler (generation/small_objects.py): a (receptacle, object type) pair
+# spawns when a draw falls below p + PARENT_BIAS[receptacle] + CHILD_BIAS[type] + the house's bias
+# (a Beta(3.5, 1.9) draw scaled to [HOUSE_BIAS_LO, HOUSE_BIAS_HI]); then 1 + one more while a draw
+# falls below p, at most MAX_OF_TYPE_ON_RECEPTACLE. Faucets come only with sinks (sink-with-faucet):
+# none of the 14 shared real houses has one anywhere else.
+PARENT_BIAS = {"Chair": 0.0, "ArmChair": 0.0, "CounterTop": 0.2, "ShelvingUnit": 0.4}
+DEFAULT_PARENT_BIAS = 0.2
+CHILD_BIAS = {"HousePlant": 0.25, "BasketBall": 0.2, "SprayBottle": 0.2, "Pot": 0.1, "Pan": 0.1,
+              "Bowl": 0.05, "BaseballBat": 0.1}
+HOUSE_BIAS_LO, HOUSE_BIAS_HI = -0.3, 0.1
+MAX_OF_TYPE_ON_RECEPTACLE = 3
+HOUSE_PLANT_MAX_HEIGHT = 0.75    # house plants on receptacles are the small ones
+NOT_SAMPLED = frozenset({"Faucet"})
+# Where on a piece's top small objects stand (its receptacle surface): the range of their centres
+# as shares of its depth, from the wall side (back) to the room side (front), and of its width, as
+# measured in the 14 real houses: a toilet's tank lid at the back, a sink's rim behind the basin, a
+# sofa's seat in front of the backrest; elsewhere the top inset by a tenth on every side.
+SURFACE = {"Toilet": ((0.05, 0.3), (0.1, 0.9)), "Sink": ((0.1, 0.3), (0.2, 0.8)), "Sofa": ((0.45, 0.9), (0.1, 0.9))}
+DEFAULT_SURFACE = ((0.1, 0.9), (0.1, 0.9))
+# Spawning into a closed receptacle (a Fridge) succeeds about half as often as the sampler draws:
+# the 14 real houses hold 24 objects in their 14 fridges where the formula above draws 3.3 a fridge.
+P_SPAWN_INSIDE = 0.6
+# Paintings (procthor/generation/wall_objects.py): per room at most 0-4 attempted (weights
+# PAINTINGS_PER_ROOM), none above furniture taller than NO_PAINTINGS_ABOVE_M, no asset twice.
+PAINTINGS_PER_ROOM = ((0, 1, 2, 3, 4), (0.05, 0.1, 0.5, 0.25, 0.1))
+NO_PAINTINGS_ABOVE_M = 1.15
+PAINTING_Z = (1.0, 1.8)          # painting centre heights seen in the 14 real houses
 # Layouts: guillotine trees over four slots; "V" splits along x, "H" along y.
 LAYOUTS = (("V", ("H", 0, 1), ("H", 2, 3)), ("V", 0, ("H", 1, ("V", 2, 3))),
            ("H", ("V", 0, 1), ("V", 2, 3)), ("H", 0, ("V", 1, ("H", 2, 3))))

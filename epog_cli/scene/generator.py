@@ -40,10 +40,12 @@ from typing import Mapping, Sequence
 from epog_cli.scene.floorgrid import walkable
 from epog_cli.scene.model import Node, Scene, Wall
 from epog_cli.vocabulary import ROOM_TYPES, TASKS
-from epog_cli.scene.gen_plan import (ANCHORS, GENERATOR_VERSION, GenerationError, MAX_ATTEMPTS, floor_categories, place_doors, receptacle_prior, room_polygon, room_walls, sample_floorplan)
-from epog_cli.scene.gen_furnish import (_Build, _Room, _in_room, furniture_plan, place_furniture, place_object, populate, require_object)
+from epog_cli.scene.gen_plan import (ANCHORS, GENERATOR_VERSION, HOUSE_BIAS_HI, HOUSE_BIAS_LO, GenerationError, MAX_ATTEMPTS,
+                                     floor_categories, place_doors, room_polygon, room_walls, sample_floorplan)
+from epog_cli.scene.gen_furnish import (_Build, _Room, _in_room, furniture_plan, hang_paintings, place_furniture, place_object,
+                                        populate, require_object)
 # re-exported: the pieces moved to gen_plan / gen_furnish stay reachable as generator.<name>
-from epog_cli.scene.gen_plan import (DOOR_WIDTH, MIN_SIDE, keep_out_zones, room_prior, shared_segment)  # noqa: F401
+from epog_cli.scene.gen_plan import (DOOR_WIDTH, MIN_SIDE, keep_out_zones, receptacle_prior, room_prior, shared_segment)  # noqa: F401
 from epog_cli.scene.gen_furnish import _asset_choices  # noqa: F401
 from epog_cli.scene.floorgrid import Rect  # noqa: F401
 from epog_cli.scene.assets import load_database  # noqa: F401
@@ -106,10 +108,12 @@ def _furnish(b: _Build, require: Mapping[str, str], ids: Mapping[str, str]) -> N
         required = [c for c, rt in sorted(require.items()) if rt == t and c in floor]
         must = set(ANCHORS[t]) | set(required)
         for cat in furniture_plan(b.rng, t, required):
-            if place_furniture(b, b.rooms[t], cat) is None and cat in must and not _in_room(b, b.rooms[t], cat):
+            first = cat in must and not _in_room(b, b.rooms[t], cat)
+            if place_furniture(b, b.rooms[t], cat, must=first) is None and first:
                 raise GenerationError(f"cannot place {cat} in the {t}")
+        hang_paintings(b, b.rooms[t])
     footprints = [fp for r in sorted(b.footprints) for fp in b.footprints[r]]
-    if not walkable(b.rects, b.doors, footprints):  # implied by the per-room checks; make sure
+    if not walkable(b.rects, b.doors, footprints, boxed_in_ok=b.loose):  # implied by the per-room checks; make sure
         raise GenerationError("the floor is not one walkable region")
 
 
@@ -124,15 +128,14 @@ def _fill(b: _Build, require: Mapping[str, str], ids: Mapping[str, str]) -> None
             require_object(b, b.rooms[rt], cat)
     for t in sorted(ROOM_TYPES, key=lambda t: ids[t]):
         for host in list(b.scene.receptacles(b.rooms[t].id)):
-            for small in populate(b, b.rooms[t], host):
-                if receptacle_prior(small.category):
-                    populate(b, b.rooms[t], small)
+            populate(b, b.rooms[t], host)
 
 
 def _build_once(rng: random.Random, scene_id: str, source: dict, spec: Spec) -> Scene:
     scene, rooms, ids = _layout(rng, scene_id, source)
     b = _Build(scene, rng, rooms, {ids[t]: rooms[t].rect for t in rooms}, scene.doors, {},
                dict(spec.avoid), spec.roomy, spec.snug)
+    b.house_bias = HOUSE_BIAS_LO + (HOUSE_BIAS_HI - HOUSE_BIAS_LO) * rng.betavariate(3.5, 1.9)
     require = dict(spec.require)
     _furnish(b, require, ids)
     _fill(b, require, ids)
@@ -183,11 +186,32 @@ def unsatisfied_start(scene: Scene, task) -> bool:
     return True
 
 
+def usable_for(scene: Scene, task) -> bool:
+    """Return whether ``task`` can be run in ``scene`` as built: every place of its navigation map
+    is a finite walk from every other (a hemmed-in piece stands at its nearest cell, as in the real
+    houses, with a note; never one the task needs or one holding its objects) and the task is feasible (:func:`epog_cli.scene.feasibility.task_feasibility`)."""
+    import math
+
+    from epog_cli.scene.feasibility import task_feasibility
+    from epog_cli.scene.navigation import build_navmap
+
+    nav = build_navmap(scene)
+    if not all(math.isfinite(nav.distance(nav.places[0], p)) for p in nav.places):
+        return False
+    cats = set(task.categories())
+    for note in nav.notes:  # "receptacle <id> has no reachable free adjacent cell: ..."
+        nid = note.split()[1]
+        if nid in scene and (scene.node(nid).category in cats
+                             or any(scene.node(c).category in cats for c in scene.children(nid))):
+            return False
+    return task_feasibility(scene, task, nav).feasible
+
+
 def generate_task_houses(task, count: int, seed: int, set_name: str) -> list[Scene]:
     """Return ``count`` houses that pass ``task``'s filter with every goal relation unsatisfied
-    (:func:`unsatisfied_start`), ids ``<set_name>/<task>_00`` ...; house indices 0, 1, ... of the
-    stream (seed, task name) are drawn with :meth:`Spec.for_task`, and the first ``count`` that
-    qualify are kept."""
+    (:func:`unsatisfied_start`) and the task usable (:func:`usable_for`), ids
+    ``<set_name>/<task>_00`` ...; house indices 0, 1, ... of the stream (seed, task name) are drawn
+    with :meth:`Spec.for_task`, and the first ``count`` that qualify are kept."""
     from epog_cli.scene.tasks import passes_filter
 
     spec = Spec.for_task(task)
@@ -198,7 +222,7 @@ def generate_task_houses(task, count: int, seed: int, set_name: str) -> list[Sce
             raise GenerationError(f"too few houses pass the {task.name} filter")
         scene = generate_house(seed, index, None, f"{set_name}/{task.name}_{len(out):02d}", tag=task.name, spec=spec)
         index += 1
-        if passes_filter(scene, task) and unsatisfied_start(scene, task):
+        if passes_filter(scene, task) and unsatisfied_start(scene, task) and usable_for(scene, task):
             scene.source["task"] = task.name
             out.append(scene)
     return out
