@@ -148,6 +148,7 @@ def test_plan_on_generated_house(generated):
         assert w.goal_reached(task)
     obs = plan_obstacles(scene, task, 0, nav=nav)
     kinds = {o.node.id: o.purpose for o in obs}
+    plan = in_boxes(plan, obs)  # an object injection boxed is picked from its box, as a robot that saw it there plans
     with World(scene, nav, start_room=start_room(scene, task), obstacles=obs) as w:
         excs, errors = execute(w, plan)
         assert not errors and len(excs) == 1 and excs[0].type == kinds[excs[0].objects[0]]
