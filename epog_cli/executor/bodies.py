@@ -35,10 +35,20 @@ def _group(cid: int, body: int, group: int) -> None:
     p.setCollisionFilterGroupMask(body, -1, group, ALL, physicsClientId=cid)
 
 
+FLOOR_VISUAL_HALF = (500.0, 500.0, 0.0005)  # m: what the renderer draws of the ground (its top at z = 0)
+
+
 def floor(cid: int) -> int:
-    """Return the id of a static ground plane at z = 0."""
+    """Return the id of a static ground plane at z = 0.
+
+    Its collision shape is an infinite plane; what the renderer draws of it is a thin 1 km square
+    slab whose top is the plane, given explicitly: without it PyBullet would make the plane's
+    default checker-textured visual, which costs more than all the house's other bodies together.
+    """
     shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
-    body = p.createMultiBody(0, shape, basePosition=(0, 0, 0), physicsClientId=cid)
+    look = p.createVisualShape(p.GEOM_BOX, halfExtents=FLOOR_VISUAL_HALF,
+                               visualFramePosition=(0, 0, -FLOOR_VISUAL_HALF[2]), physicsClientId=cid)
+    body = p.createMultiBody(0, shape, look, basePosition=(0, 0, 0), physicsClientId=cid)
     _group(cid, body, FLOOR)
     return body
 

@@ -33,12 +33,28 @@ def closed_enclosure(scene: Scene, node_id: str) -> str | None:
 def visible_in_room(scene: Scene, room: str) -> list[str]:
     """Return the ids visible in ``room``: the room, its receptacles and its objects not hidden
     in a closed container, in id order (the room first)."""
+    if room not in scene or scene.node(room).kind != "room":  # not a room: the rule, node by node
+        return [room, *[n.id for n in scene.nodes() if n.kind in ("receptacle", "object") and n.id != room
+                        and scene.room_of(n.id) == room
+                        and (n.kind == "receptacle" or closed_enclosure(scene, n.id) is None)]]
+    # one walk down the room's subtree (other rooms cut it off, as room_of would), carrying
+    # whether a closed container encloses the node (closed_enclosure, computed top-down)
     out = []
-    for n in scene.nodes():
-        if n.kind in ("receptacle", "object") and n.id != room and scene.room_of(n.id) == room:
-            if n.kind == "receptacle" or closed_enclosure(scene, n.id) is None:
-                out.append(n.id)
-    return [room, *out]
+    stack = [(c, _shut_in(scene, room, c, closed_enclosure(scene, room) is not None)) for c in scene.children(room)]
+    while stack:
+        nid, hidden = stack.pop()
+        n = scene.node(nid)
+        if n.kind == "room":
+            continue
+        if n.kind == "receptacle" or (n.kind == "object" and not hidden):
+            out.append(nid)
+        stack.extend((c, _shut_in(scene, nid, c, hidden)) for c in scene.children(nid))
+    return [room, *sorted(out)]
+
+
+def _shut_in(scene: Scene, parent: str, child: str, parent_hidden: bool) -> bool:
+    """Return whether ``child`` is inside a closed container, given whether ``parent`` is."""
+    return parent_hidden or (scene.relation(child) == "in" and scene.node(parent).open is False)
 
 
 def seen_node(scene: Scene, node_id: str) -> SeenNode:

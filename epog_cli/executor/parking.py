@@ -13,12 +13,16 @@ within reach; among those, the one nearest the standing point (ties: row, then c
 from __future__ import annotations
 
 import math
+import weakref
 
 from epog_cli.executor.config import ExecutorConfig
 from epog_cli.scene.model import Box, Node, Scene
 from epog_cli.vocabulary import PARKING_CATEGORY as PARKING
 
 MAT_HEIGHT = 0.01
+# {NavMap: {(room, settings the box depends on): Box}}: every world of a scene (its episodes, the
+# obstacle search's probes) shares its navigation map, and the mats depend on nothing else
+_BOXES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def parking_id(room: str) -> str:
@@ -40,7 +44,19 @@ def _cells_free(nav, ri: int, cx: float, cy: float, half: float) -> bool:
 
 
 def parking_box(nav, room: str, cfg: ExecutorConfig) -> Box:
-    """Return the floor-mat box of ``room``'s parking place (see the module doc)."""
+    """Return the floor-mat box of ``room``'s parking place (see the module doc); computed once
+    per navigation map, room and the settings it depends on."""
+    key = (room, tuple(cfg.parking_sizes_m), cfg.robot_radius_m, cfg.reach_m)
+    try:
+        memo = _BOXES.setdefault(nav, {})
+    except TypeError:  # a map that cannot be weakly referenced: no memo
+        return _parking_box(nav, room, cfg)
+    if key not in memo:
+        memo[key] = _parking_box(nav, room, cfg)
+    return memo[key]
+
+
+def _parking_box(nav, room: str, cfg: ExecutorConfig) -> Box:
     ri = list(nav.rooms).index(room)
     sx, sy = nav.point(room)
     rows, cols = nav.shape

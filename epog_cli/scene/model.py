@@ -12,6 +12,11 @@ also carries ``parts``: oriented boxes (:class:`Part`) whose union is its shape.
 
 The relative pose t_ij of an edge is the offset of the child's centre from the parent's centre,
 derived by :meth:`Scene.relative_pose` rather than stored, so it can never go stale.
+
+The queries the executor and planner call in their inner loops (parent, children, ancestors,
+room, copy) read the DiGraph's adjacency dicts (``_node``, ``_adj``, ``_pred``, networkx 3.x)
+directly instead of through its views: the same answers, in the same order, at a fraction of the
+cost. Changes still go through networkx's own methods.
 """
 
 from __future__ import annotations
@@ -215,30 +220,31 @@ class Scene:
 
     def copy(self) -> "Scene":
         """Return an independent copy (nodes are frozen, so a graph copy suffices)."""
-        return Scene(self.id, self.graph.copy(), self.doors, self.walls, _copy.deepcopy(self.source))
+        return Scene(self.id, _copy_graph(self.graph), self.doors, self.walls, _copy.deepcopy(self.source))
 
     # ---- queries --------------------------------------------------------------------------
     @property
     def house(self) -> str:
         """Return the id of the root (level-0) node."""
-        for n, d in self.graph.in_degree():
-            if d == 0:
+        pred = self.graph._pred
+        for n in self.graph._node:
+            if not pred[n]:
                 return n
         raise ValueError("scene has no root")
 
     def node(self, node_id: str) -> Node:
         """Return the node with ``node_id`` (KeyError if absent)."""
-        return self.graph.nodes[node_id]["node"]
+        return self.graph._node[node_id]["node"]
 
     def __contains__(self, node_id: object) -> bool:
         return node_id in self.graph
 
     def nodes(self, kind: Kind | None = None) -> list[Node]:
         """Return all nodes (of one ``kind`` when given), in id order."""
-        out = [d["node"] for _, d in self.graph.nodes(data=True)]
+        out = [d["node"] for d in self.graph._node.values()]
         if kind is not None:
             out = [n for n in out if n.kind == kind]
-        return sorted(out, key=lambda n: n.id)
+        return sorted(out, key=_node_id)
 
     def rooms(self) -> list[Node]:
         """Return the room nodes in id order."""
@@ -258,32 +264,50 @@ class Scene:
 
     def parent(self, node_id: str) -> str | None:
         """Return the parent's id, or ``None`` for the house."""
-        preds = list(self.graph.predecessors(node_id))
-        return preds[0] if preds else None
+        for p in self._preds(node_id):
+            return p
+        return None
+
+    def _preds(self, node_id: str) -> dict:
+        try:
+            return self.graph._pred[node_id]
+        except KeyError:
+            raise nx.NetworkXError(f"The node {node_id} is not in the digraph.") from None
 
     def relation(self, node_id: str) -> Relation | None:
         """Return the relation (``on``/``in``) from the parent to ``node_id``."""
-        p = self.parent(node_id)
-        return None if p is None else self.graph.edges[p, node_id]["relation"]
+        for p, d in self._preds(node_id).items():
+            return d["relation"]
+        return None
 
     def children(self, node_id: str) -> list[str]:
         """Return the ids of the direct children, sorted."""
-        return sorted(self.graph.successors(node_id))
+        try:
+            return sorted(self.graph._adj[node_id])
+        except KeyError:
+            raise nx.NetworkXError(f"The node {node_id} is not in the digraph.") from None
 
     def subtree(self, node_id: str) -> list[str]:
         """Return ``node_id`` and all its descendants (pre-order, children sorted)."""
-        out = [node_id]
-        for c in self.children(node_id):
-            out.extend(self.subtree(c))
+        adj = self.graph._adj
+        if node_id not in adj:
+            raise nx.NetworkXError(f"The node {node_id} is not in the digraph.")
+        out, stack = [], [node_id]
+        while stack:
+            n = stack.pop()
+            out.append(n)
+            stack.extend(sorted(adj[n], reverse=True))
         return out
 
     def ancestors(self, node_id: str) -> list[str]:
         """Return the chain of ancestors from the parent up to the house."""
+        pred = self.graph._pred
         out = []
-        p = self.parent(node_id)
-        while p is not None:
+        ps = self._preds(node_id)
+        while ps:
+            p = next(iter(ps))
             out.append(p)
-            p = self.parent(p)
+            ps = pred[p]
         return out
 
     def receptacle_of(self, node_id: str) -> str | None:
@@ -295,10 +319,16 @@ class Scene:
 
     def room_of(self, node_id: str) -> str | None:
         """Return the room that (transitively) holds ``node_id``, or itself if it is a room."""
-        for n in [node_id, *self.ancestors(node_id)]:
-            if self.node(n).kind == "room":
+        nodes, pred = self.graph._node, self.graph._pred
+        n = node_id
+        self._preds(node_id)  # an unknown id fails as ancestors() does
+        while True:
+            if nodes[n]["node"].kind == "room":
                 return n
-        return None
+            ps = pred[n]
+            if not ps:
+                return None
+            n = next(iter(ps))
 
     def enclosing_container(self, node_id: str) -> str | None:
         """Return the nearest ancestor that ``node_id`` is *inside* (via an ``in`` edge chain).
@@ -343,3 +373,24 @@ class Scene:
     def remove(self, node_id: str) -> None:
         """Remove ``node_id`` and its subtree."""
         self.graph.remove_nodes_from(self.subtree(node_id))
+
+
+def _node_id(n: Node) -> str:
+    return n.id
+
+
+def _copy_graph(g: nx.DiGraph) -> nx.DiGraph:
+    """Return a copy of ``g`` equal to ``g.copy()`` (same nodes, edges, attribute dicts copied one
+    level deep, same insertion orders), built directly in its adjacency dicts."""
+    h = nx.DiGraph()
+    h.graph.update(g.graph)
+    nodes, adj, pred = h._node, h._adj, h._pred
+    for n, d in g._node.items():
+        nodes[n] = d.copy()
+        adj[n] = {}
+        pred[n] = {}
+    for u, nbrs in g._adj.items():
+        au = adj[u]
+        for v, d in nbrs.items():
+            au[v] = pred[v][u] = d.copy()
+    return h
