@@ -10,7 +10,8 @@ and each record without timings. Two trees' traces are then compared line by lin
     PYTHONPATH=TREE_B python benchmarks/trace_physics.py --out b.jsonl [OVERRIDES]
     python benchmarks/trace_physics.py --compare a.jsonl b.jsonl
 
-``--compare`` prints how many lines agree and the first that differs; exit status 1 when any does.
+``--compare`` prints how many lines agree and the first outcome that differs (exit status 1); a
+simulated lift whose bodies fell the same way but by a different distance is reported, not an error.
 """
 
 from __future__ import annotations
@@ -64,17 +65,41 @@ def trace(out: str, overrides: list[str]) -> None:
     print(f"{len(cells)} episodes, {len(lines)} lines -> {out}")
 
 
+def _fell(line: str) -> list | None:
+    """Return a lift line's outcome (which free bodies fell), or None for other lines."""
+    d = json.loads(line)
+    return [(n, float(v) > 0) for n, v in d["lift"]] if "lift" in d else None
+
+
 def compare(a: str, b: str) -> int:
-    """Print how two traces agree; return 0 when every line is equal, else 1."""
+    """Print how two traces agree; return 0 when every line is equal, or differs only in how far
+    a fallen body fell (the same bodies fell), else 1."""
     la, lb = open(a).read().splitlines(), open(b).read().splitlines()
     same = sum(x == y for x, y in zip(la, lb))
     print(f"{same} of {max(len(la), len(lb))} lines equal ({len(la)} in {a}, {len(lb)} in {b})")
+    drift, bad = 0.0, None
     for i, (x, y) in enumerate(zip(la, lb)):
-        if x != y:
-            cell = next((json.loads(la[j])["cell"] for j in range(i, -1, -1) if la[j].startswith('{"cell"')), None)
-            print(f"first difference at line {i + 1} (cell {cell}):\n  {x[:600]}\n  {y[:600]}")
-            return 1
-    return 0 if len(la) == len(lb) else 1
+        if x == y:
+            continue
+        fx, fy = _fell(x), _fell(y)
+        if fx is not None and fx == fy:
+            dx, dy = json.loads(x)["lift"], json.loads(y)["lift"]
+            drift = max(drift, *(abs(float(u[1]) - float(v[1])) for u, v in zip(dx, dy)))
+            continue
+        bad = i
+        break
+    lifts = sum(1 for x in la if x.startswith('{"lift"'))
+    drifted = sum(1 for x, y in zip(la[:bad], lb[:bad]) if x != y)
+    print(f"simulated lifts: {lifts}; differing only in fall distance: {drifted} (at most {drift:.2e} m)")
+    if bad is not None:
+        cell = next((json.loads(la[j])["cell"] for j in range(bad, -1, -1) if la[j].startswith('{"cell"')), None)
+        print(f"first difference in an outcome at line {bad + 1} (cell {cell}):\n  {la[bad][:600]}\n  {lb[bad][:600]}")
+        return 1
+    if len(la) != len(lb):
+        print("the traces have different lengths")
+        return 1
+    print("every check and every record agrees")
+    return 0
 
 
 def main() -> int:

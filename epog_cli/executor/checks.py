@@ -1,7 +1,7 @@
 """Action validity and the four motion exceptions, from the PyBullet geometry (paper Fig. 4).
 
 Checks run before an action and leave the world as they found it (bodies they move are put
-back with ``saveState``/``restoreState``). Order: Pick — inaccessible, blocked, unstable;
+back at their poses, at rest). Order: Pick — inaccessible, blocked, unstable;
 Place — inaccessible, then the pose search (collision or blocked); Open/Close — inaccessible.
 The first that fires is returned as ``MotionException(type, action, objects)``, ``objects[0]``
 being the offending body's node id (for ``inaccessible``: the closed container).
@@ -44,10 +44,10 @@ other checks (inaccessible, unstable) do not depend on where the base stands.
   its parent's top face shrunk by ``secure_margin_m``. Not securely held: the other children
   (with their subtrees) and any object outside x's subtree whose underside touches (within 1 cm)
   the top of a carried body over an overlapping area. If there are such things, the lift is
-  simulated: save state; freeze every other dynamic body; raise the carried bodies kinematically
+  simulated: note the poses of the bodies that will move; freeze every other dynamic body; raise the carried bodies kinematically
   by ``lift_height_m`` over ``lift_steps`` steps, then hold for ``settle_steps`` (240 Hz, gravity
   on); a not-held thing that moved more than ``fall_threshold_m`` relative to x or tilted more
-  than ``fall_tilt_deg`` has fallen; restore state. Anything fallen → unstable, naming the
+  than ``fall_tilt_deg`` has fallen; put the moved bodies back, at rest. Anything fallen → unstable, naming the
   top-most not-held thing whose subtree moved most. So a fruit well inside a plate is carried
   with it, and a book overhanging the edge of the object under it drops and makes the Pick fail;
   a thing near the rim but still supported is simulated and stays (no exception).
@@ -310,7 +310,8 @@ def place_pose(w, a: Action) -> tuple[dict | None, MotionException | None]:
     ignore = _place_ignore(w, y)
     hits_at: dict = {}  # (yaw90, point) -> the bodies the placed subtree penetrates there
     first: MotionException | None = None
-    state = p.saveState(physicsClientId=w.cid)
+    moved = _subtree_bodies(w, x)  # the only bodies the search moves: put back where they were after
+    start = [(b, B.pose(w.cid, b)) for b in moved]
     try:
         for ap in poses:
             plan, exc = _place_from(w, a, ap, cz, ignore, hits_at)
@@ -319,9 +320,17 @@ def place_pose(w, a: Action) -> tuple[dict | None, MotionException | None]:
             if first is None or (first.objects == (y,) and exc.objects != (y,)):
                 first = exc  # the nearest pose that had spots in reach names the offender
     finally:
-        p.restoreState(stateId=state, physicsClientId=w.cid)
-        p.removeState(state, physicsClientId=w.cid)
+        for b, (pos, q) in start:
+            B.set_pose(w.cid, b, pos, q)
     return None, first
+
+
+def _subtree_bodies(w, x: str) -> list[int]:
+    """Return the bodies (and lids) of ``x``'s subtree: what ``World.pose_bodies`` moves with it."""
+    out = []
+    for nid in w.scene.subtree(x):
+        out += [d[nid] for d in (w.bodies, w.lids) if nid in d]
+    return out
 
 
 def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict):
@@ -414,7 +423,8 @@ def _simulate_lift(w, carried: list[int], free: set[int], anchor: int) -> dict[i
     ``fall_threshold_m`` for one that only tilted past ``fall_tilt_deg``."""
     cid, cfg = w.cid, w.cfg
     frozen = [b for b, m in w.masses.items() if m > 0 and b not in free]
-    state = p.saveState(physicsClientId=cid)
+    # only the carried and the free bodies move (the frozen ones have no mass): put back after
+    back = [(b, B.pose(cid, b)) for b in [*carried, *sorted(free)]]
     try:
         for b in frozen:
             p.changeDynamics(b, -1, mass=0.0, physicsClientId=cid)
@@ -441,5 +451,5 @@ def _simulate_lift(w, carried: list[int], free: set[int], anchor: int) -> dict[i
     finally:
         for b in frozen:
             p.changeDynamics(b, -1, mass=w.masses[b], physicsClientId=cid)
-        p.restoreState(stateId=state, physicsClientId=cid)
-        p.removeState(state, physicsClientId=cid)
+        for b, (pos, q) in back:
+            B.set_pose(cid, b, pos, q)

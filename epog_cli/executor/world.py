@@ -6,10 +6,13 @@ closed), a dynamic body with mass per object at its :class:`~epog_cli.scene.mode
 ParkingArea floor mat per room and the robot (a cylinder mobile base with an arm reach limit).
 It keeps its own copy of the scene graph and is the only thing that changes it.
 
-Bodies never move on their own: the simulation is stepped only inside the instability test,
-between ``saveState`` and ``restoreState``. The set of bodies is fixed once the world is built
-(an open container's lid is parked far below the floor, not removed), so :meth:`World.trial` can
-run a whole action sequence in a saved state and restore the world exactly afterwards. The object in the hand hangs under the house node
+Bodies never move on their own and are at rest between actions: the simulation is stepped only
+inside the instability test, which puts the bodies it moved back where they were. The set of
+bodies is fixed once the world is built (an open container's lid is parked far below the floor,
+not removed), so :meth:`World.trial` can run a whole action sequence and restore the world
+exactly afterwards by putting every body back at its pose. (PyBullet's ``saveState`` would do
+it too, at 3-5 ms a call, and leaves the broadphase bounds of the moved bodies where they were
+last, so later ray and overlap queries could miss them.) The object in the hand hangs under the house node
 (relation ``in``) with its subtree, carried above the robot's base; :attr:`World.holding` names it.
 
 Actions (``step``): ``Walk(place)``; ``Pick(x, y)`` lifts x with its whole subtree; ``Place(x, y)``
@@ -362,11 +365,9 @@ class World:
     # ---- trials in a saved state -------------------------------------------------------------
     def trial(self, actions: Sequence[Action]):
         """Return what running ``actions`` in turn would do (a
-        :class:`~epog_cli.planning.interfaces.TrialResult`), then restore the world exactly: the
-        PyBullet state (``saveState``/``restoreState``), the scene graph, hand, place, lids,
-        travel, path and explored set. Stops at the first action that is invalid or raises."""
-        import pybullet as p
-
+        :class:`~epog_cli.planning.interfaces.TrialResult`), then restore the world exactly: every
+        body's pose (at rest, as all bodies are between actions), the scene graph, hand, place,
+        lids, travel, path and explored set. Stops at the first action that is invalid or raises."""
         from epog_cli.planning.interfaces import TrialResult
 
         saved = (self.scene, self.lids, self._parked_lids, self._place, self._holding, self._travel, self._path,
@@ -375,7 +376,7 @@ class World:
         self.scene, self.lids, self._parked_lids = self.scene.copy(), dict(self.lids), dict(self._parked_lids)
         self._closing = set(self._closing)
         self._path, self._explored = list(self._path), set(self._explored)
-        state = p.saveState(physicsClientId=self.cid)
+        poses = self._poses()
         travel = 0.0
         try:
             for i, a in enumerate(actions):
@@ -387,11 +388,23 @@ class World:
                     return TrialResult(False, i, res.exception.sentence(), travel, tuple(res.exception.objects))
             return TrialResult(True, None, "", travel)
         finally:
-            p.restoreState(stateId=state, physicsClientId=self.cid)
-            p.removeState(state, physicsClientId=self.cid)
+            self._put_back(poses)
             (self.scene, self.lids, self._parked_lids, self._place, self._holding, self._travel, self._path,
              self._explored, self._last_obs, self._closing) = saved
             self._reset_groups()
+
+    def _poses(self) -> dict[int, tuple]:
+        """Return {body: (position, orientation)} for every body of the world."""
+        import pybullet as p
+        cid = self.cid
+        uids = [p.getBodyUniqueId(i, physicsClientId=cid) for i in range(p.getNumBodies(physicsClientId=cid))]
+        return {b: B.pose(cid, b) for b in uids}
+
+    def _put_back(self, poses: dict[int, tuple]) -> None:
+        """Move every body whose pose differs from ``poses`` back to it (at rest)."""
+        for b, was in poses.items():
+            if B.pose(self.cid, b) != was:
+                B.set_pose(self.cid, b, *was)
 
     def _reset_groups(self) -> None:
         """Put every object body back in its collision group (held subtree: HELD)."""
