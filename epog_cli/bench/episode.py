@@ -26,12 +26,30 @@ class Episode:
     obstacles: list
 
 
-def load_true_scene(scene_id: str):
-    """Return the scene named by ``scene_id`` (a catalogue id or a file path), validated."""
-    from epog_cli.scene.catalog import resolve_scene
-    from epog_cli.scene.io import load_scene
+_SCENES: dict[tuple[str, str], Any] = {}  # (path, sha256 of its text) -> the validated scene (a few)
 
-    return load_scene(resolve_scene(scene_id))
+
+def load_true_scene(scene_id: str):
+    """Return the scene named by ``scene_id`` (a catalogue id or a file path), validated. A file
+    read before with the same contents is not parsed again (the sweep's methods share a scene);
+    the caller gets its own copy."""
+    import hashlib
+
+    from epog_cli.errors import SceneFormatError
+    from epog_cli.scene.catalog import resolve_scene
+    from epog_cli.scene.io import loads_scene
+
+    path = resolve_scene(scene_id)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise SceneFormatError(str(path), None, None, f"cannot read: {e}") from None
+    key = (str(path), hashlib.sha256(text.encode("utf-8")).hexdigest())
+    if key not in _SCENES:
+        while len(_SCENES) >= 4:
+            _SCENES.pop(next(iter(_SCENES)))
+        _SCENES[key] = loads_scene(text, str(path))
+    return _SCENES[key].copy()
 
 
 def check_has_rooms(scene) -> None:

@@ -8,7 +8,6 @@ the cell's ``scene.id`` and ``seed``; the episode runs in a worker as
 
 from __future__ import annotations
 
-import copy
 import functools
 import json
 import sys
@@ -85,7 +84,7 @@ def cell_settings(cells: Sequence[Cell], overrides: Sequence[str], compose: Comp
         key = (c.method, c.task)
         if key not in cache:
             cache[key] = compose([*overrides, f"method={c.method}", f"task={c.task}"])
-        settings = copy.deepcopy(dict(cache[key]))
+        settings = dict(cache[key])  # top-level keys are replaced, never changed in place
         settings["scene"] = {**dict(settings.get("scene") or {}), "id": c.scene}
         settings["seed"] = c.seed
         out.append(c.with_settings(settings))

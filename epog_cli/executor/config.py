@@ -49,8 +49,21 @@ class ExecutorConfig:
         """Return the config given by ``data`` (the composed ``executor`` group, or a part of it).
 
         Checked by the same OmegaConf schema that Hydra composes the group with: an unknown key
-        or a value of the wrong type is a UserError naming it.
+        or a value of the wrong type is a UserError naming it. A mapping seen before (same keys
+        and values) returns the config made then (every episode of a sweep passes the same one).
         """
+        import json
+
+        try:
+            memo = json.dumps([where, dict(data or {})], sort_keys=True)
+        except (TypeError, ValueError):  # not plain data: check it afresh
+            return cls._checked(data, where)
+        if memo not in _CHECKED:
+            _CHECKED[memo] = cls._checked(data, where)
+        return _CHECKED[memo]
+
+    @classmethod
+    def _checked(cls, data: Mapping[str, Any] | None, where: str) -> "ExecutorConfig":
         from omegaconf import OmegaConf
         from omegaconf.errors import OmegaConfBaseException
 
@@ -68,3 +81,6 @@ class ExecutorConfig:
         values: dict[str, Any] = OmegaConf.to_container(node)  # type: ignore[assignment]
         values["parking_sizes_m"] = tuple(values["parking_sizes_m"])
         return cls(**values)
+
+
+_CHECKED: dict[str, ExecutorConfig] = {}  # from_mapping's answers, by their canonical JSON input

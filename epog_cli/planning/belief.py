@@ -386,8 +386,10 @@ def update_belief(b: Belief, obs: Observation, task: Task) -> Update:
     category bound to a newly seen node, a goal-relevant node seen elsewhere than believed, a
     predicted place found empty."""
     reasons: list[str] = []
-    scene = b.scene.copy()
-    moved = _merge_seen(scene, obs.seen)
+    scene, moved = b.scene, []
+    if _may_change(scene, obs.seen):  # scenes are values: copied before they change, shared otherwise
+        scene = scene.copy()
+        moved = _merge_seen(scene, obs.seen)
     relevant = {x for _, n in b.bound if n in b.scene for x in [n, *b.scene.ancestors(n)]
                 if b.scene.node(x).kind == "object"}
     reasons += [f"moved {m}" for m in moved if m in relevant]
@@ -407,6 +409,20 @@ def update_belief(b: Belief, obs: Observation, task: Task) -> Update:
         if had is not None and nb.bound_id(cat) is None:
             reasons.append(f"{cat} not at {b.scene.parent(had)}")
     return Update(nb, tuple(reasons))
+
+
+def _may_change(scene: Scene, seen: Sequence[SeenNode]) -> bool:
+    """Return whether :func:`_merge_seen` could change ``scene`` (a node it lacks, another open
+    state, an object under another parent); False means merging is a no-op."""
+    for s in seen:
+        if s.id not in scene:
+            return True
+        node = scene.node(s.id)
+        if s.open is not None and node.open != s.open:
+            return True
+        if node.kind == "object" and scene.parent(s.id) != s.parent:
+            return True
+    return False
 
 
 def _merge_seen(scene: Scene, seen: Sequence[SeenNode]) -> list[str]:
