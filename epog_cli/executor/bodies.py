@@ -19,11 +19,27 @@ Q_IDENTITY = (0.0, 0.0, 0.0, 1.0)
 Q_YAW90 = (0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4))
 
 
+_IDLE: list[int] = []  # DIRECT clients of closed worlds, emptied (resetSimulation), for the next world
+_KEEP_IDLE = 1
+
+
 def connect(gui: bool) -> int:
-    """Return a new physics client id (DIRECT, or GUI when asked) with gravity set."""
-    cid = p.connect(p.GUI if gui else p.DIRECT)
+    """Return a physics client id with an empty world and gravity set: DIRECT (a closed world's
+    client emptied by :func:`release` when there is one: a fresh DIRECT client costs ~10 ms to
+    open and close, an emptied one numbers its bodies from 0 again just the same) or GUI."""
+    cid = _IDLE.pop() if (_IDLE and not gui) else p.connect(p.GUI if gui else p.DIRECT)
     p.setGravity(0, 0, -9.81, physicsClientId=cid)
     return cid
+
+
+def release(cid: int, gui: bool) -> None:
+    """Give back a client :func:`connect` returned: its world is removed (resetSimulation) and a
+    DIRECT client kept for the next :func:`connect`, or disconnected when one is kept already."""
+    if not gui and len(_IDLE) < _KEEP_IDLE and p.isConnected(physicsClientId=cid):
+        p.resetSimulation(physicsClientId=cid)
+        _IDLE.append(cid)
+        return
+    p.disconnect(physicsClientId=cid)
 
 
 def half_extents(size) -> list[float]:

@@ -61,8 +61,8 @@ from collections import Counter
 import pybullet as p
 
 from epog_cli.executor import bodies as B
-from epog_cli.executor.geometry import (approach_point, dist_xy, face_overlap, grid_points, in_face,
-                                        nearest_point_of_face, subtree_boxes, top_face)
+from epog_cli.executor.geometry import (approach_point, face_overlap, grid_points, in_face, nearest_point_of_face,
+                                        subtree_boxes, top_face)
 from epog_cli.executor.geometry import poses_in_reach as geometry_poses_in_reach
 from epog_cli.executor.observe import closed_enclosure
 from epog_cli.planning.primitives import Action, MotionException, out_of_reach_error
@@ -227,31 +227,48 @@ def _surface(w, y: str):
     return node.box.top, top_face(node.box), False
 
 
-def _candidates(w, x: str, y: str, approach) -> list[tuple[float, bool, tuple[float, float]]]:
+def _spots(w, x: str, y: str) -> tuple[tuple | None, list[tuple[bool, tuple, frozenset]]]:
+    """Return (the target's parts when only points on them count, else None; per yaw the centre
+    face and its grid of candidate centres, kept to the parts): what every approach pose shares."""
     z0, face, inside = _surface(w, y)
     xb = w.scene.node(x).box
     yn = w.scene.node(y)
     parts = yn.parts if (yn.parts and not inside) else None
+    m = w.cfg.secure_margin_m
     out = []
     for yaw90 in (False, True):
         hx, hy = (xb.size[1] / 2, xb.size[0] / 2) if yaw90 else (xb.size[0] / 2, xb.size[1] / 2)
         if inside:
             cf = (face[0] + hx, face[1] + hy, face[2] - hx, face[3] - hy)
         else:
-            m = w.cfg.secure_margin_m
             cf = (face[0] + min(m, (face[2] - face[0]) / 2), face[1] + min(m, (face[3] - face[1]) / 2),
                   face[2] - min(m, (face[2] - face[0]) / 2), face[3] - min(m, (face[3] - face[1]) / 2))
         if cf[0] > cf[2] + 1e-9 or cf[1] > cf[3] + 1e-9:
             continue
-        pts = set(grid_points(cf, w.cfg.place_grid))
-        pts.add(tuple(round(v, 6) for v in nearest_point_of_face(approach, cf)))
-        if parts:  # an L/U counter, a turned table: only points on its parts, plus each one's nearest
-            m = w.cfg.secure_margin_m
-            pts = {pt for pt in pts if any(q.contains_xy(pt, m) for q in parts)}
+        grid = set(grid_points(cf, w.cfg.place_grid))
+        if parts:  # an L/U counter, a turned table: only points on its parts
+            grid = {pt for pt in grid if any(q.contains_xy(pt, m) for q in parts)}
+        out.append((yaw90, cf, frozenset(grid)))
+    return parts, out
+
+
+def _candidates(w, x: str, y: str, approach, spots=None) -> list[tuple[float, bool, tuple[float, float]]]:
+    """Return the candidate spots in reach of base position ``approach``: (-distance rounded to
+    the µm, yaw90, centre), farthest first; ``spots`` is :func:`_spots` of (x, y) when known."""
+    parts, per_yaw = spots if spots is not None else _spots(w, x, y)
+    m, reach = w.cfg.secure_margin_m, w.cfg.reach_m
+    ax, ay = approach[0], approach[1]
+    out = []
+    for yaw90, cf, grid in per_yaw:
+        pts = set(grid)
+        near = tuple(round(v, 6) for v in nearest_point_of_face(approach, cf))
+        if not parts or any(q.contains_xy(near, m) for q in parts):
+            pts.add(near)
+        if parts:  # plus each part's point nearest the base
             pts |= {tuple(round(v, 6) for v in _nearest_inside(q, approach, m)) for q in parts}
         for pt in pts:
-            d = dist_xy(pt, approach)
-            if d <= w.cfg.reach_m:
+            d = math.hypot(pt[0] - ax, pt[1] - ay)
+            if d <= reach:
                 out.append((-round(d, 6), yaw90, pt))
     return sorted(out)
 
@@ -309,12 +326,15 @@ def place_pose(w, a: Action) -> tuple[dict | None, MotionException | None]:
     cz = z0 + s.node(x).box.size[2] / 2 + 0.001
     ignore = _place_ignore(w, y)
     hits_at: dict = {}  # (yaw90, point) -> the bodies the placed subtree penetrates there
+    spots = _spots(w, x, y)
     first: MotionException | None = None
     moved = _subtree_bodies(w, x)  # the only bodies the search moves: put back where they were after
     start = [(b, B.pose(w.cid, b)) for b in moved]
     try:
         for ap in poses:
-            plan, exc = _place_from(w, a, ap, cz, ignore, hits_at)
+            # once a pose named another offender than the target, later poses only matter for a spot
+            plan, exc = _place_from(w, a, ap, cz, ignore, hits_at, spots,
+                                    first is None or first.objects == (y,))
             if plan is not None:
                 return plan, None
             if first is None or (first.objects == (y,) and exc.objects != (y,)):
@@ -333,11 +353,12 @@ def _subtree_bodies(w, x: str) -> list[int]:
     return out
 
 
-def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict):
+def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict, spots=None, need_exc: bool = True):
     """Return (pose, None) for the first free, unblocked spot reachable from base position ``ap``,
-    else (None, the blocked or collision exception seen from there)."""
+    else (None, the blocked or collision exception seen from there; with ``need_exc`` False the
+    caller will not use it, and a placeholder collision with the target comes back instead)."""
     s, x, y = w.scene, a.obj, a.target
-    cands = _candidates(w, x, y, ap)
+    cands = _candidates(w, x, y, ap, spots)
     if not cands:
         return None, MotionException("collision", a, (y,))
     spoiled: Counter = Counter()
@@ -345,7 +366,8 @@ def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict):
     for _, yaw90, (px, py) in cands:
         key = (yaw90, px, py)
         if hits_at.get(key):  # seen from an earlier pose: it collides wherever the base stands
-            spoiled.update(hits_at[key])
+            if need_exc:
+                spoiled.update(hits_at[key])
             continue
         boxes = subtree_boxes(s, x, (px, py, cz), yaw90)
         w.pose_bodies(boxes)
@@ -358,6 +380,8 @@ def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict):
         if exc is None:
             return {"center": (px, py, cz), "yaw90": yaw90}, None
         blockers[exc.objects[0]] += 1
+    if not need_exc:
+        return None, MotionException("collision", a, (y,))
     kind, count = ("blocked", blockers) if blockers else ("collision", spoiled)
     worst = sorted(count.items(), key=lambda kv: (-kv[1], kv[0]))[0][0]
     return None, MotionException(kind, a, (worst,))
@@ -388,8 +412,8 @@ def resting_on(scene, carried: list[str], x: str) -> list[str]:
     skip = set(scene.subtree(x)) | set(scene.ancestors(x))
     room = scene.room_of(x)
     out = []
-    for n in scene.objects():
-        if n.id in skip or n.box is None or scene.room_of(n.id) != room:
+    for n in _objects_in(scene, room):
+        if n.id in skip or n.box is None:
             continue
         for c in carried:
             cb = scene.node(c).box
@@ -397,6 +421,21 @@ def resting_on(scene, carried: list[str], x: str) -> list[str]:
                 out.append(n.id)
                 break
     return out
+
+
+def _objects_in(scene, room: str | None) -> list:
+    """Return the object nodes whose room (``Scene.room_of``) is ``room``, in id order."""
+    if room is None:
+        return [n for n in scene.objects() if scene.room_of(n.id) is None]
+    out, stack = [], list(scene.children(room))
+    while stack:  # the room's subtree, another room cutting it off (as room_of would)
+        n = scene.node(stack.pop())
+        if n.kind == "room":
+            continue
+        if n.kind == "object":
+            out.append(n)
+        stack.extend(scene.children(n.id))
+    return sorted(out, key=lambda n: n.id)
 
 
 def unstable(w, a: Action) -> MotionException | None:

@@ -420,11 +420,10 @@ class World:
         render_png(self, path, width, height)
 
     def close(self) -> None:
-        """Disconnect the physics client (idempotent)."""
-        import pybullet as p
+        """Give the physics client back (emptied, for the next world: ``bodies.release``); idempotent."""
         if self.cid is not None and self.cid >= 0:
             try:
-                p.disconnect(physicsClientId=self.cid)
+                B.release(self.cid, self.cfg.gui)
             finally:
                 self.cid = -1
 
