@@ -276,7 +276,7 @@ class Scene:
 
     def relation(self, node_id: str) -> Relation | None:
         """Return the relation (``on``/``in``) from the parent to ``node_id``."""
-        for p, d in self._preds(node_id).items():
+        for d in self._preds(node_id).values():
             return d["relation"]
         return None
 
