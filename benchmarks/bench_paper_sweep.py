@@ -1,17 +1,21 @@
 """The offline paper sweep, this code beside the code before the performance work, in one run.
 
-Usage: ``python benchmarks/bench_paper_sweep.py [--base 96dd2a0] [--scenes N] [--skip-parallel]``.
-The base commit is checked out as a detached ``git worktree`` in a temporary folder (removed at the
-end); both trees run with this Python and their own package on ``PYTHONPATH``, the same command:
+Usage: ``python benchmarks/bench_paper_sweep.py [--base 96dd2a0] [--scenes N] [--scenes-from base|now]
+[--skip-parallel]``. The base commit is checked out as a detached ``git worktree`` in a temporary
+folder (removed at the end); both trees run with this Python and their own package on
+``PYTHONPATH``, the same command, on the SAME scene files (``--scenes-from base``, the default: a
+copy of the base tree's ``scenes/`` given to both through ``EPOG_SCENES``; ``now``: this tree's):
 
-    epog ablate ablation=paper llm=offline ablation.seeds=[0] [workers=2] --out DIR
+    epog ablate ablation=paper llm=offline ablation.seeds=[0] "ablation.methods=[explore_pog,epog,oracle]" [workers=2] --out DIR
 
-(seed 0 and the three offline methods: the base ran exactly these, 138 episodes). Per tree it prints the wall time of a fresh
-sweep serially and with ``workers=2``, the peak resident memory of the largest process (sampled
-every 50 ms over the process tree; serially that process is the worker), and the median of 7
-``epog --help`` runs. For this tree it also times a second serial sweep into a new folder that
-holds the first one's scene cache (later sweeps), and it compares the two trees' records field by
-field (timings, identity and provenance left out).
+(seed 0 and the three offline methods: the base ran exactly these, 138 episodes). Per tree it prints
+the wall and CPU time of a fresh sweep serially and with ``workers=2`` (CPU: all processes of the
+sweep, the figure to compare on a shared machine), the peak resident memory of the largest process
+(sampled every 50 ms over the process tree; serially that process is the worker), and the median of
+7 ``epog --help`` runs. For this tree it also times a second serial sweep into a new folder that
+holds the first one's scene cache (later sweeps) and, when this tree's own ``scenes/paper`` differs
+from the compared one, a serial sweep of its own set; and it compares the two trees' records field
+by field (timings, identity and provenance left out).
 """
 
 from __future__ import annotations
@@ -35,10 +39,13 @@ SWEEP = ["ablate", "ablation=paper", "llm=offline", "ablation.seeds=[0]", "ablat
 SKIP = ("wall_time_s", "planner_time_s", "cell_id", "versions", "git_commit", "config")
 
 
-def epog(tree: Path, args: list[str], out: Path | None = None) -> tuple[float, float, float]:
-    """Run ``epog ARGS`` from ``tree``; return (wall s, peak RSS MiB of the largest process, CPU s
-    of the processes it waited for)."""
+def epog(tree: Path, args: list[str], out: Path | None = None, scenes: Path | None = None) -> tuple[float, float, float]:
+    """Run ``epog ARGS`` from ``tree`` (with ``EPOG_SCENES=scenes`` when given); return (wall s,
+    peak RSS MiB of the largest process, CPU s of the processes it waited for)."""
     env = dict(os.environ, PYTHONPATH=str(tree), LITELLM_LOCAL_MODEL_COST_MAP="True")
+    env.pop("EPOG_SCENES", None)
+    if scenes is not None:
+        env["EPOG_SCENES"] = str(scenes)
     cmd = [sys.executable, "-c", "from epog_cli.cli import main; main()", *args]
     if out is not None:
         cmd += ["--out", str(out)]
@@ -99,45 +106,65 @@ def compare(old: dict, new: dict) -> str:
     return f"{same} of {len(old)} records equal in every field; fields that differ: {diff}"
 
 
+def same_files(a: Path, b: Path) -> bool:
+    """Return whether two scene-set folders hold the same files with the same bytes."""
+    names = sorted(p.name for p in a.glob("*.json"))
+    return names == sorted(p.name for p in b.glob("*.json")) and all(
+        (a / n).read_bytes() == (b / n).read_bytes() for n in names)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default="96dd2a0", help="the commit before the performance work")
     ap.add_argument("--scenes", type=int, default=0, help="only the first N paper scenes (0: all 46)")
+    ap.add_argument("--scenes-from", choices=("base", "now"), default="base",
+                    help="whose scene files both trees run on (default: the base tree's)")
     ap.add_argument("--skip-parallel", action="store_true")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="epog-bench-paper-"))
     base = tmp / "base"
     subprocess.run(["git", "worktree", "add", "--detach", str(base), args.base], cwd=ROOT, check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    trees = {"before": base, "now": ROOT}
+    scenes = tmp / "scenes"  # one copy both trees read (EPOG_SCENES), so they run the same houses
+    shutil.copytree((trees["before"] if args.scenes_from == "base" else ROOT) / "epog_cli" / "scenes", scenes)
     sweep = list(SWEEP)
     if args.scenes:
-        from epog_cli.scene.catalog import list_scenes
-
-        ids = sorted(e["id"] for e in list_scenes() if e["set"] == "paper")[: args.scenes]
-        sweep.append(f"ablation.scenes=[{','.join(ids)}]")
-    trees = {"before": base, "now": ROOT}
+        ids = sorted(p.stem for p in (scenes / "paper").glob("*.json") if p.name != "manifest.json")[: args.scenes]
+        sweep.append(f"ablation.scenes=[{','.join('paper/' + i for i in ids)}]")
     rows: dict[str, dict[str, float]] = {k: {} for k in trees}
     try:
-        for name, tree in trees.items():  # one after the other, same machine, same command
+        for name, tree in trees.items():  # one after the other, same machine, same command, same scenes
             rows[name]["help"] = help_time(tree)
-            rows[name]["serial"], rows[name]["mem"], rows[name]["cpu"] = epog(tree, sweep, tmp / f"{name}-serial")
+            rows[name]["serial"], rows[name]["mem"], rows[name]["cpu"] = epog(tree, sweep, tmp / f"{name}-serial", scenes)
             if not args.skip_parallel:
-                rows[name]["w2"], rows[name]["mem2"], _ = epog(tree, [*sweep, "workers=2"], tmp / f"{name}-w2")
+                rows[name]["w2"], rows[name]["mem2"], rows[name]["cpu2"] = epog(tree, [*sweep, "workers=2"],
+                                                                                tmp / f"{name}-w2", scenes)
         shutil.copytree(tmp / "now-serial" / "scene-cache", tmp / "now-later" / "scene-cache")
-        rows["now"]["later"], _, _ = epog(ROOT, sweep, tmp / "now-later")
+        rows["now"]["later"], _, rows["now"]["later_cpu"] = epog(ROOT, sweep, tmp / "now-later", scenes)
+        own = not same_files(scenes / "paper", ROOT / "epog_cli" / "scenes" / "paper")
+        if own:  # this tree's own (regenerated) set, serially
+            rows["now"]["own"], rows["now"]["own_mem"], rows["now"]["own_cpu"] = epog(ROOT, SWEEP, tmp / "now-own")
         n = len(records(tmp / "now-serial"))
-        print(f"offline paper sweep, {n} episodes (seed 0), {os.cpu_count()} cores; before = {args.base}")
-        print(f"{'':<28}{'before':>10}{'now':>10}{'ratio':>9}")
+        print(f"offline paper sweep, {n} episodes (seed 0), {os.cpu_count()} cores; before = {args.base}; "
+              f"scene files: the {'base' if args.scenes_from == 'base' else 'current'} tree's paper set, for both")
+        print(f"{'':<30}{'before':>10}{'now':>10}{'ratio':>9}")
         b, a = rows["before"], rows["now"]
-        print(f"{'serial wall s':<28}{b['serial']:>10.1f}{a['serial']:>10.1f}{b['serial'] / a['serial']:>8.2f}x")
-        print(f"{'serial CPU s':<28}{b['cpu']:>10.1f}{a['cpu']:>10.1f}{b['cpu'] / a['cpu']:>8.2f}x")
+        print(f"{'serial wall s':<30}{b['serial']:>10.1f}{a['serial']:>10.1f}{b['serial'] / a['serial']:>8.2f}x")
+        print(f"{'serial CPU s':<30}{b['cpu']:>10.1f}{a['cpu']:>10.1f}{b['cpu'] / a['cpu']:>8.2f}x")
         if not args.skip_parallel:
-            print(f"{'workers=2 wall s':<28}{b['w2']:>10.1f}{a['w2']:>10.1f}{b['w2'] / a['w2']:>8.2f}x")
-            print(f"{'  speed-up over serial':<28}{b['serial'] / b['w2']:>9.2f}x{a['serial'] / a['w2']:>9.2f}x")
-            print(f"{'peak RSS MiB, workers=2':<28}{b['mem2']:>10.0f}{a['mem2']:>10.0f}")
-        print(f"{'peak RSS MiB, serial':<28}{b['mem']:>10.0f}{a['mem']:>10.0f}")
-        print(f"{'epog --help s (median of 7)':<28}{b['help']:>10.3f}{a['help']:>10.3f}")
-        print(f"{'later sweep, warm cache s':<28}{'':>10}{a['later']:>10.1f}")
+            print(f"{'workers=2 wall s':<30}{b['w2']:>10.1f}{a['w2']:>10.1f}{b['w2'] / a['w2']:>8.2f}x")
+            print(f"{'workers=2 CPU s':<30}{b['cpu2']:>10.1f}{a['cpu2']:>10.1f}{b['cpu2'] / a['cpu2']:>8.2f}x")
+            print(f"{'  speed-up over serial (wall)':<30}{b['serial'] / b['w2']:>9.2f}x{a['serial'] / a['w2']:>9.2f}x")
+            print(f"{'peak RSS MiB, workers=2':<30}{b['mem2']:>10.0f}{a['mem2']:>10.0f}")
+        print(f"{'peak RSS MiB, serial':<30}{b['mem']:>10.0f}{a['mem']:>10.0f}")
+        print(f"{'epog --help s (median of 7)':<30}{b['help']:>10.3f}{a['help']:>10.3f}")
+        print(f"{'later sweep, warm cache s':<30}{'':>10}{a['later']:>10.1f}  (CPU {a['later_cpu']:.1f} s)")
+        if own:
+            print(f"{'now, its own paper set, serial':<30}{'':>10}{a['own']:>10.1f}  (CPU {a['own_cpu']:.1f} s, "
+                  f"peak {a['own_mem']:.0f} MiB, {len(records(tmp / 'now-own'))} episodes)")
+        else:
+            print("this tree's own paper set is the compared one")
         print("records, serial before vs now:", compare(records(tmp / "before-serial"), records(tmp / "now-serial")))
         if not args.skip_parallel:
             print("records, now serial vs now workers=2:", compare(records(tmp / "now-serial"), records(tmp / "now-w2")))

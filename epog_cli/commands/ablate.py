@@ -8,6 +8,7 @@ the cell's ``scene.id`` and ``seed``; the episode runs in a worker as
 
 from __future__ import annotations
 
+import copy
 import functools
 import json
 import sys
@@ -77,8 +78,11 @@ def check_overrides(overrides: Sequence[str]) -> None:
 
 
 def cell_settings(cells: Sequence[Cell], overrides: Sequence[str], compose: Compose) -> list[Cell]:
-    """Return the cells carrying their composed configs (one composition per method × task)."""
+    """Return the cells carrying their composed configs (one composition per method × task; with
+    the default ``compose``, :func:`compose_pairs` needs one per method and one per task)."""
     cache: dict[tuple[str, str], Mapping[str, Any]] = {}
+    if compose is compose_ablate and cells:
+        cache.update(compose_pairs(list(dict.fromkeys((c.method, c.task) for c in cells)), overrides))
     out = []
     for c in cells:
         key = (c.method, c.task)
@@ -89,6 +93,61 @@ def cell_settings(cells: Sequence[Cell], overrides: Sequence[str], compose: Comp
         settings["seed"] = c.seed
         out.append(c.with_settings(settings))
     return out
+
+
+def compose_pairs(pairs: Sequence[tuple[str, str]], overrides: Sequence[str]) -> dict[tuple[str, str], dict]:
+    """Return {(method, task): the composed ``ablate`` config with ``overrides``, ``method=M`` and
+    ``task=T``} (plain, resolved), equal to composing each pair (Hydra takes ~0.13 s a composition).
+
+    Composed are each method with the first task and each task with the first method; a pair is
+    the first's config with the second's ``task`` group. That is the pair's own composition when a
+    method changes nothing outside ``method``, a task nothing outside ``task``, and no value of the
+    config interpolates either group (checked on the compositions; otherwise every pair is composed).
+    """
+    from omegaconf import OmegaConf
+
+    from epog_cli.config import ABLATE_CONFIG, load_config
+
+    def raw(m: str, t: str):
+        return load_config(ABLATE_CONFIG, [*overrides, f"method={m}", f"task={t}"])
+
+    methods, tasks = list(dict.fromkeys(m for m, _ in pairs)), list(dict.fromkeys(t for _, t in pairs))
+    m0, t0 = methods[0], tasks[0]
+    anchor = raw(m0, t0)
+    by_m = {m0: anchor, **{m: raw(m, t0) for m in methods[1:]}}
+    by_t = {t0: anchor, **{t: raw(m0, t) for t in tasks[1:]}}
+    plain_m = {m: OmegaConf.to_container(c, resolve=True) for m, c in by_m.items()}
+    plain_t = {t: OmegaConf.to_container(c, resolve=True) for t, c in by_t.items()}
+    first = plain_m[m0]
+    spliceable = (all(_same_but(c, first, "method") for c in plain_m.values())  # type: ignore[arg-type]
+                  and all(_same_but(c, first, "task") for c in plain_t.values())  # type: ignore[arg-type]
+                  and all(_no_group_interpolation(OmegaConf.to_container(c, resolve=False))
+                          for c in [*by_m.values(), *by_t.values()]))
+    out: dict[tuple[str, str], dict] = {}
+    for m, t in pairs:
+        if spliceable:
+            out[(m, t)] = {**plain_m[m], "task": copy.deepcopy(plain_t[t]["task"])}  # type: ignore[dict-item]
+        else:
+            out[(m, t)] = OmegaConf.to_container(raw(m, t), resolve=True)  # type: ignore[assignment]
+    return out
+
+
+def _same_but(a: Mapping[str, Any], b: Mapping[str, Any], key: str) -> bool:
+    """Return whether two configs are equal in every top-level key except ``key``."""
+    return {k: v for k, v in a.items() if k != key} == {k: v for k, v in b.items() if k != key}
+
+
+def _no_group_interpolation(raw: Any, inside: str | None = None) -> bool:
+    """Return whether the unresolved config ``raw`` has no interpolation inside its ``method`` or
+    ``task`` group and none elsewhere that names them (or is relative)."""
+    if isinstance(raw, Mapping):
+        return all(_no_group_interpolation(v, inside or (k if k in ("method", "task") else None))
+                   for k, v in raw.items())
+    if isinstance(raw, list):
+        return all(_no_group_interpolation(v, inside) for v in raw)
+    if isinstance(raw, str) and "${" in raw:
+        return inside is None and "${." not in raw and not any(g in raw for g in ("method", "task"))
+    return True
 
 
 def plan_ablation(overrides: Sequence[str], compose: Compose = compose_ablate) -> tuple[dict[str, Any], list[Cell]]:
