@@ -179,7 +179,10 @@ class Bounds:
             return _Leads((), m.places_at, m.picks_at, rest)
         if not pending:
             return _Leads((), None, frozenset(), 0.0)
-        free = with_each_column_free(_fill(_raw(arr, pending, pending)))
+        if len(pending) == 1:  # its stretch ends the walk
+            free = [arr.carry[pending[0]]]
+        else:
+            free = with_each_column_free(_fill(_raw(arr, pending, pending)))
         firsts = []
         for k, b in enumerate(pending):
             m = arr.movers[b]
