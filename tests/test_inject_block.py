@@ -176,3 +176,24 @@ def test_injection_draws_blocking_and_it_fires_in_the_world():
         with World(scene, nav, start_room="room|1", obstacles=obs) as w:
             exc = w.check(parse_action(o.action))
             assert exc is not None and exc.type == "blocked" and exc.objects == (o.node.id,)
+
+
+def test_an_obstacle_whose_own_pick_would_fail_is_refused():
+    from epog_cli.executor.inject import Obstacle, _removable, _works
+    from epog_cli.scene.model import Node
+
+    scene = two_rooms()
+    nav = build_navmap(scene)
+    ob = _shield(scene, nav)
+    lead = ob.node.box
+    # a book resting on the lead, overhanging its edge: lifting the lead away would drop it
+    book = Box((lead.center[0] + lead.size[0] / 2 + 0.06, lead.center[1], lead.top + 0.016), (0.25, 0.2, 0.03))
+    rider = Obstacle(Node("Book|x|9", "Book", "object", ob.node.level + 1, room="room|1", box=book, pickupable=True),
+                     ob.node.id, "on", "unstable", "")
+    with World(scene, nav, start_room="room|1") as w:
+        w.add_obstacle(ob)
+        assert _removable(w, ob) and _works(w, ob)
+        w.add_obstacle(rider)
+        exc = checks.motion(w, Action("Pick", ob.node.id, COUNTER))[0]
+        assert exc is not None and exc.type == "unstable"
+        assert not _removable(w, ob) and not _works(w, ob)
