@@ -52,21 +52,21 @@ def test_markdown_and_csv():
     ec = exception_counts(records(), ["epog", "explore_pog"])
     md = render_exceptions(ec, "markdown")
     assert "| Method | Episodes | inaccessible | blocked | collision | unstable | Resolved by |" in md
-    assert "| EPoG (ours) | 2 | 0 / 0 (0) | 3 / 2 (2) | 0 / 0 (0) | 1 / 1 (1) | search 3 |" in md
-    assert "| Exp. + PoG | 1 | 0 / 0 (0) | 1 / 1 (1) | 1 / 1 (1) | 0 / 0 (0) | rules 2 |" in md
+    assert "| EPoG (ours) | 2 | 0/0 (0) | 3/2 (2) | 0/0 (0) | 1/1 (1) | search 3 |" in md
+    assert "| Exp. + PoG | 1 | 0/0 (0) | 1/1 (1) | 1/1 (1) | 0/0 (0) | rules 2 |" in md
     csv = render_exceptions(ec, "csv").splitlines()
     assert csv[0] == "method,type,raised,resolved,scenes,planner,repaired"
     assert "epog,blocked,3,2,2,search,2" in csv and "epog,collision,0,0,0,,0" in csv
     assert len(csv) == 1 + 8  # one row per method and type (each resolved by one planner here)
     tex = render_exceptions(ec, "latex")
-    assert "\\toprule" in tex and "EPoG (ours) & 2 & 0 / 0 (0) & 3 / 2 (2)" in tex
+    assert "\\toprule" in tex and "EPoG (ours) & 2 & 0/0 (0) & 3/2 (2)" in tex
 
 
 def test_report_command_prints_the_counts_instead_of_the_table(tmp_path):
     for r in records():
         write_record(tmp_path / "records" / f"{r.cell_id}.json", r)
     text = render_report(tmp_path, "markdown", exceptions=True)
-    assert "| EPoG (ours) | 2 | 0 / 0 (0) | 3 / 2 (2) |" in text and "LLM | 1 | 1 / 1 (1)" in text
+    assert "| EPoG (ours) | 2 | 0/0 (0) | 3/2 (2) |" in text and "LLM | 1 | 1/1 (1)" in text
     assert "%SR" not in text  # not Table II
     assert "unnamed 1" in text  # the LLM baseline's own next actions resolved it, no planner named
     from typer.testing import CliRunner

@@ -518,14 +518,14 @@ def exception_counts(records: Sequence[Record], methods: Sequence[str] | None = 
 
 
 def exception_rows(ec: ExceptionCounts) -> tuple[list[str], list[list[str]]]:
-    """Return (header, rows): per method its episodes, per exception type ``raised / resolved
+    """Return (header, rows): per method its episodes, per exception type ``raised/resolved
     (scenes)``, and who resolved them (``search 229, rules 2``)."""
     from epog_cli.vocabulary import EXCEPTION_TYPES
 
     head = ["Method", "Episodes", *EXCEPTION_TYPES, "Resolved by"]
     rows = []
     for m in ec.methods:
-        cells = [f"{ec.raised.get((m, t), 0)} / {ec.resolved.get((m, t), 0)} ({ec.scenes.get((m, t), 0)})"
+        cells = [f"{ec.raised.get((m, t), 0)}/{ec.resolved.get((m, t), 0)} ({ec.scenes.get((m, t), 0)})"
                  for t in EXCEPTION_TYPES]
         who = [(p, sum(n for (mm, _, pp), n in ec.repaired_by.items() if mm == m and pp == p)) for p in ec.planners()]
         rows.append([method_title(m), str(ec.episodes.get(m, 0)), *cells,
@@ -533,7 +533,7 @@ def exception_rows(ec: ExceptionCounts) -> tuple[list[str], list[list[str]]]:
     return head, rows
 
 
-EXCEPTIONS_LEGEND = ("Per type: raised / resolved (scenes that raised it); Resolved by: the planner whose "
+EXCEPTIONS_LEGEND = ("Per type: raised/resolved (scenes that raised it); Resolved by: the planner whose "
                      "actions resolved them (`repaired_by`).")
 
 
