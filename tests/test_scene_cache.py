@@ -125,3 +125,34 @@ def test_spreading_puts_cells_of_one_scene_apart():
     cells = [Cell(scene=s, task="bath", method=m) for s in ("a", "b", "c") for m in ("epog", "oracle")]
     order = [(c.scene, c.method) for c in spread_by_scene(cells)]
     assert order == [("a", "epog"), ("b", "epog"), ("c", "epog"), ("a", "oracle"), ("b", "oracle"), ("c", "oracle")]
+
+
+def test_a_map_loaded_from_the_cache_needs_no_scipy(tmp_path):
+    """A worker whose scene cache is warm never imports scipy (it costs a process ~30 MiB): the
+    loaded map answers moves, distances and paths from its stored arrays alone."""
+    import subprocess
+
+    from epog_cli.bench.episode import load_true_scene
+
+    nav = build_navmap(load_true_scene("paper/breakfast_00"))
+    work = SceneWork(nav, ())
+    store(tmp_path, "k" * 64, work)
+    cells = [nav.cell_of(p) for p in nav.places[:6]]
+    want = {"moves": [[list(map(list, [c for c, _ in nav.moves(rc)])), [w for _, w in nav.moves(rc)]] for rc in cells],
+            "dist": nav.distance(nav.places[0], nav.places[-1]),
+            "path": [list(q) for q in nav.path(nav.places[0], nav.places[-1])]}
+    code = (
+        "import json, sys\n"
+        "from pathlib import Path\n"
+        "from epog_cli.bench.scene_cache import load\n"
+        f"w = load(Path({str(tmp_path)!r}), {'k' * 64!r})\n"
+        "nav = w.nav\n"
+        "cells = [nav.cell_of(p) for p in nav.places[:6]]\n"
+        "print(json.dumps({'scipy': any(m.split('.')[0] == 'scipy' for m in sys.modules),\n"
+        "  'moves': [[[list(c) for c, _ in nav.moves(rc)], [w for _, w in nav.moves(rc)]] for rc in cells],\n"
+        "  'dist': nav.distance(nav.places[0], nav.places[-1]),\n"
+        "  'path': [list(q) for q in nav.path(nav.places[0], nav.places[-1])]}))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got.pop("scipy") is False
+    assert got == want

@@ -121,17 +121,36 @@ def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_chil
             stop_pool(pool)
 
 
-def pool_context(run_cell: RunCell):
+#: What the pool's server process imports once, so that every worker forked from it starts with
+#: the episode's code and libraries loaded (PyBullet, networkx, numpy, pydantic; scipy for the
+#: navigation maps a cold scene cache builds) instead of importing them itself.
+EPISODE_MODULES = ("epog_cli.bench.episode", "epog_cli.bench.records", "epog_cli.bench.scene_cache",
+                   "epog_cli.executor.world", "epog_cli.executor.inject", "epog_cli.planning.loop",
+                   "epog_cli.methods", "epog_cli.llm.predictor", "epog_cli.scene.navigation", "scipy.sparse.csgraph")
+
+
+def pool_context(run_cell: RunCell | None = None):
     """Return the multiprocessing context of the local pool: ``forkserver`` (a clean server
-    process that has imported the sweep code and the episode's module once, so a fresh process
-    per episode is cheap), else ``spawn``."""
+    process that has imported the sweep code, the episode's modules and the run_cell's module
+    once, so a fresh process per episode is cheap), else ``spawn``."""
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
         module = getattr(getattr(run_cell, "func", run_cell), "__module__", None)
-        preload = ["epog_cli.bench.launchers"] + ([module] if module and module != "__main__" else [])
+        preload = ["epog_cli.bench.launchers", *EPISODE_MODULES] + (
+            [module] if module and module != "__main__" else [])
         ctx.set_forkserver_preload(preload)
         return ctx
     return multiprocessing.get_context("spawn")
+
+
+def start_pool_server(run_cell: RunCell | None = None) -> None:
+    """Start the local pool's server process now (it imports the episode's modules on another
+    core while this process composes the sweep's configs); a no-op without ``forkserver``."""
+    ctx = pool_context(run_cell)
+    if ctx.get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        forkserver.ensure_running()
 
 
 def run_dask(jobs, run_cell: RunCell, out_dir: str, workers: int, address: str | None) -> Iterator[Outcome]:

@@ -184,6 +184,34 @@ def effective_workers(workers: Any, launcher: str) -> int:
     return workers
 
 
+def _asks_local_pool(overrides: Sequence[str]) -> bool:
+    """Return whether the overrides ask for a local process pool (``workers=N``, N > 1, and no
+    other launcher)."""
+    workers, launcher = 1, "local"
+    for o in overrides:
+        key, _, value = o.partition("=")
+        if key == "workers" and value.strip().isdigit():
+            workers = int(value)
+        elif key == "launcher":
+            launcher = value.strip()
+    return workers > 1 and launcher == "local"
+
+
+def release_free_memory() -> None:
+    """Give the heap the process has freed back to the system (glibc's malloc_trim; elsewhere
+    nothing): a sweep's closed PyBullet worlds leave ~30 MiB of it behind."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        trim = libc.malloc_trim
+    except (OSError, AttributeError):
+        return
+    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
+    trim(0)
+
+
 def _summary_line(out_dir: Path, summary) -> str:
     parts = [f"{summary.total} cells", f"{summary.skipped} already recorded", f"{summary.ran} run now"]
     if summary.rerun_corrupt:
@@ -229,6 +257,10 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
 
     if out is not None:  # the response cache defaults beside the records (llm.cache=${out}/...)
         overrides = [*overrides, f"out={json.dumps(str(out))}"]
+    if run_cell is run_ablation_cell and _asks_local_pool(overrides):
+        from epog_cli.bench.launchers import start_pool_server
+
+        start_pool_server(run_ablation_cell)  # imports the episode code meanwhile, on another core
     cfg, cells = plan_ablation(overrides, compose)
     out_dir = Path(out) if out is not None else Path(str(cfg.get("out") or "results/ablate"))
     launcher = str(cfg.get("launcher", "local"))
@@ -262,6 +294,7 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
     if show_table and summary.succeeded + summary.failed:
         from epog_cli.commands.report import load_groups, print_rich
 
+        release_free_memory()  # the episodes' freed heap goes back before the table's imports come in
         print_rich(load_groups(out_dir, allow_mixed=True, warn=False))
     if report_unfinished(out_dir, summary):
         raise SystemExit(1)

@@ -53,6 +53,18 @@ Point = tuple[float, float]
 
 # ---- the map --------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
+class MoveGraph:
+    """A move graph as compressed sparse rows, the arrays scipy's CSR matrix holds: the moves of
+    flat cell i are ``indices[indptr[i]:indptr[i + 1]]`` with lengths ``data[...]`` (metres)."""
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
+    shape: tuple[int, int]
+
+
+
+@dataclass(frozen=True, eq=False)
 class NavMap:
     """The occupancy grid of one scene, its places' standing cells and the all-pairs distances.
 
@@ -168,13 +180,16 @@ class NavMap:
 
     @classmethod
     def from_state(cls, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> "NavMap":
-        """Return the map :meth:`to_state` described (KeyError/ValueError when parts are missing)."""
-        from scipy.sparse import csr_matrix
-
+        """Return the map :meth:`to_state` described (KeyError/ValueError when parts are missing).
+        Its move graph is held as plain CSR arrays (:class:`MoveGraph`): a map loaded from the
+        scene cache needs no scipy (whose import costs a process ~30 MiB)."""
         shape = (int(meta["shape"][0]), int(meta["shape"][1]))
         n = shape[0] * shape[1]
         places = tuple(meta["places"])
-        graph = csr_matrix((arrays["graph_data"], arrays["graph_indices"], arrays["graph_indptr"]), shape=(n, n))
+        graph = MoveGraph(np.asarray(arrays["graph_indptr"]), np.asarray(arrays["graph_indices"]),
+                          np.asarray(arrays["graph_data"]), (n, n))
+        if len(graph.indptr) != n + 1 or len(graph.indices) != len(graph.data):
+            raise ValueError("navigation map state has a malformed move graph")
         table = arrays["table"]
         if table.shape != (len(places), len(places)) or arrays["pred"].shape != (len(meta["sources"]), n):
             raise ValueError("navigation map state does not match its places or grid")
