@@ -50,6 +50,8 @@ def epog(tree: Path, args: list[str], out: Path | None = None, scenes: Path | No
     if out is not None:
         cmd += ["--out", str(out)]
     peak: dict[int, int] = {}
+    used: dict[int, float] = {}  # CPU s per process of the tree, as last sampled (pool workers are
+    # the forkserver's children, which this process never waits for, so rusage misses them)
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = psutil.Popen(cmd, cwd=tree, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -58,6 +60,8 @@ def epog(tree: Path, args: list[str], out: Path | None = None, scenes: Path | No
             for p in [proc, *proc.children(recursive=True)]:
                 try:
                     peak[p.pid] = max(peak.get(p.pid, 0), p.memory_info().rss)
+                    t = p.cpu_times()
+                    used[p.pid] = t.user + t.system
                 except psutil.Error:
                     pass
         except psutil.Error:
@@ -68,7 +72,7 @@ def epog(tree: Path, args: list[str], out: Path | None = None, scenes: Path | No
         raise SystemExit(f"{tree}: epog {' '.join(args)} exited {proc.returncode}: {proc.stderr.read().decode()[-800:]}")
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime)
-    return wall, max(peak.values(), default=0) / 2**20, cpu
+    return wall, max(peak.values(), default=0) / 2**20, max(cpu, sum(used.values()))
 
 
 def help_time(tree: Path, n: int = 7) -> float:
@@ -128,10 +132,12 @@ def main() -> None:
     trees = {"before": base, "now": ROOT}
     scenes = tmp / "scenes"  # one copy both trees read (EPOG_SCENES), so they run the same houses
     shutil.copytree((trees["before"] if args.scenes_from == "base" else ROOT) / "epog_cli" / "scenes", scenes)
-    sweep = list(SWEEP)
-    if args.scenes:
-        ids = sorted(p.stem for p in (scenes / "paper").glob("*.json") if p.name != "manifest.json")[: args.scenes]
-        sweep.append(f"ablation.scenes=[{','.join('paper/' + i for i in ids)}]")
+    def narrowed(folder: Path) -> list[str]:
+        """Return the sweep command, on the first ``--scenes`` paper scenes of ``folder`` when asked."""
+        ids = sorted(p.stem for p in (folder / "paper").glob("*.json") if p.name != "manifest.json")
+        return [*SWEEP, f"ablation.scenes=[{','.join('paper/' + i for i in ids[: args.scenes])}]"] if args.scenes else list(SWEEP)
+
+    sweep = narrowed(scenes)
     rows: dict[str, dict[str, float]] = {k: {} for k in trees}
     try:
         for name, tree in trees.items():  # one after the other, same machine, same command, same scenes
@@ -144,7 +150,8 @@ def main() -> None:
         rows["now"]["later"], _, rows["now"]["later_cpu"] = epog(ROOT, sweep, tmp / "now-later", scenes)
         own = not same_files(scenes / "paper", ROOT / "epog_cli" / "scenes" / "paper")
         if own:  # this tree's own (regenerated) set, serially
-            rows["now"]["own"], rows["now"]["own_mem"], rows["now"]["own_cpu"] = epog(ROOT, SWEEP, tmp / "now-own")
+            rows["now"]["own"], rows["now"]["own_mem"], rows["now"]["own_cpu"] = epog(
+                ROOT, narrowed(ROOT / "epog_cli" / "scenes"), tmp / "now-own")
         n = len(records(tmp / "now-serial"))
         print(f"offline paper sweep, {n} episodes (seed 0), {os.cpu_count()} cores; before = {args.base}; "
               f"scene files: the {'base' if args.scenes_from == 'base' else 'current'} tree's paper set, for both")

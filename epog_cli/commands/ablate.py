@@ -198,10 +198,13 @@ def _asks_local_pool(overrides: Sequence[str]) -> bool:
 
 
 def release_free_memory() -> None:
-    """Give the heap the process has freed back to the system (glibc's malloc_trim; elsewhere
-    nothing): a sweep's closed PyBullet worlds leave ~30 MiB of it behind."""
+    """Close the PyBullet client kept for the next world and give the heap the process has freed
+    back to the system (glibc's malloc_trim; elsewhere nothing): ~30 MiB after a sweep."""
     import ctypes
     import ctypes.util
+
+    if "epog_cli.executor.bodies" in sys.modules:
+        sys.modules["epog_cli.executor.bodies"].close_idle()
 
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")

@@ -42,6 +42,14 @@ def release(cid: int, gui: bool) -> None:
     p.disconnect(physicsClientId=cid)
 
 
+def close_idle() -> None:
+    """Disconnect the clients :func:`release` kept (each holds ~28 MiB of PyBullet's buffers)."""
+    while _IDLE:
+        cid = _IDLE.pop()
+        if p.isConnected(physicsClientId=cid):
+            p.disconnect(physicsClientId=cid)
+
+
 def half_extents(size) -> list[float]:
     """Return the half extents of a box of full ``size``, never thinner than ``MIN_HALF``."""
     return [max(s / 2, MIN_HALF) for s in size]
