@@ -73,3 +73,17 @@ def test_a_trial_leaves_every_body_findable(book_on_rim):
         assert poses(w) == before and w.holding is None
         assert all(found_where_they_are(w, ["Book|x|1", PLATE]).values())
         assert ray_down_hits(w, "Book|x|1")
+
+
+def test_a_lift_from_the_same_state_is_simulated_once(book_on_rim, monkeypatch):
+    import epog_cli.executor.checks as checks
+
+    scene, nav = book_on_rim
+    runs = []
+    real = checks._lift
+    monkeypatch.setattr(checks, "_lift", lambda *a: runs.append(a[1:]) or real(*a))
+    with world(scene, nav) as w:
+        first = w.check(Action("Pick", PLATE, COUNTER))
+        assert w.check(Action("Pick", PLATE, COUNTER)) == first and len(runs) == 1  # same world: answered
+        assert w.step(Action("Walk", "room|2")).ok  # the robot moved: another world state
+        assert w.step(Action("Pick", PLATE, COUNTER)).exception == first and len(runs) == 2

@@ -459,7 +459,28 @@ def unstable(w, a: Action) -> MotionException | None:
 def _simulate_lift(w, carried: list[int], free: set[int], anchor: int) -> dict[int, float]:
     """Return {free body: how far it fell behind the lifted object (m)} for a simulated lift: 0
     for a body that stayed, its displacement for one that fell, and just past
-    ``fall_threshold_m`` for one that only tilted past ``fall_tilt_deg``."""
+    ``fall_threshold_m`` for one that only tilted past ``fall_tilt_deg``.
+
+    The same lift (same carried and loose bodies) of a world whose every body stands where it
+    stood then is not simulated again: it answers what that simulation found (a trial and the
+    action it checked, or two repairs trying the same Pick, meet it; 1 in 8 lifts of the paper
+    sweep)."""
+    key = (tuple(carried), tuple(sorted(free)), anchor, _all_poses(w))
+    memo = w.lift_memo if isinstance(getattr(w, "lift_memo", None), dict) else {}
+    if key not in memo:
+        memo[key] = _lift(w, carried, free, anchor)
+    return dict(memo[key])
+
+
+def _all_poses(w) -> tuple:
+    """Return (body, position, orientation) of every body of the world, in body order."""
+    cid = w.cid
+    uids = [p.getBodyUniqueId(i, physicsClientId=cid) for i in range(p.getNumBodies(physicsClientId=cid))]
+    return tuple((b, *B.pose(cid, b)) for b in uids)
+
+
+def _lift(w, carried: list[int], free: set[int], anchor: int) -> dict[int, float]:
+    """Return :func:`_simulate_lift`'s answer, simulated."""
     cid, cfg = w.cid, w.cfg
     frozen = [b for b, m in w.masses.items() if m > 0 and b not in free]
     # only the carried and the free bodies move (the frozen ones have no mass): put back after

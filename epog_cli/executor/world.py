@@ -79,6 +79,7 @@ class World:
         self.lids: dict[str, int] = {}
         self._parked_lids: dict[str, int] = {}
         self._created: dict[str, tuple[float, float]] = {}
+        self.lift_memo: dict = {}  # the lift simulations of this world by their starting state (checks)
         self._place = start_room
         self._holding: str | None = None
         self._travel = 0.0
