@@ -52,13 +52,17 @@ def simulated_optimum(b, goal, dist, close_after: bool) -> float | None:
     return None if math.isinf(best[0]) else best[0]
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_exact_equals_the_simulated_brute_force(seed):
-    rng = random.Random(5000 + seed)
+@pytest.mark.parametrize("rng_seed, instances, objects, p_hold, at_least", [
+    *[(5000 + s, 70, (1, 3), 0.2, 60) for s in range(3)],
+    # 4-5 objects, where the lead-in assignment has more than one way to go
+    *[(6100 + s, 14, (4, 5), 0.3, 10) for s in range(2)],
+])
+def test_exact_equals_the_simulated_brute_force(rng_seed, instances, objects, p_hold, at_least):
+    rng = random.Random(rng_seed)
     compared = 0
-    for _ in range(70):
-        b, goal, dist = random_instance(rng, rng.randint(1, 3), metric=rng.random() < 0.7, hold=rng.random() < 0.2,
-                                        p_closed=0.35, p_nested=0.4)
+    for _ in range(instances):
+        b, goal, dist = random_instance(rng, rng.randint(*objects), metric=rng.random() < 0.7,
+                                        hold=rng.random() < p_hold, p_closed=0.35, p_nested=0.4)
         close_after = rng.random() < 0.7
         ref = simulated_optimum(b, goal, dist, close_after)
         got = exact_search(build_problem(b, goal, dist, close_after))
@@ -67,26 +71,7 @@ def test_exact_equals_the_simulated_brute_force(seed):
             continue
         compared += 1
         assert got is not None and math.isclose(got.cost, ref, abs_tol=1e-9)
-    assert compared >= 60
-
-
-@pytest.mark.parametrize("seed", range(2))
-def test_exact_equals_the_simulated_brute_force_on_larger_instances(seed):
-    """4-5 objects, where the lead-in assignment has more than one way to go."""
-    rng = random.Random(6100 + seed)
-    compared = 0
-    for _ in range(14):
-        b, goal, dist = random_instance(rng, rng.randint(4, 5), metric=rng.random() < 0.7, hold=rng.random() < 0.3,
-                                        p_closed=0.35, p_nested=0.4)
-        close_after = rng.random() < 0.7
-        ref = simulated_optimum(b, goal, dist, close_after)
-        got = exact_search(build_problem(b, goal, dist, close_after))
-        if ref is None:
-            assert got is None
-            continue
-        compared += 1
-        assert got is not None and math.isclose(got.cost, ref, abs_tol=1e-9)
-    assert compared >= 10
+    assert compared >= at_least
 
 
 def _costs_to_go(p) -> dict:
