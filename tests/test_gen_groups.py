@@ -9,8 +9,11 @@ import random
 
 import pytest
 
+from epog_cli.scene import gen_build as gb
 from epog_cli.scene import gen_furnish as gf
+from epog_cli.scene import gen_groups as gg
 from epog_cli.scene import gen_plan as gp
+from epog_cli.scene import gen_small as gs
 from epog_cli.scene import generator as gen
 from epog_cli.scene.floorgrid import Rect, room_walkable
 from epog_cli.scene.model import Box, Node, Scene
@@ -65,9 +68,9 @@ def test_pillows_of_the_group_lie_at_the_head_of_the_bed():
     bed = Node("Bed|1|0", "Bed", "receptacle", 2, room="room|1", box=Box((2.5, 1.05, 0.3), (1.6, 2.1, 0.6), 0.0),
                supports=True, asset_id="Bed_1")
     h.add(bed, "room|1", "on")
-    room = gf._Room("room|1", "Bedroom", Rect(0, 0, 5, 5), counter=1)
-    b = gf._Build(h, random.Random(0), {"Bedroom": room}, {"room|1": room.rect}, (), {}, {}, frozenset(), frozenset())
-    two = gf.put_pillows(b, room, bed, "S", 2)
+    room = gb._Room("room|1", "Bedroom", Rect(0, 0, 5, 5), counter=1)
+    b = gb._Build(h, random.Random(0), {"Bedroom": room}, {"room|1": room.rect}, (), {}, {}, frozenset(), frozenset())
+    two = gg.put_pillows(b, room, bed, "S", 2)
     assert len(two) == 2
     for p in two:  # head on the south wall: centred PILLOW_FROM_HEAD_M (or half a pillow) from it
         assert math.isclose(p.box.center[1], max(gp.PILLOW_FROM_HEAD_M, p.box.size[1] / 2 + 0.02))
@@ -115,7 +118,7 @@ def test_surfaces_toilet_tank_sink_rim_and_sofa_seat(houses):
 
 
 def test_flush_offset_sets_a_piece_five_cm_beside_a_neighbour():
-    b = gf._Build(Scene.empty("t/x", source={}), random.Random(1), {}, {}, (), {}, {}, frozenset(), frozenset())
+    b = gb._Build(Scene.empty("t/x", source={}), random.Random(1), {}, {}, (), {}, {}, frozenset(), frozenset())
     rect = Rect(0, 0, 6, 4)
     there = [Rect(2.0, 0.0, 3.0, 0.6), Rect(0.0, 1.0, 0.5, 2.0)]  # one on the south wall, one on the west
     got = {gf._flush_offset(b, rect, "S", 1.2, there, 9.9) for _ in range(40)}
@@ -152,10 +155,10 @@ def test_spawn_rule_matches_a_direct_count():
         s = Scene.empty("t/x", source={})
         s.add(Node("room|1", "Bedroom", "room", 1, polygon=((0, 0), (5, 0), (5, 5), (0, 5))), None, "on")
         s.add(host, "room|1", "on")
-        room = gf._Room("room|1", "Bedroom", Rect(0, 0, 5, 5), counter=1)
-        b = gf._Build(s, random.Random(k), {"Bedroom": room}, {"room|1": room.rect}, (), {}, {}, frozenset(),
+        room = gb._Room("room|1", "Bedroom", Rect(0, 0, 5, 5), counter=1)
+        b = gb._Build(s, random.Random(k), {"Bedroom": room}, {"room|1": room.rect}, (), {}, {}, frozenset(),
                       frozenset(), house_bias=-0.1)
-        placed = gf.populate(b, room, host)
+        placed = gs.populate(b, room, host)
         spawned += any(n.category == "Book" for n in placed)
     assert abs(spawned / runs - want) < 0.08, (spawned / runs, want)
 

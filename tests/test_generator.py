@@ -14,7 +14,7 @@ from pathlib import Path
 import networkx as nx
 import pytest
 
-from epog_cli.scene import gen_plan, generator as gen
+from epog_cli.scene import gen_build, gen_plan, generator as gen
 from epog_cli.scene.assets import assets
 from epog_cli.scene.catalog import load_task
 from epog_cli.scene.io import dumps_scene, loads_scene
@@ -339,7 +339,7 @@ def test_task_spec_and_avoid_and_asset_sizes():
     assert dict(spec.require)["DiningTable"] == "LivingRoom"
     assert gen.Spec.for_task(load_task("bath")).roomy == {"Faucet"}
     assert gen.Spec.for_task(load_task("tea_relax")).roomy == frozenset()
-    plates = sorted(gen._asset_choices("Plate", "Kitchen"), key=lambda a: a.size_xyz[0] * a.size_xyz[2])
+    plates = sorted(gen_build._asset_choices("Plate", "Kitchen"), key=lambda a: a.size_xyz[0] * a.size_xyz[2])
     big = plates[-len(plates) // 4].size_xyz[0] * plates[-len(plates) // 4].size_xyz[2]
     for idx in range(3):
         h = gen.generate_house(8, idx, spec=spec, tag="t")

@@ -42,11 +42,12 @@ from epog_cli.scene.model import Node, Scene, Wall
 from epog_cli.vocabulary import ROOM_TYPES, TASKS
 from epog_cli.scene.gen_plan import (ANCHORS, GENERATOR_VERSION, HOUSE_BIAS_HI, HOUSE_BIAS_LO, GenerationError, MAX_ATTEMPTS,
                                      floor_categories, place_doors, room_polygon, room_walls, sample_floorplan)
-from epog_cli.scene.gen_furnish import (_Build, _Room, _in_room, furniture_plan, hang_paintings, place_furniture, place_object,
-                                        populate, require_object)
-# re-exported: the pieces moved to gen_plan / gen_furnish stay reachable as generator.<name>
+from epog_cli.scene.gen_build import _Build, _Room
+from epog_cli.scene.gen_furnish import furniture_plan, place_furniture
+from epog_cli.scene.gen_groups import hang_paintings
+from epog_cli.scene.gen_small import _in_room, place_object, populate, require_object
+# re-exported: the pieces moved to gen_plan stay reachable as generator.<name>
 from epog_cli.scene.gen_plan import (DOOR_WIDTH, MIN_SIDE, keep_out_zones, receptacle_prior, room_prior, shared_segment)  # noqa: F401
-from epog_cli.scene.gen_furnish import _asset_choices  # noqa: F401
 from epog_cli.scene.floorgrid import Rect  # noqa: F401
 from epog_cli.scene.assets import load_database  # noqa: F401
 
