@@ -10,7 +10,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_sweep_doubles import make_record  # noqa: E402
 
 from epog_cli.bench.records import validate_record, write_record  # noqa: E402
-from epog_cli.bench.report import UNNAMED, exception_counts, render_exceptions  # noqa: E402
+from epog_cli.bench.report_exceptions import UNNAMED, exception_counts, render_exceptions  # noqa: E402
 from epog_cli.commands.report import render_report  # noqa: E402
 
 

@@ -71,7 +71,8 @@ def render_groups(groups: Sequence, fmt: str, compare_paper: bool = False, total
 
 def render_exception_groups(groups: Sequence, fmt: str) -> str:
     """Return ``markdown``, ``latex`` or ``csv`` text with one exception-count table per record group."""
-    from epog_cli.bench.report import exception_counts, group_heading, render_exceptions
+    from epog_cli.bench.report import group_heading
+    from epog_cli.bench.report_exceptions import exception_counts, render_exceptions
 
     parts = []
     for i, g in enumerate(groups):
@@ -117,7 +118,8 @@ def print_rich_exceptions(groups: Sequence) -> None:
     """Print one rich exception-count table per record group on stdout."""
     from rich.console import Console
 
-    from epog_cli.bench.report import exception_counts, group_heading, rich_exceptions
+    from epog_cli.bench.report import group_heading
+    from epog_cli.bench.report_exceptions import exception_counts, rich_exceptions
 
     console = Console()
     for g in groups:
