@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+import pytest
+
 from test_planning_world import BREAKFAST, FakeWorld, dist, house, judged
 
 from epog_cli.planning.belief import initial_knowledge
@@ -369,3 +371,55 @@ def test_after_a_repair_the_global_plan_goes_on_unless_the_belief_changed():
     _, moved = _run(house(OBJECTS + [("Vase|1", "DiningTable|1")]), repairer=Scripted([fix]),
                     script=_collision_on_table)
     assert moved.success and moved.replans > base.replans
+
+
+
+def _apple_in_the_way(world, action):
+    """Placing the Bread onto the Plate collides with the Apple already on it (a real executor's
+    verdict where the two fit side by side only in the other order)."""
+    if (action.kind == "Place" and action.obj == "Bread|1" and action.target == "Plate|1"
+            and world.scene.parent("Apple|1") == "Plate|1"):
+        return MotionException("collision", action, ("Apple|1",))
+    return None
+
+
+def _sized(scene, sizes):
+    """Return ``scene`` with boxes of the given (width, depth) on the named nodes."""
+    from epog_cli.scene.model import Box
+
+    for nid, (w, d) in sizes.items():
+        scene.replace_node(replace(scene.node(nid), box=Box((0.0, 0.0, 0.9), (w, d, 0.05))))
+    return scene
+
+
+@pytest.mark.parametrize("plate, reason", [((0.25, 0.25), "unresolved_exception"),  # room for both
+                                           ((0.06, 0.06), "object_not_found")])     # has_room: none
+def test_a_full_goal_parent_fails_object_not_found_only_when_known_too_small(plate, reason):
+    """The only Plate is given up at the first Place that would have to undo a goal. With every
+    size known (the oracle's true scene) and room for the Apple beside the Bread
+    (``has_room``), the Plate exists and could serve: the episode ends ``unresolved_exception``,
+    not ``object_not_found``; too small, the Plate is the missing category. Either way the
+    exception says why no repair was asked."""
+    scene = _sized(house(OBJECTS), {"Plate|1": plate, "Apple|1": (0.07, 0.07), "Bread|1": (0.18, 0.10)})
+    env = FakeWorld(scene, "Bedroom|3", _apple_in_the_way)
+    out = judged(env, BREAKFAST, run_epog(env, scene.copy(), BREAKFAST, GOOD, RuleRepairer(), dist,
+                                          planner_config()))
+    assert not out.success and out.failure_reason == reason
+    assert out.missing_categories == (() if reason == "unresolved_exception" else ("Plate",))
+    e = out.exceptions[-1]
+    assert (e["type"], e["action"], e["objects"], e["resolved"]) == (
+        "collision", "Place(Bread|1, Plate|1)", ["Apple|1"], False)
+    assert e["repair_failure"] == "no_room" and "Apple|1" in e["repair_note"] and "Plate|1" in e["repair_note"]
+    assert e["repaired_by"] is None
+
+
+def test_what_the_robot_knows_judges_room_only_with_every_size():
+    """Without object sizes (EPoG's observations carry none) nothing is disproved."""
+    from epog_cli.planning.loop import room_not_disproved
+
+    sizes = {"Plate|1": (0.25, 0.25), "Apple|1": (0.07, 0.07), "Bread|1": (0.18, 0.10)}
+    assert room_not_disproved(_sized(house(OBJECTS), sizes), BREAKFAST, "Plate|1")
+    assert not room_not_disproved(_sized(house(OBJECTS), {**sizes, "Plate|1": (0.06, 0.06)}), BREAKFAST, "Plate|1")
+    assert not room_not_disproved(house(OBJECTS), BREAKFAST, "Plate|1")
+    del sizes["Bread|1"]
+    assert not room_not_disproved(_sized(house(OBJECTS), sizes), BREAKFAST, "Plate|1")

@@ -117,15 +117,37 @@ def test_episode_runs_in_a_ten_room_house(synth_scenes, tmp_path):
     from epog_cli.config import load_config, to_container
 
     path = save_scene(synth_scenes["ten_rooms"][1], tmp_path / "ten_rooms.json")
-    # the house, not the repairs: without injected obstacles (with them the oracle's rule repairs
-    # cannot clear this counter for every seed: seed 1 ends object_not_found, as seed 0 does now that
-    # the executor no longer loses track of bodies after a simulated lift)
+    # the house, not the repairs: without injected obstacles (with them, see the next test)
     for method in ("oracle", "epog"):
         cfg = to_container(load_config(overrides=[f"scene.id={path}", "task=breakfast", f"method={method}",
                                                   "executor.inject_exceptions=false"]))
         record = run_episode(cfg)
         assert record["success"] is True, (method, record["failure_reason"])
         assert record["travel_distance_m"] > 0
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_with_injected_obstacles_a_failure_in_the_ten_room_house_is_never_object_not_found(synth_scenes, tmp_path,
+                                                                                          seed):
+    """Every goal category of breakfast has a usable instance in the ten-room house (feasibility),
+    so no method may end it ``object_not_found``: the rule-repairing methods succeed, or name the
+    motion exception left unrepaired (an earlier executor made the oracle and Exp. + PoG give the
+    only Plate up as full for seeds 0 and 1, and the record said the Plate was not found)."""
+    from epog_cli.bench.episode import run_episode
+    from epog_cli.config import load_config, to_container
+    from epog_cli.scene.feasibility import task_feasibility
+    from epog_cli.scene.navigation import build_navmap
+
+    scene = synth_scenes["ten_rooms"][1]
+    assert task_feasibility(scene, load_task("breakfast"), build_navmap(scene)).feasible
+    path = save_scene(scene, tmp_path / "ten_rooms.json")
+    for method in ("oracle", "explore_pog"):
+        cfg = to_container(load_config(overrides=[f"scene.id={path}", "task=breakfast", f"method={method}",
+                                                  f"seed={seed}"]))
+        record = run_episode(cfg)
+        assert record["failure_reason"] != "object_not_found", (method, record["missing_categories"])
+        if record["failure_reason"] == "unresolved_exception":
+            assert any(not e["resolved"] for e in record["exceptions"])
 
 
 def test_door_on_an_exterior_wall_joining_two_rooms_is_refused(synth_scenes):

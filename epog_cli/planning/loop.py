@@ -27,7 +27,11 @@ cannot walk to: with none left its category fails ``object_not_found``, named in
 Place onto it collides with, or is blocked by, a goal object already standing on it in its goal
 relation) is given up at once, with every known instance of its category no bigger: moving that object away would undo the goal, and the two would
 only take turns (the repairs looping until a budget ends). With no other instance left the
-category counts as missing (``object_not_found``), as ``scene.feasibility.has_room`` says.
+category counts as missing (``object_not_found``), as ``scene.feasibility.has_room`` says; but
+when what the robot knows shows room (the oracle knows every size; :func:`room_not_disproved`),
+the true reason is the motion exception no repair answered (``unresolved_exception``). Either way
+that exception's entry says why no repair was asked (``repair_failure`` ``no_room``,
+``repair_note`` naming the parent and the goal object on it).
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ from epog_cli.planning.edits import UnboundGoal, bind_goal
 from epog_cli.planning.interfaces import Environment, LocationPredictor, RepairPlanner
 from epog_cli.planning.primitives import Action, MotionException, StepResult, is_out_of_reach
 from epog_cli.planning.search import Dist, SearchResult, plan_order
+from epog_cli.scene.feasibility import has_room
 from epog_cli.scene.model import Scene
 from epog_cli.scene.tasks import Task
 
@@ -149,6 +154,18 @@ def no_bigger(belief: Belief, node: str) -> list[str]:
     return out
 
 
+def room_not_disproved(scene: Scene, task: Task, parent: str) -> bool:
+    """Return whether ``scene`` knows the sizes of goal parent ``parent`` and of an instance of
+    each goal child category of it, and ``scene.feasibility.has_room`` finds room for them
+    together (a necessary condition only); False when it finds none or cannot judge (the
+    robot's observations carry no object sizes: only the oracle's true scene has them)."""
+    p = scene.node(parent)
+    cats = {g.child for g in task.goals if g.parent == p.category}
+    if p.box is None or not all(any(n.box is not None for n in scene.by_category(c)) for c in cats):
+        return False
+    return has_room(scene, task, p)
+
+
 @dataclass
 class EpisodeState:
     """The mutable state of one running episode: the belief and the counters. Implements the
@@ -232,14 +249,29 @@ class EpisodeState:
 
     def check_room(self, exc: MotionException) -> None:
         """Give up the goal parent ``exc`` shows full (:func:`full_parent`), and every known
-        instance of its category that is no bigger (:func:`no_bigger`), and raise Rebind; do
-        nothing for any other exception."""
+        instance of its category that is no bigger (:func:`no_bigger`), note why on the
+        exception just recorded (``repair_failure`` ``no_room``), and raise Rebind; do nothing
+        for any other exception.
+
+        The reason the parent leaves for its category: ``unresolved_exception`` when what the
+        robot knows shows it is not too small (:func:`room_not_disproved`: only the executor's
+        motion exception says they do not fit, perhaps only in this order); else none (a
+        missing category, ``object_not_found``)."""
         node = full_parent(self.belief, self.task, exc)
-        if node is not None:
-            for other in no_bigger(self.belief, node):
-                self.give_up(other, None)
-            self.give_up(node, None)
-            raise Rebind(node)
+        if node is None:
+            return
+        why = "unresolved_exception" if room_not_disproved(self.belief.scene, self.task, node) else None
+        peers = no_bigger(self.belief, node)
+        if self.exceptions and self.exceptions[-1]["action"] == str(exc.action):
+            e = self.exceptions[-1]
+            e.setdefault("repaired_by", None)
+            e["repair_failure"] = "no_room"
+            e["repair_note"] = (f"{exc.objects[0]} already stands on {node} in its goal relation; "
+                                f"{node}{' and ' + ', '.join(peers) if peers else ''} given up")[:500]
+        for other in peers:
+            self.give_up(other, None)
+        self.give_up(node, why)
+        raise Rebind(node)
 
     def count_invalid(self) -> None:
         """Count an invalid action no re-binding answered; raises Stop past the budget."""
