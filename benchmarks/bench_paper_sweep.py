@@ -1,7 +1,7 @@
 """The offline paper sweep, this code beside the code before the performance work, in one run.
 
 Usage: ``python benchmarks/bench_paper_sweep.py [--base 96dd2a0] [--scenes N] [--scenes-from base|now]
-[--skip-parallel]``. The base commit is checked out as a detached ``git worktree`` in a temporary
+[--skip-parallel] [--only-now [--repeat N]]``. The base commit is checked out as a detached ``git worktree`` in a temporary
 folder (removed at the end); both trees run with this Python and their own package on
 ``PYTHONPATH``, the same command, on the SAME scene files (``--scenes-from base``, the default: a
 copy of the base tree's ``scenes/`` given to both through ``EPOG_SCENES``; ``now``: this tree's):
@@ -124,7 +124,13 @@ def main() -> None:
     ap.add_argument("--scenes-from", choices=("base", "now"), default="base",
                     help="whose scene files both trees run on (default: the base tree's)")
     ap.add_argument("--skip-parallel", action="store_true")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run this tree's serial and workers=2 sweeps N times, alternating, and print each run")
+    ap.add_argument("--only-now", action="store_true",
+                    help="time this tree only (serial, workers=2, the records compared), no base tree")
     args = ap.parse_args()
+    if args.only_now:
+        return only_now(args)
     tmp = Path(tempfile.mkdtemp(prefix="epog-bench-paper-"))
     base = tmp / "base"
     subprocess.run(["git", "worktree", "add", "--detach", str(base), args.base], cwd=ROOT, check=True,
@@ -178,6 +184,30 @@ def main() -> None:
     finally:
         subprocess.run(["git", "worktree", "remove", "--force", str(base)], cwd=ROOT, stdout=subprocess.DEVNULL,
                        stderr=subprocess.DEVNULL)
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def only_now(args) -> None:
+    """Time this tree alone on its own paper set: ``--repeat`` times serially and with
+    ``workers=2`` (alternating), each run printed, then the medians, the spread and the records
+    compared."""
+    tmp = Path(tempfile.mkdtemp(prefix="epog-bench-paper-"))
+    ids = sorted(p.stem for p in (ROOT / "epog_cli" / "scenes" / "paper").glob("*.json") if p.name != "manifest.json")
+    sweep = [*SWEEP, f"ablation.scenes=[{','.join('paper/' + i for i in ids[: args.scenes])}]"] if args.scenes else SWEEP
+    runs: dict[str, list[float]] = {"serial": [], "w2": []}
+    try:
+        for i in range(max(1, args.repeat)):
+            for name, extra in (("serial", []), ("w2", ["workers=2"])):
+                wall, mem, cpu = epog(ROOT, [*sweep, *extra], tmp / f"{name}-{i}")
+                runs[name].append(wall)
+                print(f"run {i + 1} {name:<7} wall {wall:6.2f} s  CPU {cpu:6.2f} s  peak {mem:4.0f} MiB  "
+                      f"load {os.getloadavg()[0]:.2f}", flush=True)
+        s, w = statistics.median(runs["serial"]), statistics.median(runs["w2"])
+        print(f"serial wall s: median {s:.2f} (min {min(runs['serial']):.2f}, max {max(runs['serial']):.2f}); "
+              f"workers=2: median {w:.2f} (min {min(runs['w2']):.2f}, max {max(runs['w2']):.2f}); "
+              f"speed-up of the medians {s / w:.2f}x, of the minima {min(runs['serial']) / min(runs['w2']):.2f}x")
+        print("records, serial vs workers=2:", compare(records(tmp / "serial-0"), records(tmp / "w2-0")))
+    finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
 

@@ -3,7 +3,10 @@ be what Hydra composes for every (method, task) pair itself."""
 
 from __future__ import annotations
 
+import pytest
+
 from epog_cli.commands.ablate import _no_group_interpolation, compose_ablate, compose_pairs
+from epog_cli.errors import UserError
 
 
 def test_spliced_configs_equal_each_pairs_own_composition():
@@ -13,6 +16,17 @@ def test_spliced_configs_equal_each_pairs_own_composition():
     assert list(got) == pairs
     for m, t in pairs:
         assert got[(m, t)] == compose_ablate([*overrides, f"method={m}", f"task={t}"]), (m, t)
+    in_two_processes = compose_pairs(pairs, overrides, parallel=True)  # the tasks' compositions forked
+    assert list(in_two_processes) == pairs and in_two_processes == got
+
+
+def test_a_bad_task_fails_the_same_when_composed_in_a_second_process():
+    pairs = [("epog", "breakfast"), ("epog", "no_such_task")]
+    with pytest.raises(UserError) as serial:
+        compose_pairs(pairs, ["llm=offline"])
+    with pytest.raises(UserError) as parallel:
+        compose_pairs(pairs, ["llm=offline"], parallel=True)
+    assert str(parallel.value) == str(serial.value) and "no_such_task" in str(serial.value)
 
 
 def test_interpolations_that_name_a_group_stop_the_splice():

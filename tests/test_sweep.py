@@ -145,6 +145,20 @@ def test_serial_and_two_workers_give_byte_identical_csv(tmp_path):
     assert csv_serial == render_report(tmp_path / "pool", "csv") and csv_serial.count("\n") == 1 + 3 * 3
 
 
+def test_on_tail_runs_once_when_fewer_cells_are_left_than_workers(tmp_path):
+    cells = grid_cells(scenes=1, tasks=("breakfast", "bath"))
+    calls: list[int] = []
+    out = tmp_path / "pool"
+
+    def on_tail():  # the coordinator's hook: at most one cell per worker is still to come
+        calls.append(len(list((out / "records").glob("*.json"))))
+
+    run_sweep(cells, fake_run_cell, out, workers=2, progress=False, on_tail=on_tail)
+    run_sweep(cells, fake_run_cell, tmp_path / "serial", progress=False)
+    assert len(calls) == 1 and len(cells) - 2 <= calls[0] <= len(cells)
+    assert _records(out) == _records(tmp_path / "serial")
+
+
 def test_dask_local_cluster_gives_the_same_records(tmp_path):
     cells = grid_cells(scenes=2, tasks=("breakfast", "bath"))
     run_sweep(cells, fake_run_cell, tmp_path / "serial", progress=False)

@@ -101,8 +101,10 @@ def stop_pool(pool) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
 
 
-def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_child: int | None) -> Iterator[Outcome]:
-    """Yield the outcome of each job as it finishes in a local process pool of ``workers``."""
+def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_child: int | None,
+             on_tail: Callable[[], None] | None = None) -> Iterator[Outcome]:
+    """Yield the outcome of each job as it finishes in a local process pool of ``workers``;
+    ``on_tail`` is called once, here, as soon as fewer jobs are left than workers (a core idles)."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     ctx = pool_context(run_cell)
@@ -111,7 +113,12 @@ def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_chil
     finished = False
     try:
         futures = {pool.submit(execute_cell, run_cell, cell, cid, out_dir): cid for cid, cell in jobs}
+        left = len(futures)
         for fut in as_completed(futures):
+            left -= 1
+            if on_tail is not None and left < workers:
+                on_tail, tail = None, on_tail
+                tail()
             yield outcome_of(futures[fut], fut.result)
         finished = True
     finally:
@@ -126,7 +133,8 @@ def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_chil
 #: navigation maps a cold scene cache builds) instead of importing them itself.
 EPISODE_MODULES = ("epog_cli.bench.episode", "epog_cli.bench.records", "epog_cli.bench.scene_cache",
                    "epog_cli.executor.world", "epog_cli.executor.inject", "epog_cli.planning.loop",
-                   "epog_cli.methods", "epog_cli.llm.predictor", "epog_cli.scene.navigation", "scipy.sparse.csgraph")
+                   "epog_cli.methods", "epog_cli.methods.epog", "epog_cli.methods.explore_pog", "epog_cli.methods.oracle",
+                   "epog_cli.llm.predictor", "epog_cli.scene.navigation", "scipy.sparse.csgraph")
 
 
 def pool_context(run_cell: RunCell | None = None):
@@ -247,7 +255,7 @@ def dispatch(jobs, run_cell: RunCell, out_dir: str, launcher: str, workers: int,
     if launcher == "local":
         if workers <= 1:
             return run_serial(jobs, run_cell, out_dir)
-        return run_pool(jobs, run_cell, out_dir, workers, options.get("tasks_per_child"))
+        return run_pool(jobs, run_cell, out_dir, workers, options.get("tasks_per_child"), options.get("on_tail"))
     if launcher == "dask":
         return run_dask(jobs, run_cell, out_dir, workers, options.get("dask_address"))
     return run_submitit(jobs, run_cell, out_dir, workers, options.get("cluster", "slurm"), options.get("slurm") or {})

@@ -20,7 +20,7 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 from epog_cli.atomic import dumps_canonical, write_text_atomic
 from epog_cli.bench.cells import Cell
@@ -157,7 +157,8 @@ def _consume(outcomes: Iterator[Outcome], tally: _Tally, out_dir: Path, bar, bre
 def run_sweep(cells: Sequence[Cell], run_cell: RunCell, out_dir: str | Path, launcher: str = "local",
               workers: int = 1, progress: bool = True, *, sweep_config: Mapping[str, Any] | None = None,
               dask_address: str | None = None, slurm: Mapping[str, Any] | None = None,
-              cluster: str = "slurm", tasks_per_child: int | None = None, breaker_after: int = 0) -> SweepSummary:
+              cluster: str = "slurm", tasks_per_child: int | None = None, breaker_after: int = 0,
+              on_tail: Callable[[], None] | None = None) -> SweepSummary:
     """Run every cell without a valid result in ``out_dir``; return a :class:`SweepSummary`.
 
     ``run_cell(cell) -> record dict`` must be picklable (a module-level function, or a
@@ -167,6 +168,8 @@ def run_sweep(cells: Sequence[Cell], run_cell: RunCell, out_dir: str | Path, lau
     ``dask`` (a LocalCluster of ``workers`` processes on 127.0.0.1, or ``dask_address``) or
     ``slurm`` (submitit; ``cluster="debug"``/``"local"`` run the same submission path here).
     ``breaker_after``: stop after that many cells in a row could not reach the model (0: never).
+    ``on_tail``: called once in this process when a local pool has fewer cells left than workers
+    (e.g. to import what comes after the sweep while a core is free).
     SweepError: unknown launcher, bad worker count, incompatible or busy directory; UserError: a set-up
     mistake a cell ran into. SweepInterrupted: Ctrl-C or SIGTERM (workers stopped, lock released).
     """
@@ -185,7 +188,8 @@ def run_sweep(cells: Sequence[Cell], run_cell: RunCell, out_dir: str | Path, lau
         plan = plan_sweep(cells, out_dir)
         total = len(plan.done) + len(plan.todo)
         tally = _Tally(dict(plan.done), {}, [])
-        options = {"dask_address": dask_address, "slurm": slurm, "cluster": cluster, "tasks_per_child": tasks_per_child}
+        options = {"dask_address": dask_address, "slurm": slurm, "cluster": cluster, "tasks_per_child": tasks_per_child,
+                   "on_tail": on_tail}
         try:
             with sweep_progress_for(total, len(plan.done), progress) as bar:
                 if plan.todo:
@@ -209,3 +213,12 @@ def sweep_progress_for(total: int, done: int, enabled: bool):
     from epog_cli.bench.progress import sweep_progress
 
     return sweep_progress(total, done, enabled)
+
+
+def import_table_modules() -> None:
+    """Import what a sweep's final table needs (pandas, the report code): a sweep's ``on_tail``,
+    so that this runs while the last cells finish on the pool's other cores."""
+    import pandas  # noqa: F401
+
+    import epog_cli.bench.report  # noqa: F401
+    import epog_cli.commands.report  # noqa: F401

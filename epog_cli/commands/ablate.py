@@ -77,12 +77,14 @@ def check_overrides(overrides: Sequence[str]) -> None:
                             f"narrow the sweep instead, e.g. {PER_CELL_OVERRIDES[key]}")
 
 
-def cell_settings(cells: Sequence[Cell], overrides: Sequence[str], compose: Compose) -> list[Cell]:
+def cell_settings(cells: Sequence[Cell], overrides: Sequence[str], compose: Compose,
+                  parallel: bool = False) -> list[Cell]:
     """Return the cells carrying their composed configs (one composition per method × task; with
-    the default ``compose``, :func:`compose_pairs` needs one per method and one per task)."""
+    the default ``compose``, :func:`compose_pairs` needs one per method and one per task, the
+    latter in a second process when ``parallel``)."""
     cache: dict[tuple[str, str], Mapping[str, Any]] = {}
     if compose is compose_ablate and cells:
-        cache.update(compose_pairs(list(dict.fromkeys((c.method, c.task) for c in cells)), overrides))
+        cache.update(compose_pairs(list(dict.fromkeys((c.method, c.task) for c in cells)), overrides, parallel))
     out = []
     for c in cells:
         key = (c.method, c.task)
@@ -95,7 +97,8 @@ def cell_settings(cells: Sequence[Cell], overrides: Sequence[str], compose: Comp
     return out
 
 
-def compose_pairs(pairs: Sequence[tuple[str, str]], overrides: Sequence[str]) -> dict[tuple[str, str], dict]:
+def compose_pairs(pairs: Sequence[tuple[str, str]], overrides: Sequence[str],
+                  parallel: bool = False) -> dict[tuple[str, str], dict]:
     """Return {(method, task): the composed ``ablate`` config with ``overrides``, ``method=M`` and
     ``task=T``} (plain, resolved), equal to composing each pair (Hydra takes ~0.13 s a composition).
 
@@ -103,33 +106,84 @@ def compose_pairs(pairs: Sequence[tuple[str, str]], overrides: Sequence[str]) ->
     the first's config with the second's ``task`` group. That is the pair's own composition when a
     method changes nothing outside ``method``, a task nothing outside ``task``, and no value of the
     config interpolates either group (checked on the compositions; otherwise every pair is composed).
+    ``parallel``: the tasks' compositions run in a forked process meanwhile (for a sweep that may
+    use more than one core); if that process fails, they are composed here (same answers, same errors).
     """
+    methods, tasks = list(dict.fromkeys(m for m, _ in pairs)), list(dict.fromkeys(t for _, t in pairs))
+    m0, t0 = methods[0], tasks[0]
+    helper = _start_task_compositions(overrides, m0, tasks[1:]) if parallel and tasks[1:] else None
+    try:
+        by_m = {m: _composed(overrides, m, t0) for m in methods}
+    finally:
+        from_helper = _task_compositions(helper)
+    by_t = {t0: by_m[m0], **(from_helper or {t: _composed(overrides, m0, t) for t in tasks[1:]})}
+    first = by_m[m0][0]
+    spliceable = (all(_same_but(c, first, "method") for c, _ in by_m.values())
+                  and all(_same_but(c, first, "task") for c, _ in by_t.values())
+                  and all(ok for _, ok in [*by_m.values(), *by_t.values()]))
+    out: dict[tuple[str, str], dict] = {}
+    for m, t in pairs:
+        if spliceable:
+            out[(m, t)] = {**by_m[m][0], "task": copy.deepcopy(by_t[t][0]["task"])}
+        else:
+            out[(m, t)] = _composed(overrides, m, t)[0]
+    return out
+
+
+def _composed(overrides: Sequence[str], method: str, task: str) -> tuple[dict, bool]:
+    """Return (the resolved plain ``ablate`` config with ``overrides``, ``method=`` and ``task=``,
+    whether its unresolved form has no interpolation that names a group)."""
     from omegaconf import OmegaConf
 
     from epog_cli.config import ABLATE_CONFIG, load_config
 
-    def raw(m: str, t: str):
-        return load_config(ABLATE_CONFIG, [*overrides, f"method={m}", f"task={t}"])
+    cfg = load_config(ABLATE_CONFIG, [*overrides, f"method={method}", f"task={task}"])
+    return (OmegaConf.to_container(cfg, resolve=True),  # type: ignore[return-value]
+            _no_group_interpolation(OmegaConf.to_container(cfg, resolve=False)))
 
-    methods, tasks = list(dict.fromkeys(m for m, _ in pairs)), list(dict.fromkeys(t for _, t in pairs))
-    m0, t0 = methods[0], tasks[0]
-    anchor = raw(m0, t0)
-    by_m = {m0: anchor, **{m: raw(m, t0) for m in methods[1:]}}
-    by_t = {t0: anchor, **{t: raw(m0, t) for t in tasks[1:]}}
-    plain_m = {m: OmegaConf.to_container(c, resolve=True) for m, c in by_m.items()}
-    plain_t = {t: OmegaConf.to_container(c, resolve=True) for t, c in by_t.items()}
-    first = plain_m[m0]
-    spliceable = (all(_same_but(c, first, "method") for c in plain_m.values())  # type: ignore[arg-type]
-                  and all(_same_but(c, first, "task") for c in plain_t.values())  # type: ignore[arg-type]
-                  and all(_no_group_interpolation(OmegaConf.to_container(c, resolve=False))
-                          for c in [*by_m.values(), *by_t.values()]))
-    out: dict[tuple[str, str], dict] = {}
-    for m, t in pairs:
-        if spliceable:
-            out[(m, t)] = {**plain_m[m], "task": copy.deepcopy(plain_t[t]["task"])}  # type: ignore[dict-item]
-        else:
-            out[(m, t)] = OmegaConf.to_container(raw(m, t), resolve=True)  # type: ignore[assignment]
-    return out
+
+def _start_task_compositions(overrides: Sequence[str], method: str, tasks: Sequence[str]):
+    """Start a forked process that composes ``method`` with each of ``tasks``; return (process,
+    pipe end) or ``None`` where processes cannot be forked."""
+    import multiprocessing
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return None
+    ctx = multiprocessing.get_context("fork")
+    receive, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_compose_tasks_into, args=(send, list(overrides), method, list(tasks)), daemon=True)
+    proc.start()
+    send.close()
+    return proc, receive
+
+
+def _compose_tasks_into(send, overrides: list[str], method: str, tasks: list[str]) -> None:
+    """In the forked process: send {task: :func:`_composed`} (or ``None`` on any error)."""
+    try:
+        got: dict | None = {t: _composed(overrides, method, t) for t in tasks}
+    except BaseException:  # the parent composes them itself and reports the error
+        got = None
+    send.send(got)
+    send.close()
+
+
+def _task_compositions(helper) -> dict | None:
+    """Return what the forked process of :func:`_start_task_compositions` composed (``None``
+    when there is none, or it failed)."""
+    if helper is None:
+        return None
+    proc, receive = helper
+    try:
+        got = receive.recv()
+    except (EOFError, OSError):
+        got = None
+    finally:
+        receive.close()
+        proc.join(5.0)
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
+    return got
 
 
 def _same_but(a: Mapping[str, Any], b: Mapping[str, Any], key: str) -> bool:
@@ -167,7 +221,7 @@ def plan_ablation(overrides: Sequence[str], compose: Compose = compose_ablate) -
     if dropped or same:
         spec = replace(spec, methods=tuple(m for m in kept if m not in same))
     cells = expand(spec, llm=llm_label(cfg.get("llm")))
-    return cfg, cell_settings(cells, overrides, compose)
+    return cfg, cell_settings(cells, overrides, compose, parallel=_uses_local_pool(cfg))
 
 
 def effective_workers(workers: Any, launcher: str) -> int:
@@ -182,6 +236,13 @@ def effective_workers(workers: Any, launcher: str) -> int:
         print(f"epog: workers={workers} capped to {cores}, the cores this machine offers", file=sys.stderr)
         return cores
     return workers
+
+
+def _uses_local_pool(cfg: Mapping[str, Any]) -> bool:
+    """Return whether a composed sweep config runs its cells in a local pool of several processes."""
+    workers = cfg.get("workers", 1)
+    return (str(cfg.get("launcher", "local")) == "local" and isinstance(workers, int)
+            and not isinstance(workers, bool) and workers > 1)
 
 
 def _asks_local_pool(overrides: Sequence[str]) -> bool:
@@ -256,7 +317,7 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
     ``DIR/errors/``), ended without a result (``llm_error``, ``timeout``) or the circuit breaker
     stopped the sweep — re-running retries them; with 130 (SIGINT) or 143 (SIGTERM) when interrupted.
     """
-    from epog_cli.bench.sweep import SweepError, SweepInterrupted, run_sweep
+    from epog_cli.bench.sweep import SweepError, SweepInterrupted, import_table_modules, run_sweep
 
     if out is not None:  # the response cache defaults beside the records (llm.cache=${out}/...)
         overrides = [*overrides, f"out={json.dumps(str(out))}"]
@@ -286,7 +347,8 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
     try:
         summary = run_sweep(cells, run_cell, out_dir, launcher=launcher, workers=workers, progress=progress,
                             sweep_config=cfg, dask_address=cfg.get("dask_address"), slurm=cfg.get("slurm") or {},
-                            breaker_after=int(llm.get("breaker_after") or 0))
+                            breaker_after=int(llm.get("breaker_after") or 0),
+                            on_tail=import_table_modules if show_table else None)
     except SweepError as e:  # the library's own terms → the command's one-line message
         raise UserError(e.what, e.problem, e.fix) from None
     except SweepInterrupted as stop:
