@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from epog_cli.commands.ablate import _no_group_interpolation, compose_ablate, compose_pairs
+from epog_cli.bench.compose import _no_group_interpolation, compose_pairs
+from epog_cli.commands.ablate import compose_ablate
 from epog_cli.errors import UserError
 
 
