@@ -26,11 +26,16 @@ class Episode:
     obstacles: list
 
 
-_SCENES: dict[tuple[str, str], Any] = {}  # (path, sha256 of its text) -> the validated scene (a few)
+_SCENES: dict[tuple[str, str], Any] = {}  # (path, sha256 of its bytes) -> the validated scene (a few)
 
 
 def load_true_scene(scene_id: str):
-    """Return the scene named by ``scene_id`` (a catalogue id or a file path), validated. A file
+    """Return the scene named by ``scene_id`` (a catalogue id or a file path), validated."""
+    return read_true_scene(scene_id)[0]
+
+
+def read_true_scene(scene_id: str) -> tuple[Any, str]:
+    """Return (the scene named by ``scene_id``, validated; the sha256 of its file's bytes). A file
     read before with the same contents is not parsed again (the sweep's methods share a scene);
     the caller gets its own copy."""
     import hashlib
@@ -41,15 +46,17 @@ def load_true_scene(scene_id: str):
 
     path = resolve_scene(scene_id)
     try:
-        text = path.read_text(encoding="utf-8")
+        data = path.read_bytes()
+        text = data.decode("utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise SceneFormatError(str(path), None, None, f"cannot read: {e}") from None
-    key = (str(path), hashlib.sha256(text.encode("utf-8")).hexdigest())
+    digest = hashlib.sha256(data).hexdigest()
+    key = (str(path), digest)
     if key not in _SCENES:
         while len(_SCENES) >= 4:
             _SCENES.pop(next(iter(_SCENES)))
         _SCENES[key] = loads_scene(text, str(path))
-    return _SCENES[key].copy()
+    return _SCENES[key].copy(), digest
 
 
 def check_has_rooms(scene) -> None:
@@ -65,24 +72,24 @@ def build_episode(cfg: Mapping[str, Any], scene_cache: str | None = None) -> Epi
     from epog_cli.executor.world import World
     from epog_cli.scene.tasks import Task, start_room
 
-    scene = load_true_scene(str(cfg["scene"]["id"]))
+    scene, scene_sha256 = read_true_scene(str(cfg["scene"]["id"]))
     task = Task.from_mapping(cfg["task"])
     check_has_rooms(scene)
     ex_cfg = ExecutorConfig.from_mapping(cfg.get("executor"))
     seed = int(cfg.get("seed", 0))
-    nav, obstacles = scene_work(cfg, scene, task, ex_cfg, scene_cache)
+    nav, obstacles = scene_work(cfg, scene, scene_sha256, task, ex_cfg, scene_cache)
     world = World(scene, nav, start_room=start_room(scene, task), seed=seed, obstacles=obstacles, config=ex_cfg)
     return Episode(scene, task, nav, world, list(obstacles))
 
 
-def scene_work(cfg: Mapping[str, Any], scene, task, ex_cfg, folder: str | None) -> tuple[Any, tuple]:
-    """Return (navigation map, injected obstacles) of the episode's (scene file, task, seed,
-    executor, code version), computed once and shared (:mod:`epog_cli.bench.scene_cache`)."""
+def scene_work(cfg: Mapping[str, Any], scene, scene_sha256: str, task, ex_cfg,
+               folder: str | None) -> tuple[Any, tuple]:
+    """Return (navigation map, injected obstacles) of the episode's (scene file by its sha256,
+    task, seed, executor, code version), computed once and shared (:mod:`epog_cli.bench.scene_cache`)."""
     from epog_cli.bench import scene_cache
-    from epog_cli.bench.cells import file_sha256, strip_config
+    from epog_cli.bench.cells import strip_config
     from epog_cli.bench.records import code_version
     from epog_cli.executor.inject import plan_obstacles
-    from epog_cli.scene.catalog import resolve_scene
     from epog_cli.scene.navigation import build_navmap
 
     seed = int(cfg.get("seed", 0))
@@ -93,7 +100,7 @@ def scene_work(cfg: Mapping[str, Any], scene, task, ex_cfg, folder: str | None) 
         return scene_cache.SceneWork(nav, tuple(obstacles))
 
     plain = strip_config({"task": cfg["task"], "executor": cfg.get("executor") or {}})
-    key = scene_cache.work_key(file_sha256(resolve_scene(str(cfg["scene"]["id"]))), scene.id, plain["task"], seed,
+    key = scene_cache.work_key(scene_sha256, scene.id, plain["task"], seed,
                                plain["executor"], code_version())
     work = scene_cache.scene_work(key, build, folder)
     return work.nav, work.obstacles
