@@ -57,15 +57,17 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from functools import lru_cache
 
 import pybullet as p
 
 from epog_cli.executor import bodies as B
 from epog_cli.executor.geometry import (approach_point, face_overlap, grid_points, in_face, nearest_point_of_face,
-                                        subtree_boxes, top_face)
+                                        top_face)
 from epog_cli.executor.geometry import poses_in_reach as geometry_poses_in_reach
 from epog_cli.executor.observe import closed_enclosure
 from epog_cli.planning.primitives import Action, MotionException, out_of_reach_error
+from epog_cli.scene.model import Box
 from epog_cli.scene.navigation import place_of
 
 RESTING_TOL = 0.01  # m: an underside this close to a top face rests on it
@@ -227,17 +229,32 @@ def _surface(w, y: str):
     return node.box.top, top_face(node.box), False
 
 
+def _spots_key(w, x: str, y: str) -> tuple:
+    """Return the values :func:`_spots` of (x, y) depends on: the target's box, whether it is a
+    container, its parts, the placed object's size and the settings (hashable)."""
+    yn, cfg = w.scene.node(y), w.cfg
+    return (yn.box, bool(yn.container), yn.parts, w.scene.node(x).box.size, cfg.wall_m, cfg.secure_margin_m,
+            cfg.place_grid)
+
+
 def _spots(w, x: str, y: str) -> tuple[tuple | None, list[tuple[bool, tuple, frozenset]]]:
     """Return (the target's parts when only points on them count, else None; per yaw the centre
     face and its grid of candidate centres, kept to the parts): what every approach pose shares."""
-    z0, face, inside = _surface(w, y)
-    xb = w.scene.node(x).box
-    yn = w.scene.node(y)
-    parts = yn.parts if (yn.parts and not inside) else None
-    m = w.cfg.secure_margin_m
+    return _spots_of(*_spots_key(w, x, y))
+
+
+@lru_cache(maxsize=4096)
+def _spots_of(ybox, container: bool, yparts, xsize, wall_m: float, m: float, n: int):
+    """Return :func:`_spots` from the values of :func:`_spots_key` (computed once per values)."""
+    if container:
+        t = B.wall_thickness(ybox.size, wall_m)
+        face, inside = top_face(ybox, inset=t), True
+    else:
+        face, inside = top_face(ybox), False
+    parts = yparts if (yparts and not inside) else None
     out = []
     for yaw90 in (False, True):
-        hx, hy = (xb.size[1] / 2, xb.size[0] / 2) if yaw90 else (xb.size[0] / 2, xb.size[1] / 2)
+        hx, hy = (xsize[1] / 2, xsize[0] / 2) if yaw90 else (xsize[0] / 2, xsize[1] / 2)
         if inside:
             cf = (face[0] + hx, face[1] + hy, face[2] - hx, face[3] - hy)
         else:
@@ -245,19 +262,26 @@ def _spots(w, x: str, y: str) -> tuple[tuple | None, list[tuple[bool, tuple, fro
                   face[2] - min(m, (face[2] - face[0]) / 2), face[3] - min(m, (face[3] - face[1]) / 2))
         if cf[0] > cf[2] + 1e-9 or cf[1] > cf[3] + 1e-9:
             continue
-        grid = set(grid_points(cf, w.cfg.place_grid))
+        grid = set(grid_points(cf, n))
         if parts:  # an L/U counter, a turned table: only points on its parts
             grid = {pt for pt in grid if any(q.contains_xy(pt, m) for q in parts)}
         out.append((yaw90, cf, frozenset(grid)))
-    return parts, out
+    return parts, tuple(out)
 
 
-def _candidates(w, x: str, y: str, approach, spots=None) -> list[tuple[float, bool, tuple[float, float]]]:
+def _candidates(w, x: str, y: str, approach, spots=None) -> tuple[tuple[float, bool, tuple[float, float]], ...]:
     """Return the candidate spots in reach of base position ``approach``: (-distance rounded to
     the µm, yaw90, centre), farthest first; ``spots`` is :func:`_spots` of (x, y) when known."""
-    parts, per_yaw = spots if spots is not None else _spots(w, x, y)
-    m, reach = w.cfg.secure_margin_m, w.cfg.reach_m
-    ax, ay = approach[0], approach[1]
+    spots = spots if spots is not None else _spots(w, x, y)
+    return _candidates_of(spots, (approach[0], approach[1]), w.cfg.secure_margin_m, w.cfg.reach_m)
+
+
+@lru_cache(maxsize=8192)
+def _candidates_of(spots, approach, m: float, reach: float) -> tuple:
+    """Return :func:`_candidates` for :func:`_spots`' answer ``spots`` seen from base position
+    ``approach`` (computed once per values)."""
+    parts, per_yaw = spots
+    ax, ay = approach
     out = []
     for yaw90, cf, grid in per_yaw:
         pts = set(grid)
@@ -270,7 +294,7 @@ def _candidates(w, x: str, y: str, approach, spots=None) -> list[tuple[float, bo
             d = math.hypot(pt[0] - ax, pt[1] - ay)
             if d <= reach:
                 out.append((-round(d, 6), yaw90, pt))
-    return sorted(out)
+    return tuple(sorted(out))
 
 
 def _nearest_inside(part, p, inset: float) -> tuple[float, float]:
@@ -280,26 +304,33 @@ def _nearest_inside(part, p, inset: float) -> tuple[float, float]:
     return part.world((min(max(u, -hx), hx), min(max(v, -hy), hy)))
 
 
-def colliding(w, boxes: dict, ignore: set[int]) -> set[str]:
+def colliding(w, boxes: dict, ignore: set[int], mine: set[int] | None = None,
+              lid_owner: dict[int, str] | None = None) -> set[str]:
     """Return the node ids of bodies that the bodies of ``boxes`` (already posed there) penetrate,
-    bodies in ``ignore`` aside."""
+    bodies in ``ignore`` aside. ``mine`` (the bodies of ``boxes``) and ``lid_owner`` ({lid body:
+    its container}) are derived from the world when not given."""
     out: set[str] = set()
-    mine = {w.bodies[i] for i in boxes if i in w.bodies}
-    lid_owner = {b: c for c, b in w.lids.items()}
+    bodies, node_at, cid = w.bodies, w.node_at, w.cid
+    if mine is None:
+        mine = {bodies[i] for i in boxes if i in bodies}
+    if lid_owner is None:
+        lid_owner = {b: c for c, b in w.lids.items()}
+    tol = -w.cfg.penetration_tol_m
     for nid, box in boxes.items():
-        if nid not in w.bodies:
+        if nid not in bodies:
             continue
-        lo = [box.center[i] - box.size[i] / 2 for i in range(3)]
-        hi = [box.center[i] + box.size[i] / 2 for i in range(3)]
-        near = p.getOverlappingObjects(lo, hi, physicsClientId=w.cid) or []
+        (x, y, z), (dx, dy, dz) = box.center, box.size
+        lo = [x - dx / 2, y - dy / 2, z - dz / 2]
+        hi = [x + dx / 2, y + dy / 2, z + dz / 2]
+        near = p.getOverlappingObjects(lo, hi, physicsClientId=cid) or []
         for other, _ in sorted(set(near)):
             if other in mine or other in ignore:
                 continue
-            owner = w.node_at.get(other) or lid_owner.get(other)
+            owner = node_at.get(other) or lid_owner.get(other)
             if owner is None:
                 continue
-            pts = p.getClosestPoints(w.bodies[nid], other, 0.0, physicsClientId=w.cid)
-            if any(pt[8] < -w.cfg.penetration_tol_m for pt in pts):
+            pts = p.getClosestPoints(bodies[nid], other, 0.0, physicsClientId=cid)
+            if any(pt[8] < tol for pt in pts):
                 out.add(owner)
     return out
 
@@ -353,6 +384,31 @@ def _subtree_bodies(w, x: str) -> list[int]:
     return out
 
 
+def _offsets(scene, root: str) -> tuple:
+    """Return, for each node with a box in ``root``'s subtree (pre-order), (id, its centre's
+    offset from root's, size, yaw): what :func:`~epog_cli.executor.geometry.subtree_boxes` moves."""
+    base = scene.node(root).box
+    out = []
+    for nid in scene.subtree(root):
+        b = scene.node(nid).box
+        if b is not None:
+            out.append((nid, tuple(b.center[i] - base.center[i] for i in range(3)), b.size, b.yaw))
+    return tuple(out)
+
+
+def _boxes_at(offsets: tuple, center, yaw90: bool) -> dict:
+    """Return ``subtree_boxes`` (same floats) from the subtree's :func:`_offsets`."""
+    out = {}
+    cx, cy, cz = center
+    for nid, (ox, oy, oz), size, yaw in offsets:
+        if yaw90:
+            ox, oy = -oy, ox
+            size = (size[1], size[0], size[2])
+            yaw = (yaw + 90.0) % 360.0
+        out[nid] = Box((cx + ox, cy + oy, cz + oz), size, yaw)
+    return out
+
+
 def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict, spots=None, need_exc: bool = True):
     """Return (pose, None) for the first free, unblocked spot reachable from base position ``ap``,
     else (None, the blocked or collision exception seen from there; with ``need_exc`` False the
@@ -361,6 +417,10 @@ def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict, sp
     cands = _candidates(w, x, y, ap, spots)
     if not cands:
         return None, MotionException("collision", a, (y,))
+    offsets = _offsets(s, x)
+    goal = {o[0] for o in offsets}
+    mine = {w.bodies[i] for i in goal if i in w.bodies}
+    lid_owner = {b: c for c, b in w.lids.items()}
     spoiled: Counter = Counter()
     blockers: Counter = Counter()
     for _, yaw90, (px, py) in cands:
@@ -369,14 +429,14 @@ def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict, sp
             if need_exc:
                 spoiled.update(hits_at[key])
             continue
-        boxes = subtree_boxes(s, x, (px, py, cz), yaw90)
+        boxes = _boxes_at(offsets, (px, py, cz), yaw90)
         w.pose_bodies(boxes)
         if key not in hits_at:
-            hits_at[key] = colliding(w, boxes, ignore)
+            hits_at[key] = colliding(w, boxes, ignore, mine, lid_owner)
         if hits_at[key]:
             spoiled.update(hits_at[key])
             continue
-        exc = blocked(w, a, boxes[x], set(boxes), y, ap)
+        exc = blocked(w, a, boxes[x], goal, y, ap)
         if exc is None:
             return {"center": (px, py, cz), "yaw90": yaw90}, None
         blockers[exc.objects[0]] += 1

@@ -6,6 +6,7 @@ Boxes are axis-aligned :class:`~epog_cli.scene.model.Box` values; faces are (xmi
 from __future__ import annotations
 
 import math
+import weakref
 from typing import Sequence
 
 from epog_cli.scene.model import Box, Part, Scene
@@ -13,6 +14,9 @@ from epog_cli.scene.navigation import place_of
 
 Face = tuple[float, float, float, float]
 XY = tuple[float, float]
+# {NavMap: {(place, target, parts, reach): poses}}: a node's approach poses depend on nothing but
+# the map, its place, its footprint and the reach, and the checks ask for them at every action
+_REACH: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def top_face(box: Box, inset: float = 0.0) -> Face:
@@ -89,13 +93,21 @@ def footprint_gap(parts: Sequence[Part], p: XY) -> float:
 def poses_in_reach(scene: Scene, nav, node: str, reach_m: float) -> list[XY]:
     """Return the approach poses (base positions, :func:`approach_poses`) of ``node``'s place
     from which an arm of reach ``reach_m`` gets to its footprint (furniture of several parts: the
-    nearest part), nearest to it first; empty when the node is out of reach from every side."""
+    nearest part), nearest to it first; empty when the node is out of reach from every side.
+    Computed once per navigation map, place, footprint and reach (a new list each call)."""
     n = scene.node(node)
     if n.box is None:
         raise ValueError(f"node {node!r} has no box, so no reach can be judged")
     parts = n.solid_parts()
-    return [ap for ap in approach_poses(nav, place_of(scene, node), n.box.center[:2])
-            if footprint_gap(parts, ap) <= reach_m]
+    place, target = place_of(scene, node), n.box.center[:2]
+    key = (place, target, parts, reach_m)
+    try:
+        memo = _REACH.setdefault(nav, {})
+    except TypeError:  # a map that cannot be weakly referenced: no memo
+        memo = {}
+    if key not in memo:
+        memo[key] = tuple(ap for ap in approach_poses(nav, place, target) if footprint_gap(parts, ap) <= reach_m)
+    return list(memo[key])
 
 
 def parts_overlap(a: Part, b: Part, tol: float = 0.0) -> bool:

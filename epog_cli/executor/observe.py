@@ -33,36 +33,52 @@ def closed_enclosure(scene: Scene, node_id: str) -> str | None:
 def visible_in_room(scene: Scene, room: str) -> list[str]:
     """Return the ids visible in ``room``: the room, its receptacles and its objects not hidden
     in a closed container, in id order (the room first)."""
+    return [i for i, _ in _visible(scene, room)]
+
+
+def _visible(scene: Scene, room: str) -> list[tuple[str, tuple[str, str] | None]]:
+    """Return :func:`visible_in_room`'s ids, each with (its parent, the relation) when the walk
+    down the room found them (None for the room itself, or when ``room`` is no room)."""
     if room not in scene or scene.node(room).kind != "room":  # not a room: the rule, node by node
-        return [room, *[n.id for n in scene.nodes() if n.kind in ("receptacle", "object") and n.id != room
-                        and scene.room_of(n.id) == room
-                        and (n.kind == "receptacle" or closed_enclosure(scene, n.id) is None)]]
+        return [(room, None), *[(n.id, None) for n in scene.nodes()
+                                if n.kind in ("receptacle", "object") and n.id != room
+                                and scene.room_of(n.id) == room
+                                and (n.kind == "receptacle" or closed_enclosure(scene, n.id) is None)]]
     # one walk down the room's subtree (other rooms cut it off, as room_of would), carrying
     # whether a closed container encloses the node (closed_enclosure, computed top-down)
-    out = []
-    stack = [(c, _shut_in(scene, room, c, closed_enclosure(scene, room) is not None)) for c in scene.children(room)]
+    nodes, adj = scene.graph._node, scene.graph._adj
+    found: dict[str, tuple[str, str]] = {}
+    stack = [(room, closed_enclosure(scene, room) is not None)]
     while stack:
-        nid, hidden = stack.pop()
-        n = scene.node(nid)
-        if n.kind == "room":
-            continue
-        if n.kind == "receptacle" or (n.kind == "object" and not hidden):
-            out.append(nid)
-        stack.extend((c, _shut_in(scene, nid, c, hidden)) for c in scene.children(nid))
-    return [room, *sorted(out)]
+        par, hidden = stack.pop()
+        shut = nodes[par]["node"].open is False
+        for c, d in adj[par].items():
+            n = nodes[c]["node"]
+            if n.kind == "room":
+                continue
+            inside = hidden or (shut and d["relation"] == "in")
+            if n.kind == "receptacle" or (n.kind == "object" and not inside):
+                found[c] = (par, d["relation"])
+            stack.append((c, inside))
+    return [(room, None), *sorted(found.items())]
 
 
-def _shut_in(scene: Scene, parent: str, child: str, parent_hidden: bool) -> bool:
-    """Return whether ``child`` is inside a closed container, given whether ``parent`` is."""
-    return parent_hidden or (scene.relation(child) == "in" and scene.node(parent).open is False)
+def seen_node(scene: Scene, node_id: str, link: tuple[str, str] | None = None) -> SeenNode:
+    """Return the :class:`SeenNode` of ``node_id`` as it stands in ``scene`` (``link``: its
+    parent and relation when known). Equal values share one instance (they are frozen)."""
+    n = scene.graph._node[node_id]["node"]
+    if link is None:
+        link = (scene.parent(node_id) or "", scene.relation(node_id) or "on")
+    key = (n.id, n.category, link[0], link[1], n.open, n.pickupable, n.container)
+    seen = _SEEN.get(key)
+    if seen is None:
+        if len(_SEEN) > 200_000:  # a bound for sweeps over many houses
+            _SEEN.clear()
+        seen = _SEEN[key] = SeenNode(*key)
+    return seen
 
 
-def seen_node(scene: Scene, node_id: str) -> SeenNode:
-    """Return the :class:`SeenNode` of ``node_id`` as it stands in ``scene``."""
-    n = scene.node(node_id)
-    return SeenNode(id=n.id, category=n.category, parent=scene.parent(node_id) or "",
-                    relation=scene.relation(node_id) or "on", open=n.open, pickupable=n.pickupable,
-                    container=n.container)
+_SEEN: dict[tuple, SeenNode] = {}
 
 
 def searched_places(scene: Scene, visible: list[str]) -> tuple[str, ...]:
@@ -79,8 +95,9 @@ def searched_places(scene: Scene, visible: list[str]) -> tuple[str, ...]:
 
 def observation(scene: Scene, place: str, room: str, holding: str | None) -> Observation:
     """Return the robot's observation standing at ``place`` in ``room``."""
-    vis = visible_in_room(scene, room)
-    return Observation(place=place, room=room, seen=tuple(seen_node(scene, i) for i in vis),
+    found = _visible(scene, room)
+    vis = [i for i, _ in found]
+    return Observation(place=place, room=room, seen=tuple(seen_node(scene, i, link) for i, link in found),
                        searched=searched_places(scene, vis), holding=holding)
 
 

@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 import weakref
 
+import numpy as np
+
 from epog_cli.executor.config import ExecutorConfig
 from epog_cli.scene.model import Box, Node, Scene
 from epog_cli.vocabulary import PARKING_CATEGORY as PARKING
@@ -43,6 +45,16 @@ def _cells_free(nav, ri: int, cx: float, cy: float, half: float) -> bool:
     return bool(block.all() and (rooms == ri).all())
 
 
+def _near_cells(nav, ri: int, point, radius: float) -> list[tuple[int, int]]:
+    """Return the free cells of room index ``ri`` whose centres lie within ``radius`` (plus a µm,
+    so that no cell the exact test keeps is missed) of ``point``, row by row, column by column."""
+    rr, cc = np.nonzero((nav.room_grid == ri) & nav.free)
+    xs = nav.origin[0] + (cc + 0.5) * nav.cell
+    ys = nav.origin[1] + (rr + 0.5) * nav.cell
+    keep = np.hypot(xs - point[0], ys - point[1]) <= radius + 1e-6
+    return [(int(r), int(c)) for r, c in zip(rr[keep], cc[keep])]
+
+
 def parking_box(nav, room: str, cfg: ExecutorConfig) -> Box:
     """Return the floor-mat box of ``room``'s parking place (see the module doc); computed once
     per navigation map, room and the settings it depends on."""
@@ -59,24 +71,20 @@ def parking_box(nav, room: str, cfg: ExecutorConfig) -> Box:
 def _parking_box(nav, room: str, cfg: ExecutorConfig) -> Box:
     ri = list(nav.rooms).index(room)
     sx, sy = nav.point(room)
-    rows, cols = nav.shape
     for size in cfg.parking_sizes_m:
         half = size / 2
         best = None
-        for r in range(rows):
-            for c in range(cols):
-                if nav.room_grid[r, c] != ri or not nav.free[r, c]:
-                    continue
-                cx, cy = nav.center((r, c))
-                gap = max(abs(cx - sx) - half, abs(cy - sy) - half)  # Chebyshev gap mat → point
-                d = math.hypot(cx - sx, cy - sy)
-                if gap < cfg.robot_radius_m + 0.05 or d > cfg.reach_m - 0.1:
-                    continue
-                if not _cells_free(nav, ri, cx, cy, half):
-                    continue
-                key = (round(d, 9), r, c)
-                if best is None or key < best[0]:
-                    best = (key, cx, cy)
+        for r, c in _near_cells(nav, ri, (sx, sy), cfg.reach_m - 0.1):
+            cx, cy = nav.center((r, c))
+            gap = max(abs(cx - sx) - half, abs(cy - sy) - half)  # Chebyshev gap mat → point
+            d = math.hypot(cx - sx, cy - sy)
+            if gap < cfg.robot_radius_m + 0.05 or d > cfg.reach_m - 0.1:
+                continue
+            if not _cells_free(nav, ri, cx, cy, half):
+                continue
+            key = (round(d, 9), r, c)
+            if best is None or key < best[0]:
+                best = (key, cx, cy)
         if best is not None:
             return Box((best[1], best[2], MAT_HEIGHT / 2), (size, size, MAT_HEIGHT))
     # No free square near the standing point: a small mat beside it (still flat, still reachable).

@@ -258,10 +258,23 @@ def _searched_places(scene: Scene, ids: Iterable[str]) -> set[str]:
         if n.kind != "room":
             out.add(i)
             continue
-        places = [r for r in scene.receptacles(i) if r.category == PARKING_CATEGORY] + candidate_places(scene, i)
+        places = _room_places(scene, i)
         out.update(r.id for r in places if r.open is not False)
         if all(r.open is not False for r in places):
             out.add(i)
+    return out
+
+
+def _room_places(scene: Scene, room: str) -> list[Node]:
+    """Return every place of ``room`` (in no particular order): its receptacles, parking areas
+    included, and its object-level containers (:func:`object_containers`)."""
+    out = []
+    for n in scene.nodes():
+        if n.kind == "receptacle":
+            if n.room == room:
+                out.append(n)
+        elif n.kind == "object" and n.container and not is_placeholder(n.id) and scene.room_of(n.id) == room:
+            out.append(n)
     return out
 
 

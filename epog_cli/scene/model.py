@@ -220,7 +220,7 @@ class Scene:
 
     def copy(self) -> "Scene":
         """Return an independent copy (nodes are frozen, so a graph copy suffices)."""
-        return Scene(self.id, _copy_graph(self.graph), self.doors, self.walls, _copy.deepcopy(self.source))
+        return Scene(self.id, _copy_graph(self.graph), self.doors, self.walls, _copy_data(self.source))
 
     # ---- queries --------------------------------------------------------------------------
     @property
@@ -241,9 +241,10 @@ class Scene:
 
     def nodes(self, kind: Kind | None = None) -> list[Node]:
         """Return all nodes (of one ``kind`` when given), in id order."""
-        out = [d["node"] for d in self.graph._node.values()]
-        if kind is not None:
-            out = [n for n in out if n.kind == kind]
+        if kind is None:
+            out = [d["node"] for d in self.graph._node.values()]
+        else:
+            out = [n for n in (d["node"] for d in self.graph._node.values()) if n.kind == kind]
         return sorted(out, key=_node_id)
 
     def rooms(self) -> list[Node]:
@@ -252,7 +253,10 @@ class Scene:
 
     def receptacles(self, room: str | None = None) -> list[Node]:
         """Return receptacle nodes (of one room when given) in id order."""
-        return [n for n in self.nodes("receptacle") if room is None or n.room == room]
+        if room is None:
+            return self.nodes("receptacle")
+        out = [n for n in (d["node"] for d in self.graph._node.values()) if n.kind == "receptacle" and n.room == room]
+        return sorted(out, key=_node_id)
 
     def objects(self) -> list[Node]:
         """Return object nodes (level 3+) in id order."""
@@ -260,7 +264,8 @@ class Scene:
 
     def by_category(self, category: str) -> list[Node]:
         """Return nodes whose category equals ``category``, in id order."""
-        return [n for n in self.nodes() if n.category == category]
+        out = [n for n in (d["node"] for d in self.graph._node.values()) if n.category == category]
+        return sorted(out, key=_node_id)
 
     def parent(self, node_id: str) -> str | None:
         """Return the parent's id, or ``None`` for the house."""
@@ -384,13 +389,30 @@ def _copy_graph(g: nx.DiGraph) -> nx.DiGraph:
     level deep, same insertion orders), built directly in its adjacency dicts."""
     h = nx.DiGraph()
     h.graph.update(g.graph)
-    nodes, adj, pred = h._node, h._adj, h._pred
-    for n, d in g._node.items():
-        nodes[n] = d.copy()
-        adj[n] = {}
-        pred[n] = {}
-    for u, nbrs in g._adj.items():
-        au = adj[u]
+    nodes, gadj = g._node, g._adj
+    h._node.update({n: d.copy() for n, d in nodes.items()})
+    adj = {n: {v: d.copy() for v, d in gadj[n].items()} for n in nodes}
+    pred: dict = {n: {} for n in nodes}
+    for u, nbrs in adj.items():
         for v, d in nbrs.items():
-            au[v] = pred[v][u] = d.copy()
+            pred[v][u] = d
+    h._adj.update(adj)
+    h._pred.update(pred)
     return h
+
+
+_ATOMS = (str, int, float, bool, type(None))
+
+
+def _copy_data(v):
+    """Return a deep copy of ``v``, JSON-like data (dicts, lists, tuples of plain values) copied
+    directly and anything else by ``copy.deepcopy``."""
+    if isinstance(v, _ATOMS):
+        return v
+    if type(v) is dict:
+        return {k: _copy_data(x) for k, x in v.items()}
+    if type(v) is list:
+        return [_copy_data(x) for x in v]
+    if type(v) is tuple:
+        return tuple(_copy_data(x) for x in v)
+    return _copy.deepcopy(v)

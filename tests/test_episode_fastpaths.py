@@ -1,0 +1,156 @@
+"""The episode's fast paths (issue 12) give the answers of plain re-computations that share no
+code with them: memoised reach and place candidates, the one-walk observation, the graph copy,
+the parking search's numpy prefilter, the placed subtree's boxes."""
+
+from __future__ import annotations
+
+import math
+
+import networkx as nx
+import pytest
+
+pytest.importorskip("pybullet")
+
+from epog_cli.executor import checks  # noqa: E402
+from epog_cli.executor import parking  # noqa: E402
+from epog_cli.executor.config import ExecutorConfig  # noqa: E402
+from epog_cli.executor.geometry import approach_poses, footprint_gap, poses_in_reach, subtree_boxes  # noqa: E402
+from epog_cli.executor.observe import observation, seen_node  # noqa: E402
+from epog_cli.executor.world import World  # noqa: E402
+from epog_cli.planning.belief import _searched_places  # noqa: E402
+from epog_cli.planning.primitives import Action, SeenNode  # noqa: E402
+from epog_cli.scene.model import Box, Node, _copy_graph  # noqa: E402
+from epog_cli.scene.navigation import build_navmap, place_of  # noqa: E402
+
+from test_executor import BREAD, COUNTER, FORK, FRIDGE, PLATE, add_object, two_rooms  # noqa: E402
+
+
+def _brute_visible(scene, room):
+    """The observation rule node by node: room, its receptacles, its objects not in a closed container."""
+    out = []
+    for n in scene.nodes():
+        if n.id == room or n.kind not in ("receptacle", "object") or scene.room_of(n.id) != room:
+            continue
+        hidden, child = False, n.id
+        for p in scene.ancestors(n.id):
+            if scene.graph.edges[p, child]["relation"] == "in" and scene.node(p).open is False:
+                hidden = True
+            child = p
+        if n.kind == "receptacle" or not hidden:
+            out.append(n.id)
+    return [room, *sorted(out)]
+
+
+def test_observation_equals_the_rule_node_by_node_with_the_fridge_shut_and_open():
+    scene = two_rooms()
+    nav = build_navmap(scene)
+    with World(scene, nav, start_room="room|1") as w:
+        for opened in (False, True):
+            if opened:
+                w.step(Action("Open", FRIDGE))
+            s = w.scene
+            obs = observation(s, w.robot_place, "room|1", None)
+            assert [n.id for n in obs.seen] == _brute_visible(s, "room|1")
+            for sn in obs.seen:
+                n = s.node(sn.id)
+                assert sn == SeenNode(n.id, n.category, s.parent(n.id) or "", s.relation(n.id) or "on",
+                                      n.open, n.pickupable, n.container)
+            assert (APPLE_IN_FRIDGE in {n.id for n in obs.seen}) == opened
+        assert seen_node(w.scene, FORK) is seen_node(w.scene, FORK)  # equal values share an instance
+
+
+APPLE_IN_FRIDGE = "Apple|1|3"
+
+
+def test_graph_copy_equals_networkx_copy_and_is_independent():
+    scene = two_rooms()
+    g = scene.graph
+    h = _copy_graph(g)
+    ref = g.copy()
+    assert list(h.nodes(data=True)) == list(ref.nodes(data=True))
+    assert list(h.edges(data=True)) == list(ref.edges(data=True))
+    assert {v: list(h.pred[v]) for v in h} == {v: list(ref.pred[v]) for v in ref}
+    assert h._succ is h._adj and h._pred[BREAD][COUNTER] is h._adj[COUNTER][BREAD]
+    c = scene.copy()
+    c.move(BREAD, PLATE, "on")
+    c.replace_node(Node(id=FORK, category="Fork", kind="object", level=3))
+    c.source["x"] = {"y": [1]}
+    assert scene.parent(BREAD) == COUNTER and scene.node(FORK).category == "Fork" and scene.node(FORK).box
+    assert "x" not in scene.source and nx.utils.graphs_equal(scene.graph, two_rooms().graph)
+
+
+def test_reach_memo_answers_what_the_plain_filter_does_and_follows_a_moved_node():
+    scene = two_rooms()
+    nav = build_navmap(scene)
+    for node in (BREAD, FORK, COUNTER, PLATE):
+        n = scene.node(node)
+        plain = [ap for ap in approach_poses(nav, place_of(scene, node), n.box.center[:2])
+                 if footprint_gap(n.solid_parts(), ap) <= 0.9]
+        assert poses_in_reach(scene, nav, node, 0.9) == plain
+        got = poses_in_reach(scene, nav, node, 0.9)
+        got.clear()  # a caller's list is its own
+        assert poses_in_reach(scene, nav, node, 0.9) == plain
+    far = Box((scene.node(COUNTER).box.center[0] + 5.0, *scene.node(BREAD).box.center[1:]), scene.node(BREAD).box.size)
+    from dataclasses import replace
+    scene.replace_node(replace(scene.node(BREAD), box=far))
+    assert poses_in_reach(scene, nav, BREAD, 0.9) == []
+
+
+def _brute_candidates(w, x, y, ap):
+    """The candidate centres straight from the module doc: a grid on the shrunk top face per
+    yaw, plus the face's point nearest the base, within reach, farthest first."""
+    cfg, yb, xb = w.cfg, w.scene.node(y).box, w.scene.node(x).box
+    x0, y0, x1, y1 = yb.footprint()
+    m, n = cfg.secure_margin_m, cfg.place_grid
+    out = set()
+    for yaw90 in (False, True):
+        mx, my = min(m, (x1 - x0) / 2), min(m, (y1 - y0) / 2)
+        f = (x0 + mx, y0 + my, x1 - mx, y1 - my)
+        pts = {(round(f[0] + (f[2] - f[0]) * i / (n - 1), 6), round(f[1] + (f[3] - f[1]) * j / (n - 1), 6))
+               for i in range(n) for j in range(n)}
+        pts.add((round(min(max(ap[0], f[0]), f[2]), 6), round(min(max(ap[1], f[1]), f[3]), 6)))
+        for pt in pts:
+            d = math.hypot(pt[0] - ap[0], pt[1] - ap[1])
+            if d <= cfg.reach_m:
+                out.add((-round(d, 6), yaw90, pt))
+    return sorted(out)
+
+
+def test_place_candidates_match_the_doc_and_the_boxes_match_subtree_boxes():
+    scene = two_rooms()
+    nav = build_navmap(scene)
+    with World(scene, nav, start_room="room|1") as w:
+        for ap in checks.poses_in_reach(w, COUNTER)[:3]:
+            assert list(checks._candidates(w, PLATE, COUNTER, ap)) == _brute_candidates(w, PLATE, COUNTER, ap)
+        add_object(w.scene, "Apple|x|9", PLATE, (*w.scene.node(PLATE).box.center[:2], 1.0), (0.08, 0.08, 0.08))
+        for yaw90 in (False, True):
+            ref = subtree_boxes(w.scene, PLATE, (1.25, 3.5, 0.95), yaw90)
+            got = checks._boxes_at(checks._offsets(w.scene, PLATE), (1.25, 3.5, 0.95), yaw90)
+            assert got == ref and list(got) == list(ref) and len(got) == 2
+
+
+def test_parking_prefilter_keeps_every_cell_the_exact_test_could_keep():
+    scene = two_rooms()
+    nav = build_navmap(scene)
+    cfg = ExecutorConfig()
+    for ri, room in enumerate(nav.rooms):
+        sx, sy = nav.point(room)
+        rows, cols = nav.shape
+        brute = [(r, c) for r in range(rows) for c in range(cols)
+                 if nav.room_grid[r, c] == ri and nav.free[r, c]
+                 and math.hypot(nav.center((r, c))[0] - sx, nav.center((r, c))[1] - sy) <= cfg.reach_m - 0.1]
+        near = parking._near_cells(nav, ri, (sx, sy), cfg.reach_m - 0.1)
+        assert set(brute) <= set(near) and near == sorted(near) and brute
+
+
+def test_searched_places_of_a_room_cover_its_open_places():
+    scene = two_rooms()
+    nav = build_navmap(scene)
+    with World(scene, nav, start_room="room|1") as w:
+        s = w.scene
+        got = _searched_places(s, ["room|1"])
+        places = [n.id for n in s.nodes() if n.kind == "receptacle" and n.room == "room|1"]
+        want = {i for i in places if s.node(i).open is not False}
+        assert got == want and FRIDGE not in got and COUNTER in got and "room|1" not in got
+        w.step(Action("Open", FRIDGE))
+        assert _searched_places(w.scene, ["room|1"]) == want | {FRIDGE, "room|1"}
