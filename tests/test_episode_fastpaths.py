@@ -99,7 +99,7 @@ def test_reach_memo_answers_what_the_plain_filter_does_and_follows_a_moved_node(
 def _brute_candidates(w, x, y, ap):
     """The candidate centres straight from the module doc: a grid on the shrunk top face per
     yaw, plus the face's point nearest the base, within reach, farthest first."""
-    cfg, yb, xb = w.cfg, w.scene.node(y).box, w.scene.node(x).box
+    cfg, yb = w.cfg, w.scene.node(y).box
     x0, y0, x1, y1 = yb.footprint()
     m, n = cfg.secure_margin_m, cfg.place_grid
     out = set()
