@@ -35,6 +35,7 @@ obstacles (``Obstacle.purpose`` says which).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import random
@@ -45,6 +46,7 @@ import numpy as np
 
 from epog_cli.executor.config import ExecutorConfig
 from epog_cli.executor.geometry import approach_point, top_face
+from epog_cli.executor.inject_screen import Occupied, overhang_centres
 from epog_cli.executor.observe import closed_enclosure
 from epog_cli.planning.primitives import Action, MotionException
 from epog_cli.scene.assets import Asset, assets_of_type
@@ -87,8 +89,14 @@ def injection_seed(scene_id: str, task_name: str, seed: int) -> int:
 def obstacle_assets(task) -> list[Asset]:
     """Return the pickupable obstacle assets not of a task category, sorted by asset id."""
     cats = set(task.categories())
-    out = [a for t in OBSTACLE_TYPES if t not in cats for a in assets_of_type(t) if a.marked_pickup]
-    return sorted(out, key=lambda a: a.asset_id)
+    return list(_obstacle_assets(tuple(t for t in OBSTACLE_TYPES if t not in cats)))
+
+
+@functools.lru_cache(maxsize=64)
+def _obstacle_assets(types: tuple[str, ...]) -> tuple[Asset, ...]:
+    """Return the assets of ``types`` marked pickupable, sorted by asset id (asked once per set of types)."""
+    out = [a for t in types for a in assets_of_type(t) if a.marked_pickup]
+    return tuple(sorted(out, key=lambda a: a.asset_id))
 
 
 def _dims(a: Asset, yaw90: bool) -> tuple[float, float, float]:
@@ -102,38 +110,9 @@ def _node(a: Asset, nid: str, parent: Node, scene: Scene, box: Box, room: str | 
                 room=room or scene.room_of(parent.id), box=box, pickupable=True, asset_id=a.asset_id)
 
 
-class _Occupied:
-    """The boxes of a scene's receptacles and objects as arrays: one vectorised overlap test per
-    candidate obstacle instead of one Python call per node (the same float arithmetic as
-    :func:`~epog_cli.executor.geometry.boxes_overlap`, so the same answers)."""
-
-    TOL = 0.004  # m of interpenetration on every axis before two boxes overlap
-
-    def __init__(self, scene: Scene) -> None:
-        nodes = [n for n in scene.nodes() if n.box is not None and n.kind in ("receptacle", "object")]
-        self.index = {n.id: i for i, n in enumerate(nodes)}
-        centre = np.array([n.box.center for n in nodes], dtype=float).reshape(-1, 3)
-        half = np.array([n.box.size for n in nodes], dtype=float).reshape(-1, 3) / 2
-        self.lo, self.hi = centre - half, centre + half
-
-    def free_many(self, boxes: list[Box], allowed: set[str]) -> np.ndarray:
-        """Return, per box of ``boxes``, whether it overlaps no node box outside ``allowed``."""
-        c = np.array([b.center for b in boxes], dtype=float).reshape(-1, 1, 3)
-        h = np.array([b.size for b in boxes], dtype=float).reshape(-1, 1, 3) / 2
-        gap = np.minimum(self.hi[None], c + h) - np.maximum(self.lo[None], c - h)
-        hit = (gap > self.TOL).all(axis=2)
-        skip = [self.index[i] for i in allowed if i in self.index]
-        hit[:, skip] = False
-        return ~hit.any(axis=1)
-
-    def free(self, box: Box, allowed: set[str]) -> bool:
-        """Return whether ``box`` overlaps no node box outside ``allowed``."""
-        c, h = np.asarray(box.center, dtype=float), np.asarray(box.size, dtype=float) / 2
-        gap = np.minimum(self.hi, c + h) - np.maximum(self.lo, c - h)
-        hit = (gap > self.TOL).all(axis=1)
-        skip = [self.index[i] for i in allowed if i in self.index]
-        hit[skip] = False
-        return not hit.any()
+#: the scene's boxes as arrays, one vectorised overlap test for many candidates (the same float
+#: arithmetic as :func:`~epog_cli.executor.geometry.boxes_overlap`, so the same answers)
+_Occupied = Occupied
 
 
 def _goal_pairs(scene: Scene, task) -> list[tuple[str, str]]:
@@ -201,24 +180,41 @@ def _blocked(world, nav, task, assets, nid, targets=None) -> Iterator[Obstacle]:
 
 
 def _unstable(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
-    occupied = _Occupied(scene)
+    """Yield instability obstacles (module doc) on goal children, per target the assets in order."""
+    for make in _unstable_deferred(scene, nav, task, assets, nid):
+        yield make()
+
+
+def _unstable_deferred(scene, nav, task, assets, nid) -> list:
+    """Return :func:`_unstable`'s candidates, in its order, each as a function of no argument
+    that returns the obstacle (built only for the few candidates the search tries)."""
+    occupied = Occupied(scene)
+    dims = np.array([_dims(a, False) for a in assets], dtype=float).reshape(-1, 3)
+    sizes = np.repeat(dims, 2, axis=0)
+    out: list = []
     for t in _targets(scene, task):
         tn = scene.node(t)
         tb = tn.box
-        if scene.children(t) or min(tb.size[0], tb.size[1]) < MIN_TOP:
+        if scene.children(t) or min(tb.size[0], tb.size[1]) < MIN_TOP or not assets:
             continue
         ax, ay = approach_point(nav, place_of(scene, t), tb.center[:2])
         ux, uy = tb.center[0] - ax, tb.center[1] - ay  # away from the robot
         first = abs(ux) >= abs(uy)
-        boxes = [_overhang(tb, _dims(a, False), along_x, ux, uy) for a in assets for along_x in (first, not first)]
-        if not boxes:
-            continue
-        free = occupied.free_many(boxes, {t, *scene.ancestors(t)}).reshape(-1, 2)
+        centres = np.stack([overhang_centres(tb, dims, first, ux, uy),
+                            overhang_centres(tb, dims, not first, ux, uy)], axis=1).reshape(-1, 3)
+        free = occupied.free_arrays(centres, sizes, {t, *scene.ancestors(t)}).reshape(-1, 2)
         room, action = scene.room_of(t), str(Action("Pick", t, scene.parent(t)))
-        for a, ok, pair in zip(assets, free, zip(boxes[::2], boxes[1::2])):
-            if ok.any():  # the first orientation that is free
-                yield Obstacle(_node(a, nid, tn, scene, pair[0] if ok[0] else pair[1], room), t, "on", "unstable",
-                               action)
+        for k in np.flatnonzero(free.any(axis=1)).tolist():  # the first orientation that is free
+            along_x = first if free[k, 0] else not first
+            out.append(functools.partial(_unstable_obstacle, assets[k], nid, tn, scene, along_x, ux, uy, room, action))
+    return out
+
+
+def _unstable_obstacle(a: Asset, nid: str, tn: Node, scene: Scene, along_x: bool, ux: float, uy: float,
+                       room: str, action: str) -> Obstacle:
+    """Return the instability obstacle of asset ``a`` on target node ``tn`` (:func:`_overhang`)."""
+    box = _overhang(tn.box, _dims(a, False), along_x, ux, uy)
+    return Obstacle(_node(a, nid, tn, scene, box, room), tn.id, "on", "unstable", action)
 
 
 def _overhang(tb: Box, dims, along_x: bool, ux: float, uy: float) -> Box:
@@ -232,7 +228,7 @@ def _overhang(tb: Box, dims, along_x: bool, ux: float, uy: float) -> Box:
     return Box((c[0], c[1], tb.top + dz / 2 + 0.001), dims)
 
 
-_MAKERS = {"collision": _collision, "unstable": _unstable}
+_MAKERS = {"collision": _collision, "unstable": _unstable_deferred}
 
 
 def raised(world, ob: Obstacle) -> MotionException | None:
@@ -340,6 +336,7 @@ def _first_working(world, nav, task, assets, kind, chosen, rng, max_trials, bann
     if isinstance(cands, list):
         rng.shuffle(cands)
     for ob in itertools.islice(cands, max_trials):
+        ob = ob() if callable(ob) else ob
         ob = _renamed(ob, f"{ob.node.category}|inj|{k}")
         if any(n.id in world.scene for n in ob.nodes()) or ob.action in used or _key(ob) in banned:
             continue

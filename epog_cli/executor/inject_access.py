@@ -17,7 +17,9 @@ from __future__ import annotations
 
 from typing import Iterator
 
-from epog_cli.executor.geometry import in_face, top_face
+import numpy as np
+
+from epog_cli.executor.geometry import top_face
 from epog_cli.planning.primitives import Action
 from epog_cli.scene.assets import assets_of_type
 from epog_cli.scene.model import Box, Node, Scene
@@ -44,13 +46,6 @@ def inner_floor(box: Box, wall: float) -> float:
     return box.bottom + t
 
 
-def _fits(a, yaw90: bool, t: Box, wall: float) -> bool:
-    dx, dy, dz = _dims(a, yaw90)
-    w = min(wall, dx / 10, dy / 10, dz / 10)
-    return (dx - 2 * w >= t.size[0] + 2 * CLEARANCE and dy - 2 * w >= t.size[1] + 2 * CLEARANCE
-            and dz - 2 * w >= t.size[2] + CLEARANCE)
-
-
 def _targets(scene: Scene, task) -> list[str]:
     out = []
     for cat in task.movable():
@@ -68,22 +63,25 @@ def access_candidates(scene: Scene, task, assets, nid: str, wall: float, free) -
     ``free(scene, box, allowed)`` says whether a box overlaps nothing outside ``allowed``."""
     from epog_cli.executor.inject import Obstacle
 
+    dims = [np.array([_dims(a, yaw90) for a in assets], dtype=float).reshape(-1, 3) for yaw90 in (False, True)]
     for t in _targets(scene, task):
         tn = scene.node(t)
         rec = scene.parent(t)
         rb = scene.node(rec).box
         if rb is None:
             continue
-        for a in assets:
+        face = top_face(rb, 0.0)
+        ok = [fits_on(d, tn.box, rb, face, wall) for d in dims]  # per orientation, per asset
+        allowed = None
+        for k in np.flatnonzero(ok[0] | ok[1]).tolist():
+            a = assets[k]
             for yaw90 in (False, True):
-                if not _fits(a, yaw90, tn.box, wall):
+                if not ok[yaw90][k]:
                     continue
                 dx, dy, dz = _dims(a, yaw90)
-                c = (tn.box.center[0], tn.box.center[1], rb.top + dz / 2 + 0.001)
-                box = Box(c, (dx, dy, dz))
-                face = top_face(rb, 0.0)
-                corners = [(c[0] + sx * dx / 2, c[1] + sy * dy / 2) for sx in (-1, 1) for sy in (-1, 1)]
-                if not all(in_face(q, face) for q in corners) or not free(scene, box, {rec, t, *scene.ancestors(rec)}):
+                box = Box((tn.box.center[0], tn.box.center[1], rb.top + dz / 2 + 0.001), (dx, dy, dz))
+                allowed = allowed or {rec, t, *scene.ancestors(rec)}
+                if not free(scene, box, allowed):
                     continue
                 node = Node(id=nid, category=BOX_TYPE, kind="object", level=scene.node(rec).level + 1,
                             room=scene.room_of(rec), box=box, pickupable=True, container=True, open=True,
@@ -92,6 +90,24 @@ def access_candidates(scene: Scene, task, assets, nid: str, wall: float, free) -
                              tn.box.size, tn.box.yaw)
                 yield Obstacle(node, rec, "on", "inaccessible", str(Action("Pick", t, nid)), moves=((t, inside),))
                 break
+
+
+def fits_on(dims: np.ndarray, t: Box, rb: Box, face, wall: float) -> np.ndarray:
+    """Return, per box extents of ``dims`` (A, 3), whether an open box of them holds ``t`` (walls
+    ``wall`` thick at most, ``CLEARANCE`` around it) and, centred under ``t`` on ``rb``'s top,
+    stands with every corner in ``face`` (``_fits`` and ``in_face`` for many assets at once)."""
+    dx, dy, dz = dims[:, 0], dims[:, 1], dims[:, 2]
+    w = np.minimum(np.minimum(np.minimum(wall, dx / 10), dy / 10), dz / 10)
+    ok = ((dx - 2 * w >= t.size[0] + 2 * CLEARANCE) & (dy - 2 * w >= t.size[1] + 2 * CLEARANCE)
+          & (dz - 2 * w >= t.size[2] + CLEARANCE))
+    cx, cy = t.center[0], t.center[1]
+    for sx in (-1, 1):
+        x = cx + sx * dx / 2
+        ok &= (face[0] <= x) & (x <= face[2])
+    for sy in (-1, 1):
+        y = cy + sy * dy / 2
+        ok &= (face[1] <= y) & (y <= face[3])
+    return ok
 
 
 def works(world, ob) -> bool:
