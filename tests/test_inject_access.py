@@ -20,7 +20,7 @@ from epog_cli.scene.navigation import build_navmap  # noqa: E402
 def _bread_box(scene):
     occ = _Occupied(scene)
     cands = [o for o in access_candidates(scene, BREAKFAST, box_assets(BREAKFAST), "Box|inj|0", 0.02,
-                                          lambda s, b, allowed: occ.free(b, allowed))
+                                          occ.free_arrays)
              if o.action == f"Pick({BREAD}, Box|inj|0)"]
     assert cands, "a Box asset fits around the bread"
     return cands[0]

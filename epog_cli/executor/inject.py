@@ -171,7 +171,7 @@ def _blocked(world, nav, task, assets, nid, targets=None) -> Iterator[Obstacle]:
         rec = scene.receptacle_of(t)
         if rec is None or scene.node(rec).box is None:
             continue
-        for boxes, members in shields(scene, nav, t, world.cfg, assets, occupied.free_many):
+        for boxes, members in shields(scene, nav, t, world.cfg, assets, occupied.free_arrays):
             rn = scene.node(rec)
             nodes = [_node(a, nid if j == 0 else f"{nid}|{j}", rn, scene, box) for j, (a, box) in enumerate(members)]
             shifts = tuple((i, b) for i, b in boxes.items() if b != scene.node(i).box)
@@ -325,8 +325,7 @@ def _first_working(world, nav, task, assets, kind, chosen, rng, max_trials, bann
         from epog_cli.executor.inject_access import BOX_TYPE, access_candidates
         occupied = _Occupied(world.scene)
         cands = list(access_candidates(world.scene, task, [a for a in shuffled if a.object_type == BOX_TYPE],
-                                       f"{BOX_TYPE}|inj|{k}", world.cfg.wall_m,
-                                       lambda s, box, allowed: occupied.free(box, allowed)))
+                                       f"{BOX_TYPE}|inj|{k}", world.cfg.wall_m, occupied.free_arrays))
     elif kind == "blocked":  # shields are costly to compute: the targets in a seeded order, lazily
         targets = _targets(world.scene, task)
         rng.shuffle(targets)

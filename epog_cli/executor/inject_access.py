@@ -59,8 +59,9 @@ def _targets(scene: Scene, task) -> list[str]:
 
 
 def access_candidates(scene: Scene, task, assets, nid: str, wall: float, free) -> Iterator:
-    """Yield inaccessibility obstacles (see the module doc) around goal children of ``task``;
-    ``free(scene, box, allowed)`` says whether a box overlaps nothing outside ``allowed``."""
+    """Yield inaccessibility obstacles (see the module doc) around goal children of ``task``, per
+    child the assets in order, each in its first orientation that fits; ``free(centres, sizes,
+    allowed)`` says, per box (arrays of shape (N, 3)), whether it overlaps nothing outside ``allowed``."""
     from epog_cli.executor.inject import Obstacle
 
     dims = [np.array([_dims(a, yaw90) for a in assets], dtype=float).reshape(-1, 3) for yaw90 in (False, True)]
@@ -71,25 +72,25 @@ def access_candidates(scene: Scene, task, assets, nid: str, wall: float, free) -
         if rb is None:
             continue
         face = top_face(rb, 0.0)
-        ok = [fits_on(d, tn.box, rb, face, wall) for d in dims]  # per orientation, per asset
-        allowed = None
-        for k in np.flatnonzero(ok[0] | ok[1]).tolist():
-            a = assets[k]
-            for yaw90 in (False, True):
-                if not ok[yaw90][k]:
-                    continue
-                dx, dy, dz = _dims(a, yaw90)
-                box = Box((tn.box.center[0], tn.box.center[1], rb.top + dz / 2 + 0.001), (dx, dy, dz))
-                allowed = allowed or {rec, t, *scene.ancestors(rec)}
-                if not free(scene, box, allowed):
-                    continue
-                node = Node(id=nid, category=BOX_TYPE, kind="object", level=scene.node(rec).level + 1,
-                            room=scene.room_of(rec), box=box, pickupable=True, container=True, open=True,
-                            asset_id=a.asset_id)
-                inside = Box((tn.box.center[0], tn.box.center[1], inner_floor(box, wall) + tn.box.size[2] / 2 + 0.001),
-                             tn.box.size, tn.box.yaw)
-                yield Obstacle(node, rec, "on", "inaccessible", str(Action("Pick", t, nid)), moves=((t, inside),))
-                break
+        ok = np.stack([fits_on(d, tn.box, rb, face, wall) for d in dims], axis=1)  # (assets, orientation)
+        ks, yaws = np.nonzero(ok)  # row-major: per asset, the unturned orientation first
+        if not len(ks):
+            continue
+        sizes = np.where(yaws[:, None] == 1, dims[1][ks], dims[0][ks])
+        centres = np.empty_like(sizes)
+        centres[:, 0], centres[:, 1] = tn.box.center[0], tn.box.center[1]
+        centres[:, 2] = rb.top + sizes[:, 2] / 2 + 0.001
+        ok[ks, yaws] = free(centres, sizes, {rec, t, *scene.ancestors(rec)})
+        for k in np.flatnonzero(ok.any(axis=1)).tolist():
+            yaw90 = not ok[k, 0]
+            dx, dy, dz = _dims(assets[k], yaw90)
+            box = Box((tn.box.center[0], tn.box.center[1], rb.top + dz / 2 + 0.001), (dx, dy, dz))
+            node = Node(id=nid, category=BOX_TYPE, kind="object", level=scene.node(rec).level + 1,
+                        room=scene.room_of(rec), box=box, pickupable=True, container=True, open=True,
+                        asset_id=assets[k].asset_id)
+            inside = Box((tn.box.center[0], tn.box.center[1], inner_floor(box, wall) + tn.box.size[2] / 2 + 0.001),
+                         tn.box.size, tn.box.yaw)
+            yield Obstacle(node, rec, "on", "inaccessible", str(Action("Pick", t, nid)), moves=((t, inside),))
 
 
 def fits_on(dims: np.ndarray, t: Box, rb: Box, face, wall: float) -> np.ndarray:

@@ -26,6 +26,7 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from epog_cli.executor.geometry import approach_poses, footprint_gap, subtree_boxes, top_face
+from epog_cli.executor.inject_screen import box_arrays
 from epog_cli.planning.primitives import Action
 from epog_cli.scene.model import Box, Scene, box_part
 from epog_cli.scene.navigation import place_of
@@ -59,10 +60,12 @@ def ray_hits(origins: np.ndarray, ends: np.ndarray, lo: np.ndarray, hi: np.ndarr
     d = (ends - origins).reshape(-1, 1, 3)
     with np.errstate(divide="ignore", invalid="ignore"):
         t1, t2 = (lo[None] - o) / d, (hi[None] - o) / d
+        near, far = np.minimum(t1, t2), np.maximum(t1, t2)
     flat = d == 0  # parallel to a slab: inside it for every t, or never
-    inside = (lo[None] <= o) & (o <= hi[None])
-    near = np.where(flat, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
-    far = np.where(flat, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
+    if flat.any():
+        inside = (lo[None] <= o) & (o <= hi[None])
+        near = np.where(flat, np.where(inside, -np.inf, np.inf), near)
+        far = np.where(flat, np.where(inside, np.inf, -np.inf), far)
     enter, leave = np.maximum(near.max(axis=2), 0.0), far.min(axis=2)
     t = np.where((enter <= leave) & (enter <= 1.0), enter, np.inf)
     return t.reshape(*origins.shape[:-1], lo.shape[0])
@@ -109,12 +112,19 @@ class Sight:
 
     def coverage(self, fixed: Sequence[Box], cands: Sequence[Box]) -> np.ndarray:
         """Return, per candidate body added to ``fixed``, per pose whether it is blocked: (cands, poses)."""
-        t = self.t_other.min(axis=-1, initial=np.inf)
+        return self.coverage_at(range(len(self.poses)), fixed, *corners(cands))
+
+    def coverage_at(self, poses: Sequence[int], fixed: Sequence[Box], lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Return, per candidate body (corners ``lo``, ``hi``: (C, 3)) added to ``fixed``, per pose
+        of ``poses`` (indices) whether it is blocked: shape (C, len(poses))."""
+        at = list(poses)
+        o, e, t_goal = self.origins[at], self.ends[at], self.t_goal[at]
+        t = self.t_other[at].min(axis=-1, initial=np.inf)
         if fixed:
-            t = np.minimum(t, ray_hits(self.origins, self.ends, *corners(fixed)).min(axis=-1))
-        tc = ray_hits(self.origins, self.ends, *corners(cands))  # (poses, 5, C)
+            t = np.minimum(t, ray_hits(o, e, *corners(fixed)).min(axis=-1))
+        tc = ray_hits(o, e, lo, hi)  # (poses, 5, C)
         first = np.minimum(t[..., None], tc)
-        return ((first < self.t_goal[..., None]).sum(axis=1) >= self.majority).T
+        return ((first < t_goal[..., None]).sum(axis=1) >= self.majority).T
 
     def first_named(self, bodies: Sequence[tuple[str, Box]]) -> str | None:
         """Return the body the nearest pose's blocking rays meet most (ties: lowest id), ``bodies`` added."""
@@ -220,10 +230,10 @@ def shifted(scene: Scene, t: str, side: str, thinnest: float) -> dict[str, Box] 
 
 
 # ---- shields ----------------------------------------------------------------------------------
-def shields(scene: Scene, nav, t: str, cfg, assets, free_many) -> Iterator[tuple[dict[str, Box], list]]:
+def shields(scene: Scene, nav, t: str, cfg, assets, free) -> Iterator[tuple[dict[str, Box], list]]:
     """Yield shields for target ``t`` (module doc): (the boxes of ``t``'s subtree — moved or
-    not —, [(asset, box), ...] with the lead first). ``free_many(boxes, allowed)`` says, per box,
-    whether it overlaps no node outside ``allowed``."""
+    not —, [(asset, box), ...] with the lead first). ``free(centres, sizes, allowed)`` says, per
+    box (arrays of shape (N, 3)), whether it overlaps no node outside ``allowed``."""
     tb = scene.node(t).box
     rec = scene.receptacle_of(t)
     allowed = {rec, *scene.ancestors(rec)}
@@ -235,16 +245,16 @@ def shields(scene: Scene, nav, t: str, cfg, assets, free_many) -> Iterator[tuple
     thinnest = min(min(dims(a)[:2]) for a in tall)
     for side in ("-x", "+x", "-y", "+y"):
         moved = shifted(scene, t, side, thinnest)
-        if moved is not None and free_many([moved[t]], allowed | set(scene.subtree(t)))[0]:
+        if moved is not None and free(*box_arrays([moved[t]]), allowed | set(scene.subtree(t)))[0]:
             tried.append(moved)
     for boxes in tried:
-        got = list(_shields_at(scene, nav, t, boxes, cfg, tall, free_many, allowed | set(boxes)))
+        got = list(_shields_at(scene, nav, t, boxes, cfg, tall, free, allowed | set(boxes)))
         yield from ((boxes, members) for members in got)
         if got:
             return
 
 
-def _shields_at(scene, nav, t, boxes, cfg, tall, free_many, allowed) -> Iterator[list]:
+def _shields_at(scene, nav, t, boxes, cfg, tall, free, allowed) -> Iterator[list]:
     poses = reach_poses(nav, scene, t, boxes[t], cfg.reach_m)
     if not poses:
         return
@@ -266,7 +276,7 @@ def _shields_at(scene, nav, t, boxes, cfg, tall, free_many, allowed) -> Iterator
         sizes = np.array([dims(a) for a in order], dtype=float).reshape(-1, 3)
         chosen: list[tuple[object, Box]] = []
         for side, idx in need.items():  # the nearest pose's side first (dicts keep insertion order)
-            got = _side_member(sight, side, idx, boxes[t], order, sizes, rn, face, allowed, free_many, chosen)
+            got = _side_member(sight, side, idx, boxes[t], order, sizes, rn, face, allowed, free, chosen)
             if got is None:
                 break
             chosen.append(got)
@@ -277,23 +287,23 @@ def _shields_at(scene, nav, t, boxes, cfg, tall, free_many, allowed) -> Iterator
                 yield chosen
 
 
-def _side_member(sight, side, idx, tb, assets, sizes, rn, face, allowed, free_many, chosen):
+def _side_member(sight, side, idx, tb, assets, sizes, rn, face, allowed, free, chosen):
     """Return the (asset, box) on ``side`` standing on the receptacle, free, that with the bodies
     ``chosen`` blocks the most poses of ``idx`` (the first in ``assets`` order among equals); None
-    if none blocks any."""
+    if none blocks any. ``free(centres, sizes, allowed)`` says, per box, whether it overlaps nothing."""
     c, e, a_idx = side_boxes(side, tb, sizes, rn.box.top)
     keep = on_top(rn, c[:, :2], face) & apart(c, e, [b for _, b in chosen] + list(sight.goal_boxes))
     c, e, a_idx = c[keep], e[keep], a_idx[keep]
     if not len(c):
         return None
-    boxes = [Box(tuple(ci), tuple(ei)) for ci, ei in zip(c.tolist(), e.tolist())]
-    ok = free_many(boxes, allowed)
-    boxes, a_idx = [b for b, f in zip(boxes, ok) if f], a_idx[ok]
-    if not boxes:
+    ok = free(c, e, allowed)
+    c, e, a_idx = c[ok], e[ok], a_idx[ok]
+    if not len(c):
         return None
-    cover = sight.coverage([b for _, b in chosen], boxes)[:, idx].sum(axis=1)
+    half = e / 2
+    cover = sight.coverage_at(idx, [b for _, b in chosen], c - half, c + half).sum(axis=1)
     best = int(np.argmax(cover))
-    return (assets[a_idx[best]], boxes[best]) if cover[best] > 0 else None
+    return (assets[a_idx[best]], Box(tuple(c[best].tolist()), tuple(e[best].tolist()))) if cover[best] > 0 else None
 
 
 def _screens(sight: Sight, chosen) -> bool:
