@@ -1,0 +1,190 @@
+"""The obstacle search's vectorised screens (executor/inject_screen.py, the numpy parts of
+inject.py, inject_access.py and inject_block.py) against plain per-box loops that share none of
+their code: the same candidates, in the same order, the same floats."""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pybullet")
+
+from epog_cli.executor.config import ExecutorConfig  # noqa: E402
+from epog_cli.executor.inject import _dims, _targets, _unstable, obstacle_assets  # noqa: E402
+from epog_cli.executor.inject_access import BOX_TYPE, access_candidates, box_assets, inner_floor  # noqa: E402
+from epog_cli.executor.inject_block import Sight, reach_poses  # noqa: E402
+from epog_cli.executor.inject_screen import TOL, Occupied, overhang_centres  # noqa: E402
+from epog_cli.planning.primitives import Action  # noqa: E402
+from epog_cli.scene.io import load_scene  # noqa: E402
+from epog_cli.scene.model import Box  # noqa: E402
+from epog_cli.scene.navigation import build_navmap, place_of  # noqa: E402
+from epog_cli.scene.tasks import Task  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = [("bath_05", "bath"), ("bedroom_work_01", "bedroom_work"), ("breakfast_01", "breakfast"),
+          ("tea_relax_00", "tea_relax"), ("movie_snack_02", "movie_snack")]
+
+
+def _load(name: str, task: str):
+    import yaml
+
+    scene = load_scene(ROOT / "epog_cli" / "scenes" / "paper" / f"{name}.json")
+    t = Task.from_mapping(yaml.safe_load((ROOT / "epog_cli" / "conf" / "task" / f"{task}.yaml").read_text()))
+    return scene, t
+
+
+def _overlaps(a: Box, b: Box, tol: float) -> bool:
+    """Brute force: interpenetration by more than ``tol`` on each axis, one axis at a time."""
+    for i in range(3):
+        lo = max(a.center[i] - a.size[i] / 2, b.center[i] - b.size[i] / 2)
+        hi = min(a.center[i] + a.size[i] / 2, b.center[i] + b.size[i] / 2)
+        if not hi - lo > tol:
+            return False
+    return True
+
+
+def _free(scene, box: Box, allowed) -> bool:
+    return not any(_overlaps(box, n.box, TOL) for n in scene.nodes()
+                   if n.box is not None and n.kind in ("receptacle", "object") and n.id not in allowed)
+
+
+@pytest.fixture(scope="module", params=SCENES, ids=[s for s, _ in SCENES])
+def case(request):
+    scene, task = _load(*request.param)
+    return scene, task, build_navmap(scene)
+
+
+def test_free_arrays_equals_a_per_box_overlap_loop(case):
+    scene, _, _ = case
+    rng = random.Random(3)
+    objs = [n for n in scene.nodes() if n.box is not None and n.kind == "object"]
+    boxes, allowed = [], {objs[0].id, scene.parent(objs[0].id)}
+    for n in rng.sample(objs, min(12, len(objs))):  # boxes around real objects: many touch one
+        for _ in range(8):
+            c = tuple(n.box.center[i] + rng.uniform(-0.3, 0.3) for i in range(3))
+            boxes.append(Box(c, tuple(rng.uniform(0.02, 0.5) for _ in range(3))))
+    boxes.append(Box(objs[1].box.center, objs[1].box.size))  # exactly on an object
+    got = Occupied(scene).free_many(boxes, allowed)
+    want = [_free(scene, b, allowed) for b in boxes]
+    assert got.tolist() == want
+    assert 0 < sum(want) < len(want)  # neither all free nor all occupied: the case is not vacuous
+    assert Occupied(scene).free_arrays(np.empty((0, 3)), np.empty((0, 3)), set()).shape == (0,)
+
+
+def _overhang_ref(tb: Box, dims, along_x: bool, ux: float, uy: float) -> tuple:
+    sign = 1.0 if (ux if along_x else uy) >= 0 else -1.0
+    dx, dy, dz = dims
+    half = dx / 2 if along_x else dy / 2
+    off = (tb.size[0] if along_x else tb.size[1]) / 2 + half / 2
+    x, y = (tb.center[0] + sign * off, tb.center[1]) if along_x else (tb.center[0], tb.center[1] + sign * off)
+    return (x, y, tb.top + dz / 2 + 0.001)
+
+
+def test_overhang_centres_equal_the_per_asset_formula():
+    rng = random.Random(5)
+    dims = np.array([[rng.uniform(0.05, 0.6) for _ in range(3)] for _ in range(40)])
+    for _ in range(20):
+        tb = Box(tuple(rng.uniform(-3, 3) for _ in range(3)), tuple(rng.uniform(0.05, 1.0) for _ in range(3)))
+        ux, uy = rng.uniform(-1, 1), rng.uniform(-1, 1)
+        for along_x in (False, True):
+            got = overhang_centres(tb, dims, along_x, ux, uy).tolist()
+            assert got == [list(_overhang_ref(tb, tuple(d), along_x, ux, uy)) for d in dims.tolist()]
+
+
+def test_instability_candidates_equal_a_per_asset_loop(case):
+    scene, task, nav = case
+    from epog_cli.executor.geometry import approach_point
+
+    assets = obstacle_assets(task)
+    random.Random(1).shuffle(assets)
+    want = []
+    for t in _targets(scene, task):
+        tb = scene.node(t).box
+        if scene.children(t) or min(tb.size[0], tb.size[1]) < 0.04:
+            continue
+        ax, ay = approach_point(nav, place_of(scene, t), tb.center[:2])
+        ux, uy = tb.center[0] - ax, tb.center[1] - ay
+        first = abs(ux) >= abs(uy)
+        for a in assets:
+            for along_x in (first, not first):
+                d = _dims(a, False)
+                box = Box(_overhang_ref(tb, d, along_x, ux, uy), d)
+                if _free(scene, box, {t, *scene.ancestors(t)}):
+                    want.append((t, a.asset_id, box))
+                    break
+    got = [(o.parent, o.node.asset_id, o.node.box) for o in _unstable(scene, nav, task, assets, "inj|0")]
+    assert got == want and want
+
+
+def test_box_candidates_equal_a_per_asset_loop(case):
+    scene, task, _ = case
+    assets = box_assets(task)
+    if not assets:
+        pytest.skip("the task uses Box itself")
+    wall = ExecutorConfig().wall_m
+    want = []
+    for t in _targets_on_receptacles(scene, task):
+        tb, rec = scene.node(t).box, scene.parent(t)
+        rb = scene.node(rec).box
+        for a in assets:
+            for yaw90 in (False, True):
+                x, up, z = a.size_xyz
+                dx, dy, dz = (z, x, up) if yaw90 else (x, z, up)
+                w = min(wall, dx / 10, dy / 10, dz / 10)
+                if not (dx - 2 * w >= tb.size[0] + 0.02 and dy - 2 * w >= tb.size[1] + 0.02
+                        and dz - 2 * w >= tb.size[2] + 0.01):
+                    continue
+                x0, y0, x1, y1 = rb.footprint()
+                if not (x0 <= tb.center[0] - dx / 2 and tb.center[0] + dx / 2 <= x1
+                        and y0 <= tb.center[1] - dy / 2 and tb.center[1] + dy / 2 <= y1):
+                    continue
+                box = Box((tb.center[0], tb.center[1], rb.top + dz / 2 + 0.001), (dx, dy, dz))
+                if _free(scene, box, {rec, t, *scene.ancestors(rec)}):
+                    inside = Box((tb.center[0], tb.center[1], inner_floor(box, wall) + tb.size[2] / 2 + 0.001),
+                                 tb.size, tb.yaw)
+                    want.append((t, rec, a.asset_id, box, inside))
+                    break
+    got = [(o.moves[0][0], o.parent, o.node.asset_id, o.node.box, o.moves[0][1])
+           for o in access_candidates(scene, task, assets, f"{BOX_TYPE}|inj|0", wall, Occupied(scene).free_arrays)]
+    assert got == want and want
+    assert all(str(Action("Pick", t, f"{BOX_TYPE}|inj|0")) for t, *_ in got)
+
+
+def _targets_on_receptacles(scene, task) -> list[str]:
+    """Goal children standing on (not in) a receptacle, childless, not enclosed: brute force."""
+    out = []
+    for cat in task.movable():
+        for n in scene.nodes():
+            rec = scene.parent(n.id)
+            if (n.category == cat and n.pickupable and n.box is not None and not scene.children(n.id)
+                    and rec is not None and scene.node(rec).kind == "receptacle"
+                    and scene.relation(n.id) == "on" and scene.enclosing_container(n.id) is None):
+                out.append(n.id)
+    return out
+
+
+def test_coverage_from_some_poses_equals_those_columns_of_all(case):
+    scene, task, nav = case
+    cfg = ExecutorConfig()
+    rng = np.random.default_rng(2)
+    checked = 0
+    for t in _targets(scene, task):
+        boxes = {i: scene.node(i).box for i in scene.subtree(t) if scene.node(i).box is not None}
+        poses = reach_poses(nav, scene, t, boxes[t], cfg.reach_m)
+        if len(poses) < 2:
+            continue
+        sight = Sight(scene, t, boxes, poses, cfg)
+        tb = boxes[t]
+        cands = [Box(tuple(tb.center[i] + rng.uniform(-0.3, 0.3) for i in range(3)),
+                     tuple(rng.uniform(0.05, 0.3, 3).tolist())) for _ in range(30)]
+        idx = sorted(rng.choice(len(poses), size=max(1, len(poses) // 2), replace=False).tolist())
+        c = np.array([b.center for b in cands])
+        h = np.array([b.size for b in cands]) / 2
+        fixed = cands[:1]
+        full = sight.coverage(fixed, cands)
+        assert sight.coverage_at(idx, fixed, c - h, c + h).tolist() == full[:, idx].tolist()
+        checked += 1
+    assert checked
