@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 
-import networkx as nx
 import pytest
 
 pytest.importorskip("pybullet")
@@ -19,7 +18,7 @@ from epog_cli.executor.observe import observation, seen_node  # noqa: E402
 from epog_cli.executor.world import World  # noqa: E402
 from epog_cli.planning.belief import _searched_places  # noqa: E402
 from epog_cli.planning.primitives import Action, SeenNode  # noqa: E402
-from epog_cli.scene.model import Box, Node, _copy_graph  # noqa: E402
+from epog_cli.scene.model import Box, Node, Scene  # noqa: E402
 from epog_cli.scene.navigation import build_navmap, place_of  # noqa: E402
 
 from test_executor import BREAD, COUNTER, FORK, FRIDGE, PLATE, add_object, two_rooms  # noqa: E402
@@ -62,21 +61,42 @@ def test_observation_equals_the_rule_node_by_node_with_the_fridge_shut_and_open(
 APPLE_IN_FRIDGE = "Apple|1|3"
 
 
-def test_graph_copy_equals_networkx_copy_and_is_independent():
-    scene = two_rooms()
+def _state(scene):
+    """Everything a scene's graph holds, in its orders: nodes with attributes, edges with
+    relations, each node's predecessors."""
     g = scene.graph
-    h = _copy_graph(g)
-    ref = g.copy()
-    assert list(h.nodes(data=True)) == list(ref.nodes(data=True))
-    assert list(h.edges(data=True)) == list(ref.edges(data=True))
-    assert {v: list(h.pred[v]) for v in h} == {v: list(ref.pred[v]) for v in ref}
-    assert h._succ is h._adj and h._pred[BREAD][COUNTER] is h._adj[COUNTER][BREAD]
+    return (list(g.nodes(data=True)), list(g.edges(data=True)), {v: list(g.pred[v]) for v in g})
+
+
+def _changes(scene):
+    """Change ``scene`` every way a scene changes (its own methods); return the scene."""
+    scene.move(BREAD, PLATE, "on")
+    scene.replace_node(Node(id=FORK, category="Fork", kind="object", level=3))
+    scene.add(Node(id="Cup|1|9", category="Cup", kind="object", level=3), COUNTER, "on")
+    scene.remove(PLATE)
+    scene.source["x"] = {"y": [1]}
+    return scene
+
+
+@pytest.mark.parametrize("changed", ["copy", "original"])
+def test_a_copy_shares_nothing_a_change_can_reach(changed):
+    scene = two_rooms()
+    before = _state(scene)
     c = scene.copy()
-    c.move(BREAD, PLATE, "on")
-    c.replace_node(Node(id=FORK, category="Fork", kind="object", level=3))
-    c.source["x"] = {"y": [1]}
-    assert scene.parent(BREAD) == COUNTER and scene.node(FORK).category == "Fork" and scene.node(FORK).box
-    assert "x" not in scene.source and nx.utils.graphs_equal(scene.graph, two_rooms().graph)
+    assert _state(c) == before and c.source == scene.source and c.source is not scene.source
+    target, other = (c, scene) if changed == "copy" else (scene, c)
+    _changes(target)
+    assert _state(other) == before and "x" not in other.source
+    ref = _changes(Scene("ref", two_rooms().graph.copy(), source={}))  # networkx's own deep copy
+    assert _state(target) == _state(ref)
+    assert PLATE not in target and BREAD not in target and "Cup|1|9" in target.subtree(COUNTER)
+    assert other.parent(BREAD) == COUNTER and other.node(FORK).box is not None
+    g = target.graph
+    assert g._succ is g._adj and all(g._pred[v][u] is g._adj[u][v] for u, v in g.edges)
+    # a copy of the changed one changes independently again
+    cc = target.copy()
+    cc.move(FORK, "room|1", "on")
+    assert target.parent(FORK) == COUNTER and cc.parent(FORK) == "room|1"
 
 
 def test_reach_memo_answers_what_the_plain_filter_does_and_follows_a_moved_node():

@@ -16,7 +16,14 @@ derived by :meth:`Scene.relative_pose` rather than stored, so it can never go st
 The queries the executor and planner call in their inner loops (parent, children, ancestors,
 room, copy) read the DiGraph's adjacency dicts (``_node``, ``_adj``, ``_pred``, networkx 3.x)
 directly instead of through its views: the same answers, in the same order, at a fraction of the
-cost. Changes still go through networkx's own methods.
+cost.
+
+Copies share structure: :meth:`Scene.copy` copies only the graph's three outer dicts, so a copy
+and its original share the per-node dicts (attributes, successors, predecessors) and the edge
+dicts. A change through the scene's own methods (``add``, ``replace_node``, ``move``,
+``remove``) never mutates a dict it may share: it puts a new dict in place of each one it
+changes. So change a scene through these methods only, never through ``scene.graph``'s networkx
+methods (which mutate in place, and would show in every copy).
 """
 
 from __future__ import annotations
@@ -214,13 +221,16 @@ class Scene:
         """Add ``node`` under ``parent`` (the house when omitted); return the node."""
         if node.id in self.graph:
             raise ValueError(f"duplicate node id {node.id!r}")
-        self.graph.add_node(node.id, node=node)
-        self.graph.add_edge(parent or self.house, node.id, relation=relation)
+        g = self.graph
+        par = parent or self.house
+        g._succ[node.id], g._pred[node.id], g._node[node.id] = {}, {}, {"node": node}
+        _link(g, par, node.id, relation)
         return node
 
     def copy(self) -> "Scene":
-        """Return an independent copy (nodes are frozen, so a graph copy suffices)."""
-        return Scene(self.id, _copy_graph(self.graph), self.doors, self.walls, _copy_data(self.source))
+        """Return an independent copy: it shares the graph's inner dicts with this scene until
+        either changes them (module doc), so copying costs three dict copies."""
+        return Scene(self.id, _share_graph(self.graph), self.doors, self.walls, _copy_data(self.source))
 
     # ---- queries --------------------------------------------------------------------------
     @property
@@ -365,40 +375,74 @@ class Scene:
 
     # ---- changes (used by the executor on the true world, and by belief updates) ----------
     def replace_node(self, node: Node) -> None:
-        """Replace the stored node with the same id by ``node``."""
-        self.graph.nodes[node.id]["node"] = node
+        """Replace the stored node with the same id by ``node`` (KeyError if absent)."""
+        nodes = self.graph._node
+        nodes[node.id] = {**nodes[node.id], "node": node}
+        _changed(self.graph)
 
     def move(self, node_id: str, new_parent: str, relation: Relation) -> None:
         """Re-hang ``node_id`` (with its subtree) under ``new_parent`` with ``relation``."""
         old = self.parent(node_id)
         if old is not None:
-            self.graph.remove_edge(old, node_id)
-        self.graph.add_edge(new_parent, node_id, relation=relation)
+            _unlink(self.graph, old, node_id)
+        _link(self.graph, new_parent, node_id, relation)
 
     def remove(self, node_id: str) -> None:
         """Remove ``node_id`` and its subtree."""
-        self.graph.remove_nodes_from(self.subtree(node_id))
+        g = self.graph
+        for n in self.subtree(node_id):  # as DiGraph.remove_nodes_from, replacing shared dicts
+            del g._node[n]
+            for c in g._succ.pop(n):
+                g._pred[c] = _without(g._pred[c], n)
+            for u in g._pred.pop(n):
+                g._succ[u] = _without(g._succ[u], n)
+        _changed(g)
+
+
+def _without(d: dict, key) -> dict:
+    """Return a new dict: ``d`` without ``key``, in ``d``'s order."""
+    return {k: v for k, v in d.items() if k != key}
+
+
+def _link(g: nx.DiGraph, u: str, v: str, relation: Relation) -> None:
+    """Add the edge u → v with ``relation`` as ``DiGraph.add_edge`` does (a missing ``u`` is
+    added bare), putting new dicts in place of the ones it changes."""
+    if u not in g._node:
+        g._succ[u], g._pred[u], g._node[u] = {}, {}, {}
+    d = {"relation": relation}
+    g._succ[u] = {**g._succ[u], v: d}
+    g._pred[v] = {**g._pred[v], u: d}
+    _changed(g)
+
+
+def _unlink(g: nx.DiGraph, u: str, v: str) -> None:
+    """Remove the edge u → v, putting new dicts in place of the ones it changes."""
+    if v not in g._succ.get(u, {}):
+        raise nx.NetworkXError(f"The edge {u}-{v} is not in the graph.")
+    g._succ[u] = _without(g._succ[u], v)
+    g._pred[v] = _without(g._pred[v], u)
+
+
+def _changed(g: nx.DiGraph) -> None:
+    """Drop what networkx caches about ``g`` (its backends' conversions), as its own changes do."""
+    clear = getattr(nx, "_clear_cache", None)
+    if clear is not None:
+        clear(g)
+
+
+def _share_graph(g: nx.DiGraph) -> nx.DiGraph:
+    """Return a new DiGraph whose outer dicts (nodes, successors, predecessors) are copies of
+    ``g``'s, sharing ``g``'s inner dicts (module doc: changes replace them, never mutate them)."""
+    h = nx.DiGraph()
+    h.graph.update(g.graph)
+    h._node.update(g._node)
+    h._succ.update(g._succ)
+    h._pred.update(g._pred)
+    return h
 
 
 def _node_id(n: Node) -> str:
     return n.id
-
-
-def _copy_graph(g: nx.DiGraph) -> nx.DiGraph:
-    """Return a copy of ``g`` equal to ``g.copy()`` (same nodes, edges, attribute dicts copied one
-    level deep, same insertion orders), built directly in its adjacency dicts."""
-    h = nx.DiGraph()
-    h.graph.update(g.graph)
-    nodes, gadj = g._node, g._adj
-    h._node.update({n: d.copy() for n, d in nodes.items()})
-    adj = {n: {v: d.copy() for v, d in gadj[n].items()} for n in nodes}
-    pred: dict = {n: {} for n in nodes}
-    for u, nbrs in adj.items():
-        for v, d in nbrs.items():
-            pred[v][u] = d
-    h._adj.update(adj)
-    h._pred.update(pred)
-    return h
 
 
 _ATOMS = (str, int, float, bool, type(None))
