@@ -275,17 +275,18 @@ def _store_plugin_option(override: str) -> None:
 
 def _stamp_plugins(cfg: Any) -> None:
     """Write the identity of every plug-in the config selects into it (method.plugin,
-    llm.plugin, llm.predictor_plugin); UserError for an unknown ``llm.predictor``."""
+    llm.plugin, llm.predictor_plugin; a DictConfig or plain dicts holding ``method`` and ``llm``);
+    UserError for an unknown ``llm.predictor``."""
     from epog_cli.plugins import PREDICTORS, identity, selected
 
     for section in ("method", "llm"):
         for key in ("plugin", "predictor_plugin"):
             if key in cfg[section]:
                 cfg[section][key] = None
-    predictor = cfg.llm.get("predictor")
+    predictor = cfg["llm"].get("predictor")
     if predictor is not None and predictor not in PREDICTORS:
         PREDICTORS.get(str(predictor))  # raises the "unknown predictor" UserError
-    if predictor == "llm" and cfg.llm.get("backend") == "offline":
+    if predictor == "llm" and cfg["llm"].get("backend") == "offline":
         raise UserError("llm.predictor=llm", "needs a generative model, and llm=offline has none",
                         "use llm=local or llm=litellm llm.model=PROVIDER/MODEL, or llm.predictor=priors")
     for section, key, info in selected(cfg):

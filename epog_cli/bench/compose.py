@@ -1,8 +1,12 @@
-"""A sweep's configs, composed once per method and once per task instead of once per pair.
+"""A sweep's configs: Hydra composes the sweep once; each (method, task) pair is derived from it.
 
-Hydra takes ~0.13 s a composition; :func:`compose_pairs` splices the per-method and per-task
-compositions when that equals composing each pair (checked), optionally composing the tasks in a
-forked process meanwhile.
+Hydra takes ~0.13 s a composition (most of it its own ``hydra`` node and defaults tree). A pair
+differs from the sweep's composition only in its ``method`` and ``task`` groups, so
+:func:`compose_pairs` rebuilds just those two group nodes the way Hydra builds them — the
+``ablate_schema`` node from the ConfigStore merged with the option's YAML file at the group's
+package, the root set to struct mode, then the user's overrides of that group applied by Hydra's
+own override code — and splices them into the sweep's composition. Where that is not provably
+Hydra's answer (see :meth:`_Groups.node`), every pair is composed by Hydra instead.
 """
 
 from __future__ import annotations
@@ -10,109 +14,193 @@ from __future__ import annotations
 import copy
 from typing import Any, Mapping, Sequence
 
+#: The groups a sweep varies per cell.
+PAIR_GROUPS = ("method", "task")
+
 
 def compose_pairs(pairs: Sequence[tuple[str, str]], overrides: Sequence[str],
-                  parallel: bool = False) -> dict[tuple[str, str], dict]:
+                  base: Any = None) -> dict[tuple[str, str], dict]:
     """Return {(method, task): the composed ``ablate`` config with ``overrides``, ``method=M`` and
-    ``task=T``} (plain, resolved), equal to composing each pair (Hydra takes ~0.13 s a composition).
+    ``task=T``} (plain, resolved, plug-ins stamped), equal to Hydra composing each pair.
 
-    Composed are each method with the first task and each task with the first method; a pair is
-    the first's config with the second's ``task`` group. That is the pair's own composition when a
-    method changes nothing outside ``method``, a task nothing outside ``task``, and no value of the
-    config interpolates either group (checked on the compositions; otherwise every pair is composed).
-    ``parallel``: the tasks' compositions run in a forked process meanwhile (for a sweep that may
-    use more than one core); if that process fails, they are composed here (same answers, same errors).
+    ``base``: the sweep's own composition (``load_config("ablate", overrides)``, a DictConfig;
+    composed here when not given). Each pair is ``base`` with the pair's ``method`` and ``task``
+    nodes derived as the module docstring says. That is the pair's own composition when no
+    value interpolates into or out of either group (checked on the unresolved configs) and
+    :meth:`_Groups.node` can derive every option (otherwise each pair is composed by Hydra; a bad
+    option or override then fails with Hydra's own one-line UserError).
     """
-    methods, tasks = list(dict.fromkeys(m for m, _ in pairs)), list(dict.fromkeys(t for _, t in pairs))
-    m0, t0 = methods[0], tasks[0]
-    helper = _start_task_compositions(overrides, m0, tasks[1:]) if parallel and tasks[1:] else None
-    try:
-        by_m = {m: _composed(overrides, m, t0) for m in methods}
-    finally:
-        from_helper = _task_compositions(helper)
-    by_t = {t0: by_m[m0], **(from_helper or {t: _composed(overrides, m0, t) for t in tasks[1:]})}
-    first = by_m[m0][0]
-    spliceable = (all(_same_but(c, first, "method") for c, _ in by_m.values())
-                  and all(_same_but(c, first, "task") for c, _ in by_t.values())
-                  and all(ok for _, ok in [*by_m.values(), *by_t.values()]))
-    out: dict[tuple[str, str], dict] = {}
-    for m, t in pairs:
-        if spliceable:
-            out[(m, t)] = {**by_m[m][0], "task": copy.deepcopy(by_t[t][0]["task"])}
-        else:
-            out[(m, t)] = _composed(overrides, m, t)[0]
-    return out
-
-
-def _composed(overrides: Sequence[str], method: str, task: str) -> tuple[dict, bool]:
-    """Return (the resolved plain ``ablate`` config with ``overrides``, ``method=`` and ``task=``,
-    whether its unresolved form has no interpolation that names a group)."""
     from omegaconf import OmegaConf
 
     from epog_cli.config import ABLATE_CONFIG, load_config
 
-    cfg = load_config(ABLATE_CONFIG, [*overrides, f"method={method}", f"task={task}"])
-    return (OmegaConf.to_container(cfg, resolve=True),  # type: ignore[return-value]
-            _no_group_interpolation(OmegaConf.to_container(cfg, resolve=False)))
+    overrides = list(overrides)
+    pairs = list(pairs)
+    if base is None:
+        base = load_config(ABLATE_CONFIG, overrides)
+    derived = _derive(pairs, overrides, base)
+    if derived is None:
+        return {(m, t): _composed(overrides, m, t) for m, t in pairs}
+    plain = OmegaConf.to_container(base, resolve=True)
+    by_m, by_t = derived
+    return {(m, t): {**plain, "method": copy.deepcopy(by_m[m]), "task": copy.deepcopy(by_t[t])}  # type: ignore[dict-item]
+            for m, t in pairs}
 
 
-def _start_task_compositions(overrides: Sequence[str], method: str, tasks: Sequence[str]):
-    """Start a forked process that composes ``method`` with each of ``tasks``; return (process,
-    pipe end) or ``None`` where processes cannot be forked."""
-    import multiprocessing
+def _derive(pairs: list[tuple[str, str]], overrides: list[str], base: Any) -> tuple[dict, dict] | None:
+    """Return ({method: its plain stamped ``method`` node}, {task: its plain ``task`` node}) for
+    splicing into ``base``, or ``None`` when a pair must be composed by Hydra."""
+    from omegaconf import OmegaConf
 
-    if "fork" not in multiprocessing.get_all_start_methods():
+    from epog_cli.config import _stamp_plugins
+
+    groups = _Groups.create(overrides, base)
+    if groups is None:
         return None
-    ctx = multiprocessing.get_context("fork")
-    receive, send = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_compose_tasks_into, args=(send, list(overrides), method, list(tasks)), daemon=True)
-    proc.start()
-    send.close()
-    return proc, receive
-
-
-def _compose_tasks_into(send, overrides: list[str], method: str, tasks: list[str]) -> None:
-    """In the forked process: send {task: :func:`_composed`} (or ``None`` on any error)."""
-    try:
-        got: dict | None = {t: _composed(overrides, method, t) for t in tasks}
-    except BaseException:  # the parent composes them itself and reports the error
-        got = None
-    send.send(got)
-    send.close()
-
-
-def _task_compositions(helper) -> dict | None:
-    """Return what the forked process of :func:`_start_task_compositions` composed (``None``
-    when there is none, or it failed)."""
-    if helper is None:
+    raw_base = OmegaConf.to_container(base, resolve=False)
+    plain_llm = OmegaConf.to_container(base.llm, resolve=True)
+    out: list[dict] = []
+    for group, options in zip(PAIR_GROUPS, (dict.fromkeys(m for m, _ in pairs), dict.fromkeys(t for _, t in pairs))):
+        nodes = {}
+        for option in options:
+            node = groups.node(group, option)
+            if node is None or not _no_group_interpolation({group: OmegaConf.to_container(node, resolve=False)}):
+                return None
+            plain = {group: OmegaConf.to_container(node, resolve=True), "llm": copy.deepcopy(plain_llm)}
+            if group == "method":
+                _stamp_plugins(plain)  # method.plugin: the identity of a plug-in method, else None
+            nodes[option] = plain[group]
+        out.append(nodes)
+    if not _no_group_interpolation(raw_base):
         return None
-    proc, receive = helper
-    try:
-        got = receive.recv()
-    except (EOFError, OSError):
-        got = None
-    finally:
-        receive.close()
-        proc.join(5.0)
-        if proc.is_alive():
-            proc.kill()
-            proc.join()
-    return got
+    return out[0], out[1]
 
 
-def _same_but(a: Mapping[str, Any], b: Mapping[str, Any], key: str) -> bool:
-    """Return whether two configs are equal in every top-level key except ``key``."""
-    return {k: v for k, v in a.items() if k != key} == {k: v for k, v in b.items() if k != key}
+class _Groups:
+    """Derives a ``method``/``task`` group node of a sweep's composition for another option."""
+
+    def __init__(self, schema_root: Any, overrides: dict[str, list]) -> None:
+        self.schema_root, self.overrides = schema_root, overrides
+        self.nodes: dict[tuple[str, str], Any] = {}
+
+    @classmethod
+    def create(cls, overrides: list[str], base: Any) -> "_Groups | None":
+        """Return the deriver for ``overrides`` (the sweep's), or ``None`` when deriving cannot
+        be shown equal to Hydra's composition: an override of ``hydra.*`` (it may move the config
+        search path) or of a group itself, a config file that places itself elsewhere (a
+        ``@package`` header) or has its own defaults list, or a primary config that sets a group.
+        It also checks itself: the group nodes it derives for ``base``'s own options must equal
+        ``base``'s."""
+        try:
+            from hydra.core.config_store import ConfigStore
+            from hydra.core.override_parser.overrides_parser import OverridesParser
+            from omegaconf import OmegaConf, flag_override
+
+            from epog_cli.config import ABLATE_CONFIG, CONF_DIR
+
+            parsed = OverridesParser.create().parse_overrides(overrides=overrides)
+            mine: dict[str, list] = {g: [] for g in PAIR_GROUPS}
+            for o in parsed:
+                head = o.key_or_group.split(".")[0]
+                if head == "hydra" or o.key_or_group in PAIR_GROUPS:
+                    return None
+                if head in PAIR_GROUPS:
+                    mine[head].append(o)
+            if not _files_stay_in_their_group(CONF_DIR):
+                return None
+            primary = OmegaConf.load(CONF_DIR / f"{ABLATE_CONFIG}.yaml")
+            if any(g in primary for g in PAIR_GROUPS):
+                return None
+            choices = _default_choices(primary)
+            # The root as Hydra's composition has it once the schema (the defaults list's first
+            # entry, loaded from the ConfigStore as Hydra loads it) is merged in.
+            schema_root = OmegaConf.create()
+            with flag_override(schema_root, "no_deepcopy_set_nodes", True):
+                schema_root.merge_with(ConfigStore.instance().load(f"{ABLATE_CONFIG}_schema.yaml").node)
+        except Exception:  # anything unexpected: Hydra composes every pair
+            return None
+        groups = cls(schema_root, mine)
+        for g in PAIR_GROUPS:
+            own = groups.node(g, choices.get(g, ""))
+            if own is None or OmegaConf.to_container(own, resolve=False) != OmegaConf.to_container(base[g], resolve=False):
+                return None
+        return groups
+
+    def node(self, group: str, option: str) -> Any:
+        """Return the ``group`` node (a DictConfig) Hydra's composition has for ``group=option``
+        with the sweep's overrides, or ``None`` when the option is not a plain YAML file of the
+        group (a plug-in, an unknown name) or an override fails on it (Hydra then reports it)."""
+        if (group, option) not in self.nodes:
+            self.nodes[(group, option)] = self._node(group, option)
+        return self.nodes[(group, option)]
+
+    def _node(self, group: str, option: str) -> Any:
+        from hydra._internal.config_loader_impl import ConfigLoaderImpl
+        from hydra.core.config_store import ConfigStore
+        from omegaconf import DictConfig, OmegaConf, flag_override
+
+        from epog_cli.config import CONF_DIR, _plugin_names
+
+        path = CONF_DIR / group / f"{option}.yaml"
+        if (not option or "/" in option or not path.is_file() or option in _plugin_names(group)
+                or f"{option}.yaml" in (ConfigStore.instance().repo.get(group) or {})):
+            return None
+        try:
+            loaded = OmegaConf.load(path)  # as Hydra's FileConfigSource reads a config file
+            if not isinstance(loaded, DictConfig) or "defaults" in loaded:
+                return None
+            root = copy.deepcopy(self.schema_root)
+            with flag_override(root, "no_deepcopy_set_nodes", True):  # as _compose_config_from_defaults_list
+                embedded = OmegaConf.create()  # at the group's package, as _embed_result_config
+                OmegaConf.update(embedded, group, loaded, merge=False)
+                root.merge_with(embedded)
+            OmegaConf.set_struct(root, True)  # as _load_configuration_impl, then the overrides
+            ConfigLoaderImpl._apply_overrides_to_config(self.overrides[group], root)
+            return root[group]
+        except Exception:  # Hydra composes the pair and reports the problem its own way
+            return None
+
+
+def _files_stay_in_their_group(conf_dir: Any) -> bool:
+    """Return whether no group config file under ``conf_dir`` has a Hydra header (``# @package``
+    puts it elsewhere) or a defaults list of its own (a line ``defaults:``)."""
+    from hydra.plugins.config_source import ConfigSource
+
+    for path in conf_dir.glob("*/*.yaml"):
+        text = path.read_text(encoding="utf-8")
+        if ConfigSource._get_header_dict(text[:512]) != {"package": None}:
+            return False
+        if any(line.startswith("defaults") for line in text.splitlines()):
+            return False
+    return True
+
+
+def _default_choices(primary: Any) -> dict[str, str]:
+    """Return {group: option} of a primary config's defaults list (``- group: option`` entries)."""
+    out: dict[str, str] = {}
+    for entry in primary.get("defaults", []) or []:
+        if hasattr(entry, "items"):
+            for k, v in entry.items():
+                out[str(k)] = str(v)
+    return out
+
+
+def _composed(overrides: Sequence[str], method: str, task: str) -> dict:
+    """Return the resolved plain ``ablate`` config Hydra composes with ``overrides``, ``method=``
+    and ``task=``."""
+    from epog_cli.config import ABLATE_CONFIG, load_config, to_container
+
+    return to_container(load_config(ABLATE_CONFIG, [*overrides, f"method={method}", f"task={task}"]))
 
 
 def _no_group_interpolation(raw: Any, inside: str | None = None) -> bool:
     """Return whether the unresolved config ``raw`` has no interpolation inside its ``method`` or
     ``task`` group and none elsewhere that names them (or is relative)."""
     if isinstance(raw, Mapping):
-        return all(_no_group_interpolation(v, inside or (k if k in ("method", "task") else None))
+        return all(_no_group_interpolation(v, inside or (k if k in PAIR_GROUPS else None))
                    for k, v in raw.items())
     if isinstance(raw, list):
         return all(_no_group_interpolation(v, inside) for v in raw)
     if isinstance(raw, str) and "${" in raw:
-        return inside is None and "${." not in raw and not any(g in raw for g in ("method", "task"))
+        return inside is None and "${." not in raw and not any(g in raw for g in PAIR_GROUPS)
     return True

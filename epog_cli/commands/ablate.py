@@ -77,14 +77,12 @@ def check_overrides(overrides: Sequence[str]) -> None:
                             f"narrow the sweep instead, e.g. {PER_CELL_OVERRIDES[key]}")
 
 
-def cell_settings(cells: Sequence[Cell], overrides: Sequence[str], compose: Compose,
-                  parallel: bool = False) -> list[Cell]:
-    """Return the cells carrying their composed configs (one composition per method × task; with
-    the default ``compose``, :func:`compose_pairs` needs one per method and one per task, the
-    latter in a second process when ``parallel``)."""
+def cell_settings(cells: Sequence[Cell], overrides: Sequence[str], compose: Compose, base: Any = None) -> list[Cell]:
+    """Return the cells carrying their composed configs (one per method × task: with the default
+    ``compose``, :func:`compose_pairs` derives them from the sweep's composition ``base``)."""
     cache: dict[tuple[str, str], Mapping[str, Any]] = {}
     if compose is compose_ablate and cells:
-        cache.update(compose_pairs(list(dict.fromkeys((c.method, c.task) for c in cells)), overrides, parallel))
+        cache.update(compose_pairs(list(dict.fromkeys((c.method, c.task) for c in cells)), overrides, base))
     out = []
     for c in cells:
         key = (c.method, c.task)
@@ -101,7 +99,14 @@ def plan_ablation(overrides: Sequence[str], compose: Compose = compose_ablate) -
     """Return the sweep's composed config and its cells (with settings); UserError if malformed."""
     overrides = list(overrides)
     check_overrides(overrides)
-    cfg = dict(compose(overrides))
+    base = None
+    if compose is compose_ablate:  # kept: the cells' configs are derived from it
+        from epog_cli.config import ABLATE_CONFIG, load_config, to_container
+
+        base = load_config(ABLATE_CONFIG, overrides)
+        cfg = to_container(base)
+    else:
+        cfg = dict(compose(overrides))
     spec = AblationSpec.from_mapping(cfg.get("ablation") or {})
     kept, dropped = usable_methods(spec.methods, cfg.get("llm"))
     backend = str((cfg.get("llm") or {}).get("backend") or "offline")
@@ -114,7 +119,7 @@ def plan_ablation(overrides: Sequence[str], compose: Compose = compose_ablate) -
     if dropped or same:
         spec = replace(spec, methods=tuple(m for m in kept if m not in same))
     cells = expand(spec, llm=llm_label(cfg.get("llm")))
-    return cfg, cell_settings(cells, overrides, compose, parallel=_uses_local_pool(cfg))
+    return cfg, cell_settings(cells, overrides, compose, base)
 
 
 def effective_workers(workers: Any, launcher: str) -> int:
@@ -129,13 +134,6 @@ def effective_workers(workers: Any, launcher: str) -> int:
         print(f"epog: workers={workers} capped to {cores}, the cores this machine offers", file=sys.stderr)
         return cores
     return workers
-
-
-def _uses_local_pool(cfg: Mapping[str, Any]) -> bool:
-    """Return whether a composed sweep config runs its cells in a local pool of several processes."""
-    workers = cfg.get("workers", 1)
-    return (str(cfg.get("launcher", "local")) == "local" and isinstance(workers, int)
-            and not isinstance(workers, bool) and workers > 1)
 
 
 def _asks_local_pool(overrides: Sequence[str]) -> bool:
