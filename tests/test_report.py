@@ -178,3 +178,27 @@ def test_copies_of_one_cell_count_once(tmp_path):
     copy.parent.mkdir(parents=True)
     copy.write_text((d / "records" / f"{0:016x}.json").read_text())
     assert render_report(tmp_path / "results", "csv") == clean
+
+
+def test_the_table_without_pandas_equals_the_records_frame_path(tmp_path):
+    import random
+
+    from epog_cli.bench.records import Record
+    from epog_cli.bench.report import episodes_from_frame, episodes_of, records_frame, table_of
+
+    rng = random.Random(7)
+    recs = []
+    cells = [(t, m, i, seed) for t in ("breakfast", "bath", "tea_relax") for m in ("llm", "epog", "oracle", "explore_pog")
+             for i in range(3) for seed in (0, 1)]
+    for t, m, i, seed in cells:  # ids in random order, two seeds, failures, fractional distances
+        ok = rng.random() < 0.8
+        recs.append(Record.model_validate(make_record(
+            f"{rng.getrandbits(64):016x}", scene=f"paper/{t}_{i:02d}", task=t, method=m, seed=seed, success=ok,
+            failure_reason=None if ok else "unresolved_exception", explored_nodes=rng.randint(0, 90),
+            travel_distance_m=rng.uniform(0, 80))))
+    assert episodes_of(recs) == episodes_from_frame(records_frame(recs))
+    order = [(e.scene, e.method, e.seed) for e in episodes_of(recs)]
+    by_id = [(r.scene, r.method, r.seed) for r in sorted(recs, key=lambda r: r.cell_id)]
+    assert order == by_id and order != [(r.scene, r.method, r.seed) for r in recs]
+    for total in ("scenes", "tasks"):
+        assert table_of(recs, total) == compute_table(episodes_from_frame(records_frame(recs)), total=total)

@@ -1,5 +1,5 @@
-"""Records → pandas DataFrame → the paper's Table II layout, rendered as rich, Markdown, LaTeX
-(booktabs) or CSV. Text output is deterministic (fixed float formats, fixed row and column order),
+"""Records → the paper's Table II layout, rendered as rich, Markdown, LaTeX (booktabs) or CSV
+(a records DataFrame for pandas users: :func:`records_frame`). Text output is deterministic (fixed float formats, fixed row and column order),
 so a serial and a parallel sweep give byte-identical CSV.
 
 Records written by another code version or config are never mixed: they are grouped by their
@@ -125,9 +125,17 @@ def episodes_from_frame(frame: "pd.DataFrame") -> list[Episode]:
             for s, t, m, seed, ok, en, td in frame[cols].itertuples(index=False, name=None)]
 
 
+def episodes_of(records: Sequence[Record]) -> list[Episode]:
+    """Return the table's input rows from records in cell-id order: what
+    ``episodes_from_frame(records_frame(records))`` returns, without pandas (its import alone
+    costs more than a sweep's table)."""
+    return [Episode(str(r.scene), str(r.task), str(r.method), int(r.seed), bool(r.success), int(r.explored_nodes),
+                    float(r.travel_distance_m)) for r in sorted(records, key=lambda r: r.cell_id)]
+
+
 def table_of(records: Sequence[Record], total: str = "scenes") -> Table:
     """Return the ablation table of one group of records; UserError on duplicate episodes."""
-    eps = episodes_from_frame(records_frame(records))
+    eps = episodes_of(records)
     dup = duplicates(eps)
     if dup:
         m, t, s, seed = dup[0]

@@ -216,9 +216,11 @@ def sweep_progress_for(total: int, done: int, enabled: bool):
 
 
 def import_table_modules() -> None:
-    """Import what a sweep's final table needs (pandas, the report code): a sweep's ``on_tail``,
+    """Import what a sweep's final table needs (the report code, rich): a sweep's ``on_tail``,
     so that this runs while the last cells finish on the pool's other cores."""
-    import pandas  # noqa: F401
+    import rich.console  # noqa: F401
+    import rich.table  # noqa: F401
 
+    import epog_cli.bench.audit  # noqa: F401
     import epog_cli.bench.report  # noqa: F401
     import epog_cli.commands.report  # noqa: F401
