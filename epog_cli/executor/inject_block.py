@@ -271,9 +271,9 @@ def _shields_at(scene, nav, t, boxes, cfg, tall, free, allowed) -> Iterator[list
     rn = scene.node(scene.receptacle_of(t))
     face = top_face(rn.box, EDGE)
     seen = set()
+    extents = np.array([dims(a) for a in tall], dtype=float).reshape(-1, 3)
     for k in range(ALTERNATIVES):
-        order = tall if k == 0 else tall[::-1]
-        sizes = np.array([dims(a) for a in order], dtype=float).reshape(-1, 3)
+        order, sizes = (tall, extents) if k == 0 else (tall[::-1], extents[::-1])
         chosen: list[tuple[object, Box]] = []
         for side, idx in need.items():  # the nearest pose's side first (dicts keep insertion order)
             got = _side_member(sight, side, idx, boxes[t], order, sizes, rn, face, allowed, free, chosen)
