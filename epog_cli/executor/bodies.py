@@ -19,35 +19,74 @@ Q_IDENTITY = (0.0, 0.0, 0.0, 1.0)
 Q_YAW90 = (0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4))
 
 
-_IDLE: list[int] = []  # DIRECT clients of closed worlds, emptied (resetSimulation), for the next world
+# DIRECT clients of closed worlds, each with the bodies its world left in it ({spec: body id}), for
+# the next world: it takes the bodies it would make anyway (``World`` matches them by spec) instead of
+# making them again, which is most of a world's cost (~0.14 ms per ``createMultiBody``, whatever the shape)
+_KEPT: list[tuple[int, dict]] = []
 _KEEP_IDLE = 1
 
 
-def connect(gui: bool) -> int:
-    """Return a physics client id with an empty world and gravity set: DIRECT (a closed world's
-    client emptied by :func:`release` when there is one: a fresh DIRECT client costs ~10 ms to
-    open and close, an emptied one numbers its bodies from 0 again just the same) or GUI."""
-    cid = _IDLE.pop() if (_IDLE and not gui) else p.connect(p.GUI if gui else p.DIRECT)
+def connect(gui: bool) -> tuple[int, dict]:
+    """Return (a physics client id with gravity set, {spec: body id} of the bodies a closed world
+    left in it — the caller reuses or removes every one of them). DIRECT: a client :func:`release`
+    kept when there is one (a fresh DIRECT client costs ~10 ms to open and close); else a new
+    client with an empty world (GUI always)."""
+    if _KEPT and not gui:
+        cid, stock = _KEPT.pop()
+    else:
+        cid, stock = p.connect(p.GUI if gui else p.DIRECT), {}
     p.setGravity(0, 0, -9.81, physicsClientId=cid)
-    return cid
+    return cid, stock
 
 
-def release(cid: int, gui: bool) -> None:
-    """Give back a client :func:`connect` returned: its world is removed (resetSimulation) and a
-    DIRECT client kept for the next :func:`connect`, or disconnected when one is kept already."""
-    if not gui and len(_IDLE) < _KEEP_IDLE and p.isConnected(physicsClientId=cid):
-        p.resetSimulation(physicsClientId=cid)
-        _IDLE.append(cid)
+def release(cid: int, gui: bool, stock: dict | None = None) -> None:
+    """Give back a client :func:`connect` returned, with ``stock`` ({spec: body id}: every body
+    left in it) for the next world; without a stock its world is emptied (resetSimulation). A
+    DIRECT client is kept for the next :func:`connect`, or disconnected when one is kept already."""
+    if not gui and len(_KEPT) < _KEEP_IDLE and p.isConnected(physicsClientId=cid):
+        if stock is None:
+            p.resetSimulation(physicsClientId=cid)
+        _KEPT.append((cid, dict(stock or {})))
         return
     p.disconnect(physicsClientId=cid)
 
 
+def empty(cid: int) -> None:
+    """Remove every body of the client's world (resetSimulation: a new, empty dynamics world)."""
+    p.resetSimulation(physicsClientId=cid)
+    p.setGravity(0, 0, -9.81, physicsClientId=cid)
+
+
+def remove(cid: int, bodies) -> None:
+    """Remove the given bodies from the client's world."""
+    for b in bodies:
+        p.removeBody(b, physicsClientId=cid)
+
+
+def body_count(cid: int) -> int:
+    """Return how many bodies the client's world holds."""
+    return p.getNumBodies(physicsClientId=cid)
+
+
 def close_idle() -> None:
     """Disconnect the clients :func:`release` kept (each holds ~28 MiB of PyBullet's buffers)."""
-    while _IDLE:
-        cid = _IDLE.pop()
+    while _KEPT:
+        cid, _ = _KEPT.pop()
         if p.isConnected(physicsClientId=cid):
             p.disconnect(physicsClientId=cid)
+
+
+def renew(cid: int, body: int, center, group: int, dynamic: bool) -> None:
+    """Make a kept body as :func:`solid_box` and its kin leave a new one: at ``center`` unturned
+    (only when it is elsewhere: a body never moved stays untouched), at rest, awake with its sleep
+    timer at 0; a dynamic body is put in collision ``group`` again, which also makes its broadphase
+    proxy anew (PyBullet's ``refreshBroadphaseProxy``): the contact manifolds it had, with their
+    warm-starting impulses, are dropped, so no contact carries over into the next world's physics."""
+    if dynamic or p.getBasePositionAndOrientation(body, physicsClientId=cid) != (tuple(center), Q_IDENTITY):
+        set_pose(cid, body, center)
+    if dynamic:
+        _group(cid, body, group)
+    p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_WAKE_UP, physicsClientId=cid)
 
 
 def half_extents(size) -> list[float]:
@@ -130,8 +169,15 @@ def wall_thickness(size, wall: float) -> float:
 def lid(cid: int, center, size, wall: float) -> int:
     """Return the id of a static lid closing the top of the container box (``center``, ``size``)."""
     t = wall_thickness(size, wall)
-    hx, hy, hz = half_extents(size)
-    return solid_box(cid, (center[0], center[1], center[2] + hz - t / 2), (2 * hx, 2 * hy, t), 0.0, LID)
+    hx, hy, _ = half_extents(size)
+    return solid_box(cid, lid_center(center, size, wall), (2 * hx, 2 * hy, t), 0.0, LID)
+
+
+def lid_center(center, size, wall: float) -> tuple[float, float, float]:
+    """Return where :func:`lid` puts the lid of the container box (``center``, ``size``)."""
+    t = wall_thickness(size, wall)
+    hz = half_extents(size)[2]
+    return (center[0], center[1], center[2] + hz - t / 2)
 
 
 def robot(cid: int, xy, radius: float, height: float) -> int:

@@ -72,7 +72,8 @@ class World:
         # containers that shut when the robot comes to act on their inside (inaccessibility, once)
         self._closing: set[str] = {ob.node.id for ob in obstacles if ob.purpose == "inaccessible"}
         self.parking = add_parking(self.scene, nav, config)
-        self.cid = B.connect(config.gui)
+        self.cid, self._stock = B.connect(config.gui)
+        self._spec_at: dict[int, tuple] = {}  # body -> what it was made as (see _node_spec)
         self.bodies: dict[str, int] = {}
         self.node_at: dict[int, str] = {}
         self.masses: dict[int, float] = {}
@@ -85,32 +86,90 @@ class World:
         self._travel = 0.0
         self._path: list[tuple[float, float]] = [nav.point(start_room)]
         self._explored: set[str] = set()
-        self.floor = B.floor(self.cid)
+        built = [n for n in self.scene.nodes() if n.box is not None and n.kind in ("receptacle", "object")]
+        robot_spec = ("robot", config.robot_radius_m, config.robot_height_m)
+        self._take_stock([("floor",), robot_spec, *(s for n in built for s in self._node_specs(n))])
+        self.floor = self._make(("floor",), (0.0, 0.0, 0.0), B.FLOOR, lambda: B.floor(self.cid))
         self.overlapping = overlapping_furniture(self.scene)
-        for n in self.scene.nodes():
-            if n.box is not None and n.kind in ("receptacle", "object"):
-                self._add_body(n.id)
-        self.robot = B.robot(self.cid, nav.point(start_room), config.robot_radius_m, config.robot_height_m)
+        for n in built:
+            self._add_body(n.id)
+        x, y = nav.point(start_room)
+        self.robot = self._make(robot_spec, (x, y, config.robot_height_m / 2), B.ROBOT,
+                                lambda: B.robot(self.cid, (x, y), config.robot_radius_m, config.robot_height_m))
+        self._stock = {}
         self._last_obs = self._perceive()
 
     # ---- bodies -------------------------------------------------------------------------
+    def _node_specs(self, n) -> list[tuple]:
+        """Return what node ``n``'s body (and its lid, for an openable container) is made of —
+        shape, mass, collision group, everything but the pose —: two bodies of one spec are the
+        same body once posed, so a kept one can stand in for a new one (:meth:`_make`)."""
+        box, cfg = n.box, self.cfg
+        mass, group = self._mass_group(n)
+        if n.container:
+            out = [("open_box", n.id, tuple(box.size), cfg.wall_m, mass, group)]
+            if n.open is not None:
+                out.append(("lid", n.id, tuple(box.size), cfg.wall_m))
+            return out
+        if n.parts and n.kind != "object":
+            return [("parts", n.id, tuple(box.center), tuple(n.parts), group)]
+        return [("solid", n.id, tuple(box.size), mass, group)]
+
+    def _mass_group(self, n) -> tuple[float, int]:
+        """Return (mass, collision group) of node ``n``'s body: an object's mass from its box, at
+        the configured density (0.02-10 kg); furniture is static (mass 0)."""
+        if n.kind != "object":
+            return 0.0, B.RECEPTACLE
+        box = n.box
+        return max(0.02, min(10.0, self.cfg.density_kg_m3 * box.size[0] * box.size[1] * max(box.size[2], 0.004))), \
+            B.OBJECT
+
+    def _take_stock(self, wanted: list[tuple]) -> None:
+        """Keep, of the bodies a closed world left in this client (``self._stock``), those this
+        world makes too (by spec) and remove the others; when fewer are kept than removed (another
+        house), or the client holds bodies the stock does not name, start from an empty world."""
+        stock, want = self._stock, set(wanted)
+        if not stock:
+            return
+        keep = {s: b for s, b in stock.items() if s in want}
+        drop = [b for s, b in stock.items() if s not in keep]
+        if len(keep) < len(drop) or B.body_count(self.cid) != len(stock):
+            B.empty(self.cid)
+            self._stock = {}
+            return
+        B.remove(self.cid, sorted(drop))
+        self._stock = keep
+
+    def _make(self, spec: tuple, center, group: int, make) -> int:
+        """Return the body of ``spec`` at ``center`` (unturned, at rest): the kept one when the
+        stock has it (``bodies.renew``), else ``make()``'s new one."""
+        body = self._stock.pop(spec, None)
+        if body is None:
+            body = make()
+        else:
+            B.renew(self.cid, body, center, group, group in (B.OBJECT, B.HELD))
+
+        self._spec_at[body] = spec
+        return body
+
     def _add_body(self, nid: str) -> None:
         n = self.scene.node(nid)
         box, cfg = n.box, self.cfg
-        obj = n.kind == "object"
-        mass = max(0.02, min(10.0, cfg.density_kg_m3 * box.size[0] * box.size[1] * max(box.size[2], 0.004))) \
-            if obj else 0.0
-        group = B.OBJECT if obj else B.RECEPTACLE
+        specs = self._node_specs(n)
+        spec = specs[0]
+        mass, group = self._mass_group(n)
         if n.container:
-            body = B.open_box(self.cid, box.center, box.size, cfg.wall_m, mass, group)
-        elif n.parts and not obj:
-            body = B.parts_body(self.cid, box.center, n.parts, group)
+            make = lambda: B.open_box(self.cid, box.center, box.size, cfg.wall_m, mass, group)  # noqa: E731
+        elif n.parts and n.kind != "object":
+            make = lambda: B.parts_body(self.cid, box.center, n.parts, group)  # noqa: E731
         else:
-            body = B.solid_box(self.cid, box.center, box.size, mass, group)
+            make = lambda: B.solid_box(self.cid, box.center, box.size, mass, group)  # noqa: E731
+        body = self._make(spec, box.center, group, make)
         self.bodies[nid], self.node_at[body], self.masses[body] = body, nid, mass
         self._created[nid] = (box.size[0], box.size[1])
-        if n.container and n.open is not None:  # openable: a lid, on while closed, parked while open
-            lid = B.lid(self.cid, box.center, box.size, cfg.wall_m)
+        if len(specs) > 1:  # openable: a lid, on while closed, parked while open
+            lid = self._make(specs[1], B.lid_center(box.center, box.size, cfg.wall_m), B.LID,
+                             lambda: B.lid(self.cid, box.center, box.size, cfg.wall_m))
             if n.open is False:
                 self.lids[nid] = lid
             else:
@@ -127,11 +186,14 @@ class World:
         for i in self.scene.subtree(nid):
             for lids in (self.lids, self._parked_lids):
                 if i in lids:
-                    p.removeBody(lids.pop(i), physicsClientId=self.cid)
+                    lid = lids.pop(i)
+                    self._spec_at.pop(lid, None)
+                    p.removeBody(lid, physicsClientId=self.cid)
             if i in self.bodies:
                 b = self.bodies.pop(i)
                 self.node_at.pop(b, None)
                 self.masses.pop(b, None)
+                self._spec_at.pop(b, None)
                 p.removeBody(b, physicsClientId=self.cid)
         self.scene.remove(nid)
 
@@ -360,7 +422,8 @@ class World:
             self.pose_bodies({c: n.box})
         elif n.container and n.box is not None and c not in self.lids:
             cx, cy = self._created[c]
-            self.lids[c] = B.lid(self.cid, n.box.center, (cx, cy, n.box.size[2]), self.cfg.wall_m)
+            self.lids[c] = lid = B.lid(self.cid, n.box.center, (cx, cy, n.box.size[2]), self.cfg.wall_m)
+            self._spec_at[lid] = ("lid", c, (cx, cy, n.box.size[2]), self.cfg.wall_m)
             self.pose_bodies({c: n.box})
 
     # ---- trials in a saved state -------------------------------------------------------------
@@ -421,12 +484,21 @@ class World:
         render_png(self, path, width, height)
 
     def close(self) -> None:
-        """Give the physics client back (emptied, for the next world: ``bodies.release``); idempotent."""
+        """Give the physics client back with its bodies, for the next world (``bodies.release``;
+        the next world keeps those it would make and removes the others); idempotent."""
         if self.cid is not None and self.cid >= 0:
             try:
-                B.release(self.cid, self.cfg.gui)
+                B.release(self.cid, self.cfg.gui, self._kept())
             finally:
                 self.cid = -1
+
+    def _kept(self) -> dict | None:
+        """Return {spec: body} of every body of the world, or None when that would not name each
+        body of the client exactly once (then the client is emptied)."""
+        stock = {spec: b for b, spec in self._spec_at.items()}
+        if len(stock) != len(self._spec_at) or B.body_count(self.cid) != len(stock):
+            return None
+        return stock
 
     def __enter__(self) -> "World":
         return self
