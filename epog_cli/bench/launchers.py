@@ -101,31 +101,75 @@ def stop_pool(pool) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
 
 
+def scene_key(cell: Cell) -> tuple:
+    """Return what a cell shares its per-scene work and its PyBullet bodies with: (scene, task, seed)."""
+    return (cell.scene, cell.task, getattr(cell, "seed", 0))
+
+
+def scene_groups(jobs) -> list[list]:
+    """Return ``jobs`` cut into runs of consecutive jobs of one :func:`scene_key`, in order."""
+    groups: list[list] = []
+    for job in jobs:
+        if groups and scene_key(groups[-1][-1][1]) == scene_key(job[1]):
+            groups[-1].append(job)
+        else:
+            groups.append([job])
+    return groups
+
+
+def execute_group(run_cell: RunCell, jobs, out_dir: str | None) -> list[Outcome]:
+    """Run the jobs (cid, cell) of one scene group in turn in this process, each record written
+    atomically as soon as its cell ends; return their outcomes (up to the first set-up error,
+    which stops the sweep). Module-level so the pool can pickle it."""
+    out = []
+    for cid, cell in jobs:
+        out.append(_safe(run_cell, cell, cid, out_dir))
+        if out[-1].user_error is not None:
+            break
+    return out
+
+
 def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_child: int | None,
              on_tail: Callable[[], None] | None = None) -> Iterator[Outcome]:
     """Yield the outcome of each job as it finishes in a local process pool of ``workers``;
-    ``on_tail`` is called once, here, as soon as fewer jobs are left than workers (a core idles)."""
+    ``on_tail`` is called once, here, as soon as fewer pool tasks are left than workers (a core
+    idles).
+
+    Each run of consecutive jobs of one (scene, task, seed) is one pool task, run in order by one
+    worker (:func:`execute_group`): its episodes share the scene's work in memory and take over the
+    PyBullet bodies of the one before (``executor.world``), as in a serial sweep. Their outcomes
+    come when the group ends; with ``tasks_per_child`` (a fresh process after so many episodes)
+    every job is its own task."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     ctx = pool_context(run_cell)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init,
                                max_tasks_per_child=tasks_per_child)
+    groups = [[job] for job in jobs] if tasks_per_child else scene_groups(jobs)
     finished = False
     try:
-        futures = {pool.submit(execute_cell, run_cell, cell, cid, out_dir): cid for cid, cell in jobs}
+        futures = {pool.submit(execute_group, run_cell, group, out_dir): group for group in groups}
         left = len(futures)
         for fut in as_completed(futures):
             left -= 1
             if on_tail is not None and left < workers:
                 on_tail, tail = None, on_tail
                 tail()
-            yield outcome_of(futures[fut], fut.result)
+            try:
+                outcomes = fut.result()
+            except Exception as e:  # the worker process died (killed, out of memory): every cell of it
+                outcomes = [outcome_of(cid, lambda e=e: _raise(e)) for cid, _ in futures[fut]]
+            yield from outcomes
         finished = True
     finally:
         if finished:
             pool.shutdown(wait=True)
         else:  # interrupted, or the consumer stopped early: nothing more may run or spend
             stop_pool(pool)
+
+
+def _raise(e: Exception):
+    raise e
 
 
 #: What the pool's server process imports once, so that every worker forked from it starts with

@@ -230,7 +230,11 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
     workers = effective_workers(cfg.get("workers", 1), launcher)
     if run_cell is run_ablation_cell:  # per-scene work is shared through a cache beside the records
         run_cell = functools.partial(run_ablation_cell, scene_cache=str(out_dir / "scene-cache"))
-    if workers != 1 or launcher != "local":
+    if launcher == "local" and workers > 1:  # a pool runs each scene group in one worker: big ones first
+        from epog_cli.bench.scene_cache import heaviest_first, scene_weight
+
+        cells = heaviest_first(cells, scene_weight)
+    elif workers != 1 or launcher != "local":
         from epog_cli.bench.scene_cache import spread_by_scene
 
         cells = spread_by_scene(cells)
