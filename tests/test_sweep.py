@@ -146,16 +146,16 @@ def test_serial_and_two_workers_give_byte_identical_csv(tmp_path):
 
 
 def test_on_tail_runs_once_when_fewer_cells_are_left_than_workers(tmp_path):
-    cells = grid_cells(scenes=1, tasks=("breakfast", "bath"))
+    cells = grid_cells(scenes=2, tasks=("breakfast", "bath", "tea_relax"))  # 6 scene groups of 3 cells
     calls: list[int] = []
     out = tmp_path / "pool"
 
-    def on_tail():  # the coordinator's hook: at most one cell per worker is still to come
+    def on_tail():  # the coordinator's hook: one worker is idle, the other has at most its group left
         calls.append(len(list((out / "records").glob("*.json"))))
 
     run_sweep(cells, fake_run_cell, out, workers=2, progress=False, on_tail=on_tail)
     run_sweep(cells, fake_run_cell, tmp_path / "serial", progress=False)
-    assert len(calls) == 1 and len(cells) - 2 <= calls[0] <= len(cells)
+    assert len(calls) == 1 and len(cells) - 3 <= calls[0] <= len(cells)
     assert _records(out) == _records(tmp_path / "serial")
 
 
