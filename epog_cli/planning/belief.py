@@ -91,6 +91,20 @@ class Belief:
         return b is not None and not is_placeholder(b)
 
 
+_BELIEF_FIELDS = frozenset(Belief.__dataclass_fields__)
+
+
+def evolve(b: Belief, **changes) -> Belief:
+    """Return ``dataclasses.replace(b, **changes)`` (TypeError for a field Belief lacks), built
+    without re-running the dataclass's generated ``__init__`` (a belief changes at every step)."""
+    if not changes.keys() <= _BELIEF_FIELDS:
+        raise TypeError(f"Belief has no field {sorted(changes.keys() - _BELIEF_FIELDS)[0]!r}")
+    new = object.__new__(Belief)
+    new.__dict__.update(b.__dict__)
+    new.__dict__.update(changes)
+    return new
+
+
 @dataclass(frozen=True)
 class PredictionRecord:
     """One belief-estimation question and what was used: ``level`` is ``room`` or
@@ -169,8 +183,10 @@ def _bind_observed(b: Belief, task: Task, candidates: Sequence[str]) -> Belief:
             continue
         taken = {v for v in bound.values() if not is_placeholder(v)}
         gp = goal_parent_category(task, cat)
+        now = b if scene is b.scene else evolve(b, scene=scene)
+        movable = cat in task.movable()
         pool = sorted(c for c in candidates if c in scene and c not in taken and scene.node(c).category == cat
-                      and can_serve(replace(b, scene=scene), scene.node(c), cat in task.movable(), gp))
+                      and can_serve(now, scene.node(c), movable, gp))
         if not pool:
             continue
 
@@ -187,7 +203,7 @@ def _bind_observed(b: Belief, task: Task, candidates: Sequence[str]) -> Belief:
     if not changed:
         return b
     predicted = frozenset(p for p in b.predicted if p in scene)
-    return replace(b, scene=scene, bound=tuple(sorted(bound.items())), predicted=predicted)
+    return evolve(b, scene=scene, bound=tuple(sorted(bound.items())), predicted=predicted)
 
 
 def can_serve(b: Belief, node: Node, movable: bool, goal_parent: str | None = None) -> bool:
@@ -206,11 +222,11 @@ def mark_unusable(b: Belief, node_id: str, task: Task) -> Belief:
     """Return ``b`` with ``node_id`` given up on: a goal category bound to it is re-bound to
     another known node that can serve, else left unbound with every place searched so far
     excluded for it (so it is estimated again where the robot has not looked)."""
-    b = replace(b, unusable=b.unusable | {node_id})
+    b = evolve(b, unusable=b.unusable | {node_id})
     cats = [c for c, n in b.bound if n == node_id]
     if not cats:
         return b
-    b = replace(b, bound=tuple((c, n) for c, n in b.bound if n != node_id))
+    b = evolve(b, bound=tuple((c, n) for c, n in b.bound if n != node_id))
     b = _bind_observed(b, task, [n.id for n in b.scene.objects()])
     for cat in cats:
         if b.bound_id(cat) is None:
@@ -269,7 +285,7 @@ def _room_places(scene: Scene, room: str) -> list[Node]:
     """Return every place of ``room`` (in no particular order): its receptacles, parking areas
     included, and its object-level containers (:func:`object_containers`)."""
     out = []
-    for n in scene.nodes():
+    for n in scene.nodes_unordered():
         if n.kind == "receptacle":
             if n.room == room:
                 out.append(n)
@@ -289,7 +305,7 @@ def exclude(b: Belief, category: str, places: Iterable[str]) -> Belief:
     excluded place is removed (so the category is estimated again)."""
     ex = dict(b.excluded)
     ex[category] = frozenset(ex.get(category, frozenset()) | set(places))
-    b = replace(b, excluded=tuple(sorted(ex.items())))
+    b = evolve(b, excluded=tuple(sorted(ex.items())))
     ph = b.bound_id(category)
     if ph is None or not is_placeholder(ph):
         return b
@@ -299,7 +315,7 @@ def exclude(b: Belief, category: str, places: Iterable[str]) -> Belief:
         scene = b.scene.copy()
         scene.remove(ph)
         bound = tuple((c, n) for c, n in b.bound if c != category)
-        b = replace(b, scene=scene, bound=bound, predicted=b.predicted - {ph})
+        b = evolve(b, scene=scene, bound=bound, predicted=b.predicted - {ph})
     return b
 
 
@@ -359,7 +375,7 @@ def _add_placeholder(b: Belief, cat: str, parent: str) -> Belief:
                    pickupable=True), parent, "in" if pn.container else "on")
     bound = dict(b.bound)
     bound[cat] = nid
-    return replace(b, scene=scene, bound=tuple(sorted(bound.items())), predicted=b.predicted | {nid})
+    return evolve(b, scene=scene, bound=tuple(sorted(bound.items())), predicted=b.predicted | {nid})
 
 
 # ---- progression (effects of executed actions) and UpdateGraph ---------------------------------
@@ -372,18 +388,18 @@ def apply_action(b: Belief, action: Action) -> Belief:
     """Return the belief after ``action`` ran successfully (its symbolic effect)."""
     k = action.kind
     if k == "Walk":
-        return replace(b, robot_place=action.obj)
+        return evolve(b, robot_place=action.obj)
     if k == "Pick":
-        return replace(b, holding=action.obj)
+        return evolve(b, holding=action.obj)
     scene = b.scene.copy()
     if k == "Place":
         if action.obj in scene and action.target in scene:
             scene.move(action.obj, action.target, relation_for(scene, action.target))
-        return replace(b, scene=scene, holding=None, predicted=b.predicted - {action.obj})
+        return evolve(b, scene=scene, holding=None, predicted=b.predicted - {action.obj})
     node = scene.node(action.obj)
     scene.replace_node(replace(node, open=(k == "Open")))
     opened = b.opened | {action.obj} if k == "Open" else b.opened - {action.obj}
-    return replace(b, scene=scene, opened=opened)
+    return evolve(b, scene=scene, opened=opened)
 
 
 @dataclass(frozen=True)
@@ -406,14 +422,14 @@ def update_belief(b: Belief, obs: Observation, task: Task) -> Update:
     relevant = {x for _, n in b.bound if n in b.scene for x in [n, *b.scene.ancestors(n)]
                 if b.scene.node(x).kind == "object"}
     reasons += [f"moved {m}" for m in moved if m in relevant]
-    nb = replace(b, scene=scene, robot_place=obs.place, holding=obs.holding,
+    nb = evolve(b, scene=scene, robot_place=obs.place, holding=obs.holding,
                  observed=b.observed | {s.id for s in obs.seen},
                  predicted=b.predicted - set(moved))
     before = dict(nb.bound)
     nb = _bind_observed(nb, task, [s.id for s in obs.seen])
     reasons += [f"found {c} as {n}" for c, n in nb.bound if before.get(c) != n]
     places = _searched_places(nb.scene, obs.searched)
-    nb = replace(nb, searched=nb.searched | places)
+    nb = evolve(nb, searched=nb.searched | places)
     for cat in nb.goal_categories:
         if nb.is_found(cat) or not places:
             continue

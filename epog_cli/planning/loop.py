@@ -38,12 +38,12 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Mapping
 
 from epog_cli.planning import local
 from epog_cli.planning.belief import (Belief, PredictionRecord, absent_furniture, apply_action,
-                                      estimate_belief, exclude, goal_parent_category, initial_belief,
+                                      estimate_belief, evolve, exclude, goal_parent_category, initial_belief,
                                       is_placeholder, location, mark_unusable, needs_estimate, update_belief)
 from epog_cli.planning.edits import UnboundGoal, bind_goal
 from epog_cli.planning.interfaces import Environment, LocationPredictor, RepairPlanner
@@ -204,7 +204,7 @@ class EpisodeState:
             self.errors.append(f"{action}: {res.error}")
         upd = update_belief(self.belief, res.observation, self.task)
         # the environment is the authority on the hand and the robot's place
-        self.belief = replace(upd.belief, holding=self.env.holding, robot_place=self.env.robot_place)
+        self.belief = evolve(upd.belief, holding=self.env.holding, robot_place=self.env.robot_place)
         self.pending += upd.reasons
         return res
 

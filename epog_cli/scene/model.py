@@ -31,7 +31,7 @@ from __future__ import annotations
 import copy as _copy
 import math
 from dataclasses import dataclass, field, replace
-from typing import Iterator, Literal
+from typing import Any, Callable, Iterator, Literal
 
 import networkx as nx
 
@@ -208,6 +208,8 @@ class Scene:
     doors: tuple[Door, ...] = ()
     walls: tuple[Wall, ...] = ()
     source: dict = field(default_factory=dict)
+    # answers of pure queries of this graph (:meth:`memo`), dropped by every change
+    _memo: dict = field(default_factory=dict, compare=False, repr=False)
 
     # ---- construction -------------------------------------------------------------------
     @classmethod
@@ -225,12 +227,24 @@ class Scene:
         par = parent or self.house
         g._succ[node.id], g._pred[node.id], g._node[node.id] = {}, {}, {"node": node}
         _link(g, par, node.id, relation)
+        self._memo.clear()
         return node
 
     def copy(self) -> "Scene":
         """Return an independent copy: it shares the graph's inner dicts with this scene until
         either changes them (module doc), so copying costs three dict copies."""
-        return Scene(self.id, _share_graph(self.graph), self.doors, self.walls, _copy_data(self.source))
+        return Scene(self.id, _share_graph(self.graph), self.doors, self.walls, _copy_data(self.source),
+                     dict(self._memo))
+
+    def memo(self, key, compute: Callable[[], Any]) -> Any:
+        """Return ``compute()``, computed once per ``key`` until the graph changes (through this
+        scene's methods, as every change must: module doc); a copy starts with the answers of its
+        original. ``compute`` must depend on the graph alone and return an immutable value."""
+        try:
+            return self._memo[key]
+        except KeyError:
+            v = self._memo[key] = compute()
+            return v
 
     # ---- queries --------------------------------------------------------------------------
     @property
@@ -251,11 +265,13 @@ class Scene:
 
     def nodes(self, kind: Kind | None = None) -> list[Node]:
         """Return all nodes (of one ``kind`` when given), in id order."""
-        if kind is None:
-            out = [d["node"] for d in self.graph._node.values()]
-        else:
-            out = [n for n in (d["node"] for d in self.graph._node.values()) if n.kind == kind]
-        return sorted(out, key=_node_id)
+        return list(self.memo(("nodes", kind), lambda: tuple(sorted(
+            (n for n in self.nodes_unordered() if kind is None or n.kind == kind), key=_node_id))))
+
+    def nodes_unordered(self) -> Iterator[Node]:
+        """Yield every node, in the graph's insertion order (cheaper than :meth:`nodes` where the
+        order does not matter)."""
+        return (d["node"] for d in self.graph._node.values())
 
     def rooms(self) -> list[Node]:
         """Return the room nodes in id order."""
@@ -265,8 +281,8 @@ class Scene:
         """Return receptacle nodes (of one room when given) in id order."""
         if room is None:
             return self.nodes("receptacle")
-        out = [n for n in (d["node"] for d in self.graph._node.values()) if n.kind == "receptacle" and n.room == room]
-        return sorted(out, key=_node_id)
+        return list(self.memo(("receptacles", room), lambda: tuple(
+            n for n in self.nodes("receptacle") if n.room == room)))
 
     def objects(self) -> list[Node]:
         """Return object nodes (level 3+) in id order."""
@@ -274,8 +290,8 @@ class Scene:
 
     def by_category(self, category: str) -> list[Node]:
         """Return nodes whose category equals ``category``, in id order."""
-        out = [n for n in (d["node"] for d in self.graph._node.values()) if n.category == category]
-        return sorted(out, key=_node_id)
+        return list(self.memo(("category", category), lambda: tuple(
+            n for n in self.nodes() if n.category == category)))
 
     def parent(self, node_id: str) -> str | None:
         """Return the parent's id, or ``None`` for the house."""
@@ -379,6 +395,7 @@ class Scene:
         nodes = self.graph._node
         nodes[node.id] = {**nodes[node.id], "node": node}
         _changed(self.graph)
+        self._memo.clear()
 
     def move(self, node_id: str, new_parent: str, relation: Relation) -> None:
         """Re-hang ``node_id`` (with its subtree) under ``new_parent`` with ``relation``."""
@@ -386,6 +403,7 @@ class Scene:
         if old is not None:
             _unlink(self.graph, old, node_id)
         _link(self.graph, new_parent, node_id, relation)
+        self._memo.clear()
 
     def remove(self, node_id: str) -> None:
         """Remove ``node_id`` and its subtree."""
@@ -397,6 +415,7 @@ class Scene:
             for u in g._pred.pop(n):
                 g._succ[u] = _without(g._succ[u], n)
         _changed(g)
+        self._memo.clear()
 
 
 def _without(d: dict, key) -> dict:
