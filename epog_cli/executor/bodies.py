@@ -1,6 +1,10 @@
 """PyBullet bodies for the scene's boxes: floor, solid boxes, furniture of several oriented parts,
 open-top containers, lids, robot.
 
+Static bodies (no mass: floor, furniture, lids, robot) are PyBullet rigid bodies in maximal
+coordinates, objects multibodies: a static multibody costs ~3x more per simulated step, and the
+lift simulations' outcomes are the same bit for bit (benchmarks/trace_physics.py).
+
 Every body gets a collision group so that ray tests can see only movable objects:
 ``OBJECT`` (pickupable things), ``RECEPTACLE`` (furniture), ``ROBOT``, ``FLOOR``, ``LID``,
 ``HELD`` (the subtree in the hand) and ``HIDDEN`` (bodies a test ignores for a moment).
@@ -111,7 +115,7 @@ def floor(cid: int) -> int:
     shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
     look = p.createVisualShape(p.GEOM_BOX, halfExtents=FLOOR_VISUAL_HALF,
                                visualFramePosition=(0, 0, -FLOOR_VISUAL_HALF[2]), physicsClientId=cid)
-    body = p.createMultiBody(0, shape, look, basePosition=(0, 0, 0), physicsClientId=cid)
+    body = p.createMultiBody(0, shape, look, basePosition=(0, 0, 0), useMaximalCoordinates=True, physicsClientId=cid)
     _group(cid, body, FLOOR)
     return body
 
@@ -119,7 +123,7 @@ def floor(cid: int) -> int:
 def solid_box(cid: int, center, size, mass: float, group: int) -> int:
     """Return the id of a solid box body of full ``size`` centred at ``center``."""
     shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half_extents(size), physicsClientId=cid)
-    body = p.createMultiBody(mass, shape, basePosition=center, physicsClientId=cid)
+    body = p.createMultiBody(mass, shape, basePosition=center, useMaximalCoordinates=not mass, physicsClientId=cid)
     _group(cid, body, group)
     return body
 
@@ -137,7 +141,7 @@ def parts_body(cid: int, center, parts, group: int) -> int:
         [p.GEOM_BOX] * len(parts), halfExtents=[half_extents(q.size) for q in parts],
         collisionFramePositions=[[q.center[i] - center[i] for i in range(3)] for q in parts],
         collisionFrameOrientations=[list(yaw_quat(q.yaw)) for q in parts], physicsClientId=cid)
-    body = p.createMultiBody(0.0, shape, basePosition=center, physicsClientId=cid)
+    body = p.createMultiBody(0.0, shape, basePosition=center, useMaximalCoordinates=True, physicsClientId=cid)
     _group(cid, body, group)
     return body
 
@@ -155,7 +159,7 @@ def open_box(cid: int, center, size, wall: float, mass: float, group: int) -> in
     shape = p.createCollisionShapeArray(
         [p.GEOM_BOX] * len(parts), halfExtents=[list(h) for h, _ in parts],
         collisionFramePositions=[list(o) for _, o in parts], physicsClientId=cid)
-    body = p.createMultiBody(mass, shape, basePosition=center, physicsClientId=cid)
+    body = p.createMultiBody(mass, shape, basePosition=center, useMaximalCoordinates=not mass, physicsClientId=cid)
     _group(cid, body, group)
     return body
 
@@ -183,7 +187,8 @@ def lid_center(center, size, wall: float) -> tuple[float, float, float]:
 def robot(cid: int, xy, radius: float, height: float) -> int:
     """Return the id of the robot's mobile base: a static cylinder standing at ``xy``."""
     shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=radius, height=height, physicsClientId=cid)
-    body = p.createMultiBody(0, shape, basePosition=(xy[0], xy[1], height / 2), physicsClientId=cid)
+    body = p.createMultiBody(0, shape, basePosition=(xy[0], xy[1], height / 2), useMaximalCoordinates=True,
+                             physicsClientId=cid)
     _group(cid, body, ROBOT)
     return body
 
