@@ -127,22 +127,20 @@ class AblateConf(RunConf):
     out: str = "results/ablate/${ablation.name}-${llm.backend}"
 
 
-_registered = False
+_SCHEMAS = {f"{RUN_CONFIG}_schema": RunConf, f"{ABLATE_CONFIG}_schema": AblateConf}
+_registered: set[str] = set()
 
 
-def _register_schemas() -> None:
-    global _registered
-    if _registered:
+def _register_schemas(name: str) -> None:
+    """Put the schema of top-level config ``name`` (``run`` or ``ablate``; what its defaults list
+    names first) into Hydra's ConfigStore, once per process (each costs ~20 ms to build)."""
+    schema = f"{name}_schema"
+    if schema in _registered or schema not in _SCHEMAS:
         return
     from hydra.core.config_store import ConfigStore
 
-    cs = ConfigStore.instance()
-    cs.store(name="run_schema", node=_overridable(RunConf))
-    cs.store(name="ablate_schema", node=_overridable(AblateConf))
-    for group, node in (("scene", SceneConf), ("task", TaskConf), ("method", MethodConf),
-                        ("llm", LLMConf), ("executor", ExecutorConfig), ("ablation", AblationConf)):
-        cs.store(group=group, name=f"{group}_schema", node=_overridable(node))
-    _registered = True
+    ConfigStore.instance().store(name=schema, node=_overridable(_SCHEMAS[schema]))
+    _registered.add(schema)
 
 
 def _overridable(schema: type) -> Any:
@@ -175,7 +173,7 @@ def load_config(name: str = RUN_CONFIG, overrides: list[str] | tuple[str, ...] =
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
-    _register_schemas()
+    _register_schemas(name)
     overrides = list(overrides)
     for o in overrides:
         _check_group_choice(o)
