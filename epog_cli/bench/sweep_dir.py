@@ -68,10 +68,11 @@ def sweep_manifest(cells: Sequence[Cell], sweep_config: Mapping[str, Any] | None
     prov = provenance()
     base = fps.pop() if fps else fingerprint({})
     name = ablation_name(sweep_config)
+    last = {c.method: c for c in sorted(cells, key=lambda c: c.method)}  # each method's config: its last cell's
     return {"format": SWEEP_FORMAT, "schema": SCHEMA, "code_version": code_version(),
             "fingerprint": short_hash({"fingerprint": base, "ablation": name}) if name else base,
             "ablation": name,
-            "methods": {c.method: method_fingerprint(c.settings()) for c in sorted(cells, key=lambda c: c.method)},
+            "methods": {m: method_fingerprint(c.settings()) for m, c in last.items()},
             "cells": {cell_id(c): cell_identity(c) for c in cells},
             "config": strip_config(sweep_config or {}), "versions": prov["versions"],
             "git_commit": prov["git_commit"]}
