@@ -174,3 +174,40 @@ def test_searched_places_of_a_room_cover_its_open_places():
         assert got == want and FRIDGE not in got and COUNTER in got and "room|1" not in got
         w.step(Action("Open", FRIDGE))
         assert _searched_places(w.scene, ["room|1"]) == want | {FRIDGE, "room|1"}
+
+
+def _queries(scene):
+    """The memoised queries of a scene, answered afresh by plain loops over its graph."""
+    g = scene.graph
+    nodes = sorted((d["node"] for d in g._node.values()), key=lambda n: n.id)
+    return {"nodes": nodes, "objects": [n for n in nodes if n.kind == "object"],
+            "recs": [n for n in nodes if n.kind == "receptacle" and n.room == "room|1"],
+            "plates": [n for n in nodes if n.category == "Plate"],
+            "visible": _brute_visible(scene, "room|1")}
+
+
+def _memoised(scene):
+    return {"nodes": scene.nodes(), "objects": scene.objects(), "recs": scene.receptacles("room|1"),
+            "plates": scene.by_category("Plate"),
+            "visible": [s.id for s in observation(scene, "room|1", "room|1", None).seen]}
+
+
+def test_remembered_queries_follow_every_change_and_a_copy_keeps_its_own():
+    scene = two_rooms()
+    assert _memoised(scene) == _queries(scene)
+    c = scene.copy()
+    steps = [lambda s: s.add(Node(id="Plate|1|8", category="Plate", kind="object", level=3, room="room|1",
+                                  box=Box((1.0, 3.6, 0.91), (0.2, 0.2, 0.02))), COUNTER, "on"),
+             lambda s: s.move(BREAD, "Plate|1|8", "on"),
+             lambda s: s.replace_node(Node(id=FRIDGE, category="Fridge", kind="receptacle", level=2, room="room|1",
+                                           box=s.node(FRIDGE).box, supports=True, container=True, open=True)),
+             lambda s: s.remove(PLATE)]
+    for step in steps:
+        before = _queries(scene)
+        step(c)
+        assert _memoised(c) == _queries(c)
+        assert _memoised(scene) == _queries(scene) == before  # the original keeps its answers
+    assert "Apple|1|3" in _memoised(c)["visible"] and "Apple|1|3" not in _memoised(scene)["visible"]
+    got = c.nodes()
+    got.clear()  # a caller's list is its own
+    assert c.nodes() == _queries(c)["nodes"]

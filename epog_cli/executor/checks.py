@@ -323,7 +323,7 @@ def colliding(w, boxes: dict, ignore: set[int], mine: set[int] | None = None,
         lo = [x - dx / 2, y - dy / 2, z - dz / 2]
         hi = [x + dx / 2, y + dy / 2, z + dz / 2]
         near = p.getOverlappingObjects(lo, hi, physicsClientId=cid) or []
-        for other, _ in sorted(set(near)):
+        for other in {o for o, _ in near}:  # an answer is a set: the order does not matter
             if other in mine or other in ignore:
                 continue
             owner = node_at.get(other) or lid_owner.get(other)
@@ -483,8 +483,14 @@ def resting_on(scene, carried: list[str], x: str) -> list[str]:
     return out
 
 
-def _objects_in(scene, room: str | None) -> list:
-    """Return the object nodes whose room (``Scene.room_of``) is ``room``, in id order."""
+def _objects_in(scene, room: str | None) -> tuple:
+    """Return the object nodes whose room (``Scene.room_of``) is ``room``, in id order (remembered
+    by the scene until it changes)."""
+    return scene.memo(("objects_in", room), lambda: tuple(_find_objects_in(scene, room)))
+
+
+def _find_objects_in(scene, room: str | None) -> list:
+    """Return :func:`_objects_in`, computed."""
     if room is None:
         return [n for n in scene.objects() if scene.room_of(n.id) is None]
     out, stack = [], list(scene.children(room))

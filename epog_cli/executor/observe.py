@@ -86,8 +86,9 @@ def searched_places(scene: Scene, visible: list[str]) -> tuple[str, ...]:
     visible receptacle or container that is not closed."""
     room, rest = visible[0], visible[1:]
     out = [room]
+    nodes = scene.graph._node
     for i in rest:
-        n = scene.node(i)
+        n = nodes[i]["node"]
         if (n.kind == "receptacle" or n.container or n.supports) and n.open is not False:
             out.append(i)
     return tuple(out)
@@ -95,14 +96,20 @@ def searched_places(scene: Scene, visible: list[str]) -> tuple[str, ...]:
 
 def observation(scene: Scene, place: str, room: str, holding: str | None) -> Observation:
     """Return the robot's observation standing at ``place`` in ``room``."""
+    seen, searched = scene.memo(("observation", room), lambda: _seen(scene, room))
+    return Observation(place=place, room=room, seen=seen, searched=searched, holding=holding)
+
+
+def _seen(scene: Scene, room: str) -> tuple[tuple[SeenNode, ...], tuple[str, ...]]:
+    """Return (the seen nodes, the searched places) of an observation in ``room``: they depend on
+    the scene graph alone, so a scene remembers them until it changes (``Scene.memo``)."""
     found = _visible(scene, room)
-    vis = [i for i, _ in found]
-    return Observation(place=place, room=room, seen=tuple(seen_node(scene, i, link) for i, link in found),
-                       searched=searched_places(scene, vis), holding=holding)
+    return (tuple(seen_node(scene, i, link) for i, link in found),
+            searched_places(scene, [i for i, _ in found]))
 
 
 def counted(scene: Scene, node_id: str) -> bool:
     """Return whether a seen node counts towards explored nodes (EN): rooms, receptacles and
     objects do; the executor's ParkingArea floor mats do not (they are not part of the house)."""
-    n = scene.node(node_id)
+    n = scene.graph._node[node_id]["node"]
     return n.kind in ("room", "receptacle", "object") and n.category != PARKING

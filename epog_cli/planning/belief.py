@@ -281,17 +281,21 @@ def _searched_places(scene: Scene, ids: Iterable[str]) -> set[str]:
     return out
 
 
-def _room_places(scene: Scene, room: str) -> list[Node]:
+def _room_places(scene: Scene, room: str) -> tuple[Node, ...]:
     """Return every place of ``room`` (in no particular order): its receptacles, parking areas
-    included, and its object-level containers (:func:`object_containers`)."""
-    out = []
-    for n in scene.nodes_unordered():
-        if n.kind == "receptacle":
-            if n.room == room:
+    included, and its object-level containers (:func:`object_containers`); remembered by the
+    scene until it changes."""
+    def compute() -> tuple[Node, ...]:
+        out = []
+        for n in scene.nodes_unordered():
+            if n.kind == "receptacle":
+                if n.room == room:
+                    out.append(n)
+            elif n.kind == "object" and n.container and not is_placeholder(n.id) and scene.room_of(n.id) == room:
                 out.append(n)
-        elif n.kind == "object" and n.container and not is_placeholder(n.id) and scene.room_of(n.id) == room:
-            out.append(n)
-    return out
+        return tuple(out)
+
+    return scene.memo(("room_places", room), compute)
 
 
 def house_searched(b: Belief) -> bool:
@@ -443,13 +447,15 @@ def update_belief(b: Belief, obs: Observation, task: Task) -> Update:
 def _may_change(scene: Scene, seen: Sequence[SeenNode]) -> bool:
     """Return whether :func:`_merge_seen` could change ``scene`` (a node it lacks, another open
     state, an object under another parent); False means merging is a no-op."""
+    nodes, pred = scene.graph._node, scene.graph._pred
     for s in seen:
-        if s.id not in scene:
+        d = nodes.get(s.id)
+        if d is None:
             return True
-        node = scene.node(s.id)
+        node = d["node"]
         if s.open is not None and node.open != s.open:
             return True
-        if node.kind == "object" and scene.parent(s.id) != s.parent:
+        if node.kind == "object" and next(iter(pred[s.id]), None) != s.parent:
             return True
     return False
 

@@ -261,7 +261,10 @@ class Scene:
         return self.graph._node[node_id]["node"]
 
     def __contains__(self, node_id: object) -> bool:
-        return node_id in self.graph
+        try:
+            return node_id in self.graph._node
+        except TypeError:  # an unhashable value is no node id (as networkx answers)
+            return False
 
     def nodes(self, kind: Kind | None = None) -> list[Node]:
         """Return all nodes (of one ``kind`` when given), in id order."""
@@ -295,7 +298,11 @@ class Scene:
 
     def parent(self, node_id: str) -> str | None:
         """Return the parent's id, or ``None`` for the house."""
-        for p in self._preds(node_id):
+        try:
+            ps = self.graph._pred[node_id]
+        except KeyError:
+            raise nx.NetworkXError(f"The node {node_id} is not in the digraph.") from None
+        for p in ps:
             return p
         return None
 
@@ -307,7 +314,11 @@ class Scene:
 
     def relation(self, node_id: str) -> Relation | None:
         """Return the relation (``on``/``in``) from the parent to ``node_id``."""
-        for d in self._preds(node_id).values():
+        try:
+            ps = self.graph._pred[node_id]
+        except KeyError:
+            raise nx.NetworkXError(f"The node {node_id} is not in the digraph.") from None
+        for d in ps.values():
             return d["relation"]
         return None
 
