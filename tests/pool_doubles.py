@@ -1,6 +1,6 @@
-"""Test double for the pool tests: :func:`pid_run_cell` behaves like ``fake_run_cell`` and leaves a
-marker naming the process that ran the cell and when (``EPOG_TEST_PIDS``). Holds no tests;
-imported as a top-level module so pool workers can unpickle it."""
+"""Test doubles for the pool tests, behaving like ``fake_run_cell`` (given their folder as an
+argument — pool workers fork from a server started earlier, with its environment). Holds no
+tests; imported as a top-level module so pool workers can unpickle it."""
 
 from __future__ import annotations
 
@@ -11,9 +11,22 @@ from pathlib import Path
 from test_sweep_doubles import fake_run_cell
 
 
-def pid_run_cell(cell) -> dict:
-    """Return ``fake_run_cell(cell)``, leaving the marker ``<ns>~<pid>~<scene>~<task>~<method>``."""
-    folder = Path(os.environ["EPOG_TEST_PIDS"])
+def pid_run_cell(cell, folder: str) -> dict:
+    """Return ``fake_run_cell(cell)``, leaving the marker ``<ns>~<pid>~<scene>~<task>~<method>`` in
+    ``folder``."""
+    folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / f"{time.monotonic_ns():020d}~{os.getpid()}~{cell.scene.replace('/', '%')}~{cell.task}~{cell.method}").touch()
+    return fake_run_cell(cell)
+
+
+def gated_run_cell(cell, gate: str) -> dict:
+    """Return ``fake_run_cell(cell)``; an ``oracle`` cell first waits (at most 10 s) for the file
+    ``gate/go`` and then leaves ``gate/oracle-done``."""
+    gate = Path(gate)
+    if cell.method == "oracle":
+        deadline = time.monotonic() + 10.0
+        while not (gate / "go").exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        (gate / "oracle-done").touch()
     return fake_run_cell(cell)

@@ -1,18 +1,18 @@
 """A local pool runs each (scene, task, seed) group of cells in one worker, in the given order (so
-its episodes share the scene's work and PyBullet bodies as in a serial sweep), heaviest groups
-first, with the same records as a serial sweep."""
+its episodes share the scene's work and PyBullet bodies as in a serial sweep), with the same
+records as a serial sweep."""
 
 from __future__ import annotations
 
 import sys
+from functools import partial
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from pool_doubles import pid_run_cell  # noqa: E402
+from pool_doubles import gated_run_cell, pid_run_cell  # noqa: E402
 from test_sweep_doubles import grid_cells, records_without_times  # noqa: E402
 
-from epog_cli.bench.launchers import execute_group, scene_groups  # noqa: E402
-from epog_cli.bench.scene_cache import heaviest_first  # noqa: E402
+from epog_cli.bench.launchers import execute_group, run_pool, scene_groups  # noqa: E402
 from epog_cli.bench.sweep import run_sweep  # noqa: E402
 from epog_cli.errors import UserError  # noqa: E402
 
@@ -23,15 +23,6 @@ def test_scene_groups_are_the_runs_of_one_scene_task_and_seed():
     groups = scene_groups(jobs)
     assert [[j for j, _ in g] for g in groups] == [[str(3 * k + i) for i in range(3)] for k in range(4)]
     assert scene_groups(jobs[:2] + jobs[6:7] + jobs[2:3]) == [jobs[:2], jobs[6:7], jobs[2:3]]  # runs, not sets
-
-
-def test_heaviest_groups_come_first_each_kept_whole_and_in_order():
-    cells = grid_cells(scenes=3, tasks=("breakfast",))
-    weight = {"test/breakfast_00": 1.0, "test/breakfast_01": 5.0, "test/breakfast_02": 3.0}
-    got = heaviest_first(cells[::-1][3:] + cells[::-1][:3], lambda c: weight[c.scene])
-    assert [(c.scene[-2:], c.method) for c in got] == [
-        ("01", "oracle"), ("01", "epog"), ("01", "llm"), ("02", "oracle"), ("02", "epog"), ("02", "llm"),
-        ("00", "oracle"), ("00", "epog"), ("00", "llm")]
 
 
 def test_a_group_stops_at_a_set_up_error():
@@ -49,10 +40,10 @@ def test_a_group_stops_at_a_set_up_error():
     assert out[0].error is not None and out[1].user_error is not None  # {} is no valid record; then the stop
 
 
-def test_each_group_runs_in_one_worker_in_order_with_the_serial_records(tmp_path, monkeypatch):
+def test_each_group_runs_in_one_worker_in_order_with_the_serial_records(tmp_path):
     cells = grid_cells(scenes=2, tasks=("breakfast", "bath"))
-    monkeypatch.setenv("EPOG_TEST_PIDS", str(tmp_path / "markers"))
-    run_sweep(cells, pid_run_cell, tmp_path / "pool", workers=2, progress=False)
+    run_sweep(cells, partial(pid_run_cell, folder=str(tmp_path / "markers")), tmp_path / "pool", workers=2,
+              progress=False)
     runs = sorted(p.name.split("~") for p in (tmp_path / "markers").iterdir())
     assert len(runs) == len(cells)
     by_group: dict = {}
@@ -63,6 +54,19 @@ def test_each_group_runs_in_one_worker_in_order_with_the_serial_records(tmp_path
         assert len({pid for pid, _ in group}) == 1  # one worker
         assert [m for _, m in group] == ["llm", "epog", "oracle"]  # the given order
     assert len({pid for _, pid, *_ in runs}) == 2  # both workers got work
-    monkeypatch.setenv("EPOG_TEST_PIDS", str(tmp_path / "serial-markers"))
-    run_sweep(cells, pid_run_cell, tmp_path / "serial", progress=False)
+    run_sweep(cells, partial(pid_run_cell, folder=str(tmp_path / "serial")), tmp_path / "serial", progress=False)
     assert records_without_times(tmp_path / "pool") == records_without_times(tmp_path / "serial")
+
+
+def test_each_cell_is_reported_when_it_ends_not_when_its_group_does(tmp_path):
+    from epog_cli.bench.cells import cell_id
+    cells = grid_cells(scenes=1, tasks=("breakfast",))  # one group: llm, epog, oracle
+    (tmp_path / "records").mkdir()
+    outcomes = run_pool([(cell_id(c), c) for c in cells], partial(gated_run_cell, gate=str(tmp_path)), str(tmp_path),
+                        2, None)
+    first = next(outcomes)  # the oracle cell is still waiting for the gate
+    assert first.cell_id == cell_id(cells[0]) and first.record is not None
+    assert not (tmp_path / "oracle-done").exists()
+    (tmp_path / "go").touch()
+    rest = list(outcomes)
+    assert [o.cell_id for o in rest] == [cell_id(c) for c in cells[1:]] and all(o.record for o in rest)

@@ -79,10 +79,16 @@ def run_serial(jobs, run_cell: RunCell, out_dir: str) -> Iterator[Outcome]:
         yield _safe(run_cell, cell, cid, out_dir)
 
 
-def worker_init() -> None:
-    """Set up a pool worker: ignore SIGINT (the coordinator stops the workers), die on SIGTERM."""
+_DONE = None  # in a pool worker: the queue each finished cell's Outcome goes to (per-cell progress)
+
+
+def worker_init(done=None) -> None:
+    """Set up a pool worker: ignore SIGINT (the coordinator stops the workers), die on SIGTERM;
+    ``done``: the queue to report each finished cell on (:func:`execute_group`)."""
+    global _DONE
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _DONE = done
 
 
 def stop_pool(pool) -> None:
@@ -119,11 +125,14 @@ def scene_groups(jobs) -> list[list]:
 
 def execute_group(run_cell: RunCell, jobs, out_dir: str | None) -> list[Outcome]:
     """Run the jobs (cid, cell) of one scene group in turn in this process, each record written
-    atomically as soon as its cell ends; return their outcomes (up to the first set-up error,
-    which stops the sweep). Module-level so the pool can pickle it."""
+    atomically as soon as its cell ends (and its Outcome put on the worker's queue, if any);
+    return their outcomes, up to the first set-up error (which stops the sweep). Module-level so
+    the pool can pickle it."""
     out = []
     for cid, cell in jobs:
         out.append(_safe(run_cell, cell, cid, out_dir))
+        if _DONE is not None:
+            _DONE.put(out[-1])
         if out[-1].user_error is not None:
             break
     return out
@@ -137,35 +146,50 @@ def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_chil
 
     Each run of consecutive jobs of one (scene, task, seed) is one pool task, run in order by one
     worker (:func:`execute_group`): its episodes share the scene's work in memory and take over the
-    PyBullet bodies of the one before (``executor.world``), as in a serial sweep. Their outcomes
-    come when the group ends; with ``tasks_per_child`` (a fresh process after so many episodes)
-    every job is its own task."""
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    PyBullet bodies of the one before (``executor.world``), as in a serial sweep. Each cell's
+    outcome still comes as soon as it ends (through a queue). With ``tasks_per_child`` (a fresh
+    process after so many episodes) every job is its own task."""
+    import queue
+    from concurrent.futures import ProcessPoolExecutor
 
     ctx = pool_context(run_cell)
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init,
+    done = ctx.Queue()
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init, initargs=(done,),
                                max_tasks_per_child=tasks_per_child)
     groups = [[job] for job in jobs] if tasks_per_child else scene_groups(jobs)
     finished = False
+    seen: set[str] = set()
+
+    def fresh(outcomes):  # each cell once: from the queue, or from its group's result if that came first
+        for o in outcomes:
+            if o.cell_id not in seen:
+                seen.add(o.cell_id)
+                yield o
+
     try:
-        futures = {pool.submit(execute_group, run_cell, group, out_dir): group for group in groups}
-        left = len(futures)
-        for fut in as_completed(futures):
-            left -= 1
-            if on_tail is not None and left < workers:
-                on_tail, tail = None, on_tail
-                tail()
+        pending = {pool.submit(execute_group, run_cell, group, out_dir): group for group in groups}
+        while pending:
             try:
-                outcomes = fut.result()
-            except Exception as e:  # the worker process died (killed, out of memory): every cell of it
-                outcomes = [outcome_of(cid, lambda e=e: _raise(e)) for cid, _ in futures[fut]]
-            yield from outcomes
+                yield from fresh([done.get(timeout=0.05)])
+            except queue.Empty:
+                pass
+            for fut in [f for f in pending if f.done()]:
+                group = pending.pop(fut)
+                if on_tail is not None and len(pending) < workers:
+                    on_tail, tail = None, on_tail
+                    tail()
+                try:
+                    outcomes = fut.result()
+                except Exception as e:  # the worker process died (killed, out of memory): its cells
+                    outcomes = [outcome_of(cid, lambda e=e: _raise(e)) for cid, _ in group]
+                yield from fresh(outcomes)
         finished = True
     finally:
         if finished:
             pool.shutdown(wait=True)
         else:  # interrupted, or the consumer stopped early: nothing more may run or spend
             stop_pool(pool)
+        done.close()
 
 
 def _raise(e: Exception):

@@ -81,29 +81,6 @@ def spread_by_scene(cells: list) -> list:
     return [c for _, _, c in sorted(keyed, key=lambda t: (t[0], t[1]))]
 
 
-def heaviest_first(cells: list, weight: Callable[[Any], float]) -> list:
-    """Return ``cells`` with each (scene, task, seed) group's cells kept together in their given
-    order, the groups ordered by ``weight`` of their first cell times their number of cells,
-    heaviest first (ties: as given): a pool that hands each worker the next group as it frees
-    up then ends with the light groups, so its workers finish close together."""
-    groups: dict[tuple, list] = {}
-    for c in cells:
-        groups.setdefault((c.scene, c.task, getattr(c, "seed", 0)), []).append(c)
-    ranked = sorted(groups.values(), key=lambda g: -weight(g[0]) * len(g))
-    return [c for g in ranked for c in g]
-
-
-def scene_weight(cell) -> float:
-    """Return how much work a cell's scene is, roughly: its file's size in bytes (1 when it cannot
-    be found: the episode reports that)."""
-    from epog_cli.scene.catalog import resolve_scene
-
-    try:
-        return float(resolve_scene(cell.scene).stat().st_size)
-    except Exception:
-        return 1.0
-
-
 def cache_path(folder: Path, key: str) -> Path:
     """Return the file holding ``key``'s work in ``folder``."""
     return folder / f"{key}.npz"

@@ -241,11 +241,7 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
         # this machine's pool processes leave the renames' directory fsync to this process's at the end
         deferred = (str(out_dir / "records"), cache_dir) if launcher == "local" else ()
         run_cell = functools.partial(run_ablation_cell, scene_cache=cache_dir, defer_sync=deferred)
-    if launcher == "local" and workers > 1:  # a pool runs each scene group in one worker: big ones first
-        from epog_cli.bench.scene_cache import heaviest_first, scene_weight
-
-        cells = heaviest_first(cells, scene_weight)
-    elif workers != 1 or launcher != "local":
+    if launcher != "local":  # a local pool keeps the serial order: each scene group goes to one worker
         from epog_cli.bench.scene_cache import spread_by_scene
 
         cells = spread_by_scene(cells)
