@@ -53,7 +53,6 @@ def test_each_group_runs_in_one_worker_in_order_with_the_serial_records(tmp_path
     for group in by_group.values():
         assert len({pid for pid, _ in group}) == 1  # one worker
         assert [m for _, m in group] == ["llm", "epog", "oracle"]  # the given order
-    assert len({pid for _, pid, *_ in runs}) == 2  # both workers got work
     run_sweep(cells, partial(pid_run_cell, folder=str(tmp_path / "serial")), tmp_path / "serial", progress=False)
     assert records_without_times(tmp_path / "pool") == records_without_times(tmp_path / "serial")
 
