@@ -94,10 +94,17 @@ def poses_in_reach(scene: Scene, nav, node: str, reach_m: float) -> list[XY]:
     """Return the approach poses (base positions, :func:`approach_poses`) of ``node``'s place
     from which an arm of reach ``reach_m`` gets to its footprint (furniture of several parts: the
     nearest part), nearest to it first; empty when the node is out of reach from every side.
-    Computed once per navigation map, place, footprint and reach (a new list each call)."""
+    Computed once per navigation map, place, footprint and reach, and remembered by the scene
+    until it changes (a new list each call)."""
     n = scene.node(node)
     if n.box is None:
         raise ValueError(f"node {node!r} has no box, so no reach can be judged")
+    return list(scene.memo(("poses_in_reach", nav, node, reach_m), lambda: _poses_in_reach(scene, nav, n, reach_m)))
+
+
+def _poses_in_reach(scene: Scene, nav, n, reach_m: float) -> tuple[XY, ...]:
+    """Return :func:`poses_in_reach` of node ``n`` (a tuple), from the map's memo when known."""
+    node = n.id
     parts = n.solid_parts()
     place, target = place_of(scene, node), n.box.center[:2]
     key = (place, target, parts, reach_m)
@@ -107,7 +114,7 @@ def poses_in_reach(scene: Scene, nav, node: str, reach_m: float) -> list[XY]:
         memo = {}
     if key not in memo:
         memo[key] = tuple(ap for ap in approach_poses(nav, place, target) if footprint_gap(parts, ap) <= reach_m)
-    return list(memo[key])
+    return memo[key]
 
 
 def parts_overlap(a: Part, b: Part, tol: float = 0.0) -> bool:

@@ -209,7 +209,7 @@ class Scene:
     walls: tuple[Wall, ...] = ()
     source: dict = field(default_factory=dict)
     # answers of pure queries of this graph (:meth:`memo`), dropped by every change
-    _memo: dict = field(default_factory=dict, compare=False, repr=False)
+    _memo: dict = field(default_factory=dict, init=False, compare=False, repr=False)
 
     # ---- construction -------------------------------------------------------------------
     @classmethod
@@ -233,8 +233,9 @@ class Scene:
     def copy(self) -> "Scene":
         """Return an independent copy: it shares the graph's inner dicts with this scene until
         either changes them (module doc), so copying costs three dict copies."""
-        return Scene(self.id, _share_graph(self.graph), self.doors, self.walls, _copy_data(self.source),
-                     dict(self._memo))
+        c = Scene(self.id, _share_graph(self.graph), self.doors, self.walls, _copy_data(self.source))
+        c._memo.update(self._memo)
+        return c
 
     def memo(self, key, compute: Callable[[], Any]) -> Any:
         """Return ``compute()``, computed once per ``key`` until the graph changes (through this
