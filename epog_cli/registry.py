@@ -37,13 +37,18 @@ class Registry(Generic[T]):
         self._entries: dict[str, T | str] = {}
         self._plugins: dict[str, PluginInfo] | None = None  # discovered lazily
         self._loaded: dict[str, T] = {}
+        self._traits: dict[str, dict[str, Any]] = {}
 
-    def register(self, name: str, target: T | str | None = None) -> Callable[[T], T] | None:
+    def register(self, name: str, target: T | str | None = None, **traits: Any) -> Callable[[T], T] | None:
         """Register built-in ``target`` under ``name``; used bare it returns a decorator.
 
-        ``target`` may be a ``"package.module:attr"`` string resolved lazily by :meth:`get`.
+        ``target`` may be a ``"package.module:attr"`` string resolved lazily by :meth:`get`;
+        ``traits`` are attributes of the target declared here so that :meth:`trait` answers them
+        without importing it (a test checks they equal the target's own).
         Returns the decorator when ``target`` is omitted, else ``None``.
         """
+        if traits:
+            self._traits[name] = dict(traits)
         if target is None:
             def deco(obj: T) -> T:
                 self._add(name, obj)
@@ -56,6 +61,15 @@ class Registry(Generic[T]):
         if name in self._entries:
             raise ValueError(f"{self.kind} {name!r} is already registered")
         self._entries[name] = target
+
+    def trait(self, name: str, key: str, default: Any = None) -> Any:
+        """Return attribute ``key`` of the factory ``name`` (``default`` if it has none): the
+        value declared at registration for a built-in, without importing it; else the loaded
+        factory's own (UserError for an unknown name, as :meth:`get`)."""
+        declared = self._traits.get(name, {})
+        if key in declared and name not in self.plugins():
+            return declared[key]
+        return getattr(self.get(name), key, default)
 
     # ---- plug-ins ---------------------------------------------------------------------------
     def plugins(self) -> dict[str, "PluginInfo"]:

@@ -34,3 +34,26 @@ def test_method_registry_knows_the_paper_methods():
     from epog_cli.methods import METHODS
 
     assert {"epog", "epog_dfs", "llm", "explore_llm", "explore_pog", "oracle"} <= set(METHODS.names())
+
+
+def test_a_declared_trait_answers_without_importing_and_unknown_names_still_fail():
+    import sys
+
+    reg = Registry("method", "method")
+    reg.register("lazy", "epog_cli_no_such_module:Thing", heavy=True)
+    assert reg.trait("lazy", "heavy") is True  # answered from the declaration: nothing imported
+    assert "epog_cli_no_such_module" not in sys.modules
+    reg.register("plain", "json:dumps")
+    assert reg.trait("plain", "heavy", "none declared") == "none declared"  # loads json.dumps, has no such attribute
+    with pytest.raises(UserError, match="did you mean 'lazy'"):
+        reg.trait("lazzy", "heavy")
+
+
+def test_every_builtin_method_declares_what_its_class_says():
+    """The declared ``needs_generative_model`` of each built-in method equals its class's own, so
+    a sweep leaving methods out without importing them leaves out exactly the right ones."""
+    from epog_cli.methods import METHODS
+
+    for name in METHODS.builtin_names():
+        declared = METHODS._traits[name]["needs_generative_model"]
+        assert declared is getattr(METHODS.get(name), "needs_generative_model", False), name

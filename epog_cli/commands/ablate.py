@@ -51,7 +51,7 @@ def usable_methods(methods: Sequence[str], llm: Mapping[str, Any] | None) -> tup
     from epog_cli.llm.settings import is_generative
 
     backend = str((llm or {}).get("backend") or "offline")
-    needy = [m for m in methods if getattr(METHODS.get(m), "needs_generative_model", False)]
+    needy = [m for m in methods if METHODS.trait(m, "needs_generative_model", False)]
     if is_generative(backend) or not needy:
         return list(methods), []
     kept = [m for m in methods if m not in needy]
