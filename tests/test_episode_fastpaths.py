@@ -211,3 +211,20 @@ def test_remembered_queries_follow_every_change_and_a_copy_keeps_its_own():
     got = c.nodes()
     got.clear()  # a caller's list is its own
     assert c.nodes() == _queries(c)["nodes"]
+
+
+def test_parking_block_test_by_prefix_sums_equals_the_block_scan():
+    scene = two_rooms()
+    nav = build_navmap(scene)
+    rows, cols = nav.shape
+    for ri in range(len(nav.rooms)):
+        sums = parking._free_sums(nav, ri)
+        n_true = 0
+        for r in range(rows):
+            for c in range(cols):
+                cx, cy = nav.center((r, c))
+                for half in (0.1, 0.2, 0.25, 0.3, 0.45):
+                    want = parking._cells_free(nav, ri, cx, cy, half)
+                    assert parking._cells_free(nav, ri, cx, cy, half, sums) == want
+                    n_true += want
+        assert n_true > 0

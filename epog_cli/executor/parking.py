@@ -32,7 +32,10 @@ def parking_id(room: str) -> str:
     return f"{PARKING}|{room.split('|', 1)[1]}" if "|" in room else f"{PARKING}|{room}"
 
 
-def _cells_free(nav, ri: int, cx: float, cy: float, half: float) -> bool:
+def _cells_free(nav, ri: int, cx: float, cy: float, half: float, sums=None) -> bool:
+    """Return whether every grid cell under the square of half-side ``half`` centred at (cx, cy)
+    is free and in room index ``ri``; ``sums`` (:func:`_free_sums` of ``ri``) answers by four
+    look-ups instead of scanning the block."""
     c0 = int(math.floor((cx - half - nav.origin[0]) / nav.cell + 1e-9))
     c1 = int(math.ceil((cx + half - nav.origin[0]) / nav.cell - 1e-9)) - 1
     r0 = int(math.floor((cy - half - nav.origin[1]) / nav.cell + 1e-9))
@@ -40,9 +43,23 @@ def _cells_free(nav, ri: int, cx: float, cy: float, half: float) -> bool:
     rows, cols = nav.shape
     if r0 < 0 or c0 < 0 or r1 >= rows or c1 >= cols:
         return False
+    if sums is not None:
+        if r1 < r0 or c1 < c0:  # no cell under it (as an empty block's all() says)
+            return True
+        inside = sums[r1 + 1, c1 + 1] - sums[r0, c1 + 1] - sums[r1 + 1, c0] + sums[r0, c0]
+        return bool(inside == (r1 - r0 + 1) * (c1 - c0 + 1))
     block = nav.free[r0:r1 + 1, c0:c1 + 1]
     rooms = nav.room_grid[r0:r1 + 1, c0:c1 + 1]
     return bool(block.all() and (rooms == ri).all())
+
+
+def _free_sums(nav, ri: int) -> np.ndarray:
+    """Return the 2-D prefix sums (a leading row and column of zeros) of the cells that are free
+    and in room index ``ri``: any block's count of such cells in four look-ups."""
+    ok = (nav.free & (nav.room_grid == ri)).astype(np.int64)
+    out = np.zeros((ok.shape[0] + 1, ok.shape[1] + 1), dtype=np.int64)
+    out[1:, 1:] = ok.cumsum(axis=0).cumsum(axis=1)
+    return out
 
 
 def _near_cells(nav, ri: int, point, radius: float) -> list[tuple[int, int]]:
@@ -71,6 +88,7 @@ def parking_box(nav, room: str, cfg: ExecutorConfig) -> Box:
 def _parking_box(nav, room: str, cfg: ExecutorConfig) -> Box:
     ri = list(nav.rooms).index(room)
     sx, sy = nav.point(room)
+    sums = _free_sums(nav, ri)
     for size in cfg.parking_sizes_m:
         half = size / 2
         best = None
@@ -80,7 +98,7 @@ def _parking_box(nav, room: str, cfg: ExecutorConfig) -> Box:
             d = math.hypot(cx - sx, cy - sy)
             if gap < cfg.robot_radius_m + 0.05 or d > cfg.reach_m - 0.1:
                 continue
-            if not _cells_free(nav, ri, cx, cy, half):
+            if not _cells_free(nav, ri, cx, cy, half, sums):
                 continue
             key = (round(d, 9), r, c)
             if best is None or key < best[0]:

@@ -493,13 +493,15 @@ def _merge_seen(scene: Scene, seen: Sequence[SeenNode]) -> list[str]:
 
 
 def known_nodes(b: Belief) -> tuple[KnownNode, ...]:
-    """Return the belief's observed nodes (no placeholders) as KnownNode values, in id order."""
-    out = []
-    for n in b.scene.nodes():
-        if is_placeholder(n.id) or n.kind == "house":
-            continue
-        out.append(KnownNode(n.id, n.category, b.scene.parent(n.id), b.scene.relation(n.id), n.open))
-    return tuple(out)
+    """Return the belief's observed nodes (no placeholders) as KnownNode values, in id order
+    (remembered by the belief's scene until it changes)."""
+    s = b.scene
+
+    def compute() -> tuple[KnownNode, ...]:
+        return tuple(KnownNode(n.id, n.category, s.parent(n.id), s.relation(n.id), n.open) for n in s.nodes()
+                     if not (is_placeholder(n.id) or n.kind == "house"))
+
+    return s.memo(("known_nodes",), compute)
 
 
 def is_place(node: Node) -> bool:
