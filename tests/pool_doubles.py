@@ -30,3 +30,12 @@ def gated_run_cell(cell, gate: str) -> dict:
             time.sleep(0.01)
         (gate / "oracle-done").touch()
     return fake_run_cell(cell)
+
+
+def dying_run_cell(cell, folder: str) -> dict:
+    """Return ``fake_run_cell(cell)``; an ``oracle`` cell first kills its worker process (as the
+    kernel's OOM killer would), without a word to the pool, after ``folder/oracle-started``."""
+    if cell.method == "oracle":
+        Path(folder, "oracle-started").touch()
+        os._exit(9)
+    return fake_run_cell(cell)

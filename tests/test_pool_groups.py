@@ -9,7 +9,7 @@ from functools import partial
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from pool_doubles import gated_run_cell, pid_run_cell  # noqa: E402
+from pool_doubles import dying_run_cell, gated_run_cell, pid_run_cell  # noqa: E402
 from test_sweep_doubles import grid_cells, records_without_times  # noqa: E402
 
 from epog_cli.bench.launchers import execute_group, run_pool, scene_groups  # noqa: E402
@@ -69,3 +69,35 @@ def test_each_cell_is_reported_when_it_ends_not_when_its_group_does(tmp_path):
     (tmp_path / "go").touch()
     rest = list(outcomes)
     assert [o.cell_id for o in rest] == [cell_id(c) for c in cells[1:]] and all(o.record for o in rest)
+
+
+def test_a_worker_dying_mid_group_loses_only_the_cells_it_had_not_recorded(tmp_path):
+    """The cells a worker recorded before it died are results, whether or not their report left
+    the process; only the rest of its group are errors (re-run on resume)."""
+    from epog_cli.bench.cells import cell_id
+
+    cells = grid_cells(scenes=1, tasks=("breakfast",))  # one group: llm, epog, oracle (which dies)
+    (tmp_path / "records").mkdir()
+    outcomes = list(run_pool([(cell_id(c), c) for c in cells], partial(dying_run_cell, folder=str(tmp_path)),
+                             str(tmp_path), 2, None))
+    assert (tmp_path / "oracle-started").exists()
+    by_id = {o.cell_id: o for o in outcomes}
+    assert sorted(by_id) == sorted(cell_id(c) for c in cells) and len(outcomes) == 3  # each cell once
+    assert all(by_id[cell_id(c)].record is not None for c in cells[:2])
+    last = by_id[cell_id(cells[2])]
+    assert last.record is None and last.error and last.user_error is None
+
+
+def test_a_dead_workers_cell_is_a_result_when_its_record_was_written(tmp_path):
+    from epog_cli.bench.cells import cell_id
+    from epog_cli.bench.launchers import _recorded_or_failed, execute_cell
+    from test_sweep_doubles import fake_run_cell
+
+    done, lost = grid_cells(scenes=1, tasks=("breakfast",))[:2]
+    (tmp_path / "records").mkdir()
+    rec = execute_cell(fake_run_cell, done, cell_id(done), str(tmp_path))  # written, report lost
+    died = RuntimeError("A process in the process pool was terminated abruptly")
+    kept = _recorded_or_failed(str(tmp_path), cell_id(done), died)
+    assert kept.record == rec and kept.error is None
+    gone = _recorded_or_failed(str(tmp_path), cell_id(lost), died)
+    assert gone.record is None and "terminated abruptly" in gone.error

@@ -174,14 +174,15 @@ def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_chil
             except queue.Empty:
                 pass
             for fut in [f for f in pending if f.done()]:
+                yield from fresh(_drained(done))  # what the group's worker reported before it ended
                 group = pending.pop(fut)
                 if on_tail is not None and len(pending) < workers:
                     on_tail, tail = None, on_tail
                     tail()
                 try:
                     outcomes = fut.result()
-                except Exception as e:  # the worker process died (killed, out of memory): its cells
-                    outcomes = [outcome_of(cid, lambda e=e: _raise(e)) for cid, _ in group]
+                except Exception as e:  # the worker process died (killed, out of memory): its cells,
+                    outcomes = [_recorded_or_failed(out_dir, cid, e) for cid, _ in group]  # but those recorded
                 yield from fresh(outcomes)
         finished = True
     finally:
@@ -190,6 +191,27 @@ def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_chil
         else:  # interrupted, or the consumer stopped early: nothing more may run or spend
             stop_pool(pool)
         done.close()
+
+
+def _drained(done) -> list[Outcome]:
+    """Return the outcomes waiting on the workers' queue ``done`` now (without waiting)."""
+    import queue
+
+    out = []
+    while True:
+        try:
+            out.append(done.get_nowait())
+        except queue.Empty:
+            return out
+
+
+def _recorded_or_failed(out_dir: str, cid: str, e: Exception) -> Outcome:
+    """Return the Outcome of cell ``cid`` of a group whose worker died with ``e``: its record when
+    the worker wrote a valid one before dying (its report was lost with the process), else ``e``."""
+    from epog_cli.bench.records import read_record
+
+    rec = read_record(record_path(out_dir, cid), cid)
+    return Outcome(cid, rec.to_dict()) if rec is not None else outcome_of(cid, lambda: _raise(e))
 
 
 def _raise(e: Exception):
