@@ -1,23 +1,15 @@
 """Atomic file writes: temp file in the same folder, fsync, rename. A reader never sees half a file.
 
 The file gets the mode a plain ``open()`` would give it (0666 less the umask, so 0644 usually),
-not the temp file's private 0600. The rename is made durable by an fsync of the folder, after
-every file, or once for many files of a folder registered with :func:`deferred_dir_sync` /
-:func:`defer_dir_sync` (a sweep's records: ~4 ms saved per record on this machine's disk).
-"""
+not the temp file's private 0600."""
 
 from __future__ import annotations
 
 import json
 import os
 import tempfile
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
-
-#: Folders whose renames wait for one directory fsync at the end (see :func:`deferred_dir_sync`):
-#: folder (absolute) -> how many registrations hold it.
-_DEFERRED: dict[str, int] = {}
+from typing import Any
 
 
 def _umask() -> int:
@@ -46,37 +38,8 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
         except FileNotFoundError:
             pass
         raise
-    if os.path.abspath(path.parent) not in _DEFERRED:
-        fsync_dir(path.parent)  # make the rename itself durable
+    fsync_dir(path.parent)  # make the rename itself durable
     return path
-
-
-@contextmanager
-def deferred_dir_sync(*folders: str | os.PathLike) -> Iterator[None]:
-    """Meanwhile, files written atomically into ``folders`` skip the per-file directory fsync;
-    each folder is fsynced once on leaving (also on an error), which also makes durable the
-    renames other processes made there with :func:`defer_dir_sync`. Every file's contents are
-    still fsynced before its rename, so no reader ever sees half a file; only the durability of
-    the renames against a system crash waits until the end. Yields nothing."""
-    keys = [os.path.abspath(f) for f in folders]
-    for k in keys:
-        _DEFERRED[k] = _DEFERRED.get(k, 0) + 1
-    try:
-        yield
-    finally:
-        for k in keys:
-            _DEFERRED[k] -= 1
-            if not _DEFERRED[k]:
-                del _DEFERRED[k]
-            fsync_dir(k)
-
-
-def defer_dir_sync(*folders: str | os.PathLike) -> None:
-    """Skip the per-file directory fsync for ``folders`` in this process from now on: for a
-    worker process of a sweep whose coordinator holds :func:`deferred_dir_sync` on the same
-    folders (its fsync on leaving covers this process's renames too). Returns nothing."""
-    for f in folders:
-        _DEFERRED.setdefault(os.path.abspath(f), 1)
 
 
 def fsync_dir(folder: str | os.PathLike) -> None:

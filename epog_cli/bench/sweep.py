@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
-from epog_cli.atomic import deferred_dir_sync, dumps_canonical, write_text_atomic
+from epog_cli.atomic import dumps_canonical, write_text_atomic
 from epog_cli.bench.cells import Cell
 from epog_cli.bench.launchers import (LAUNCHERS, Outcome, RunCell, dispatch, execute_cell,  # noqa: F401
                                       slurm_parameters, submitit_executor)
@@ -190,8 +190,8 @@ def run_sweep(cells: Sequence[Cell], run_cell: RunCell, out_dir: str | Path, lau
         tally = _Tally(dict(plan.done), {}, [])
         options = {"dask_address": dask_address, "slurm": slurm, "cluster": cluster, "tasks_per_child": tasks_per_child,
                    "on_tail": on_tail}
-        try:  # the records' renames are made durable by one directory fsync at the end
-            with deferred_dir_sync(records_dir(out_dir)), sweep_progress_for(total, len(plan.done), progress) as bar:
+        try:
+            with sweep_progress_for(total, len(plan.done), progress) as bar:
                 if plan.todo:
                     outcomes = dispatch(plan.todo, run_cell, str(out_dir), launcher, workers, options)
                     _consume(outcomes, tally, out_dir, bar, CircuitBreaker(int(breaker_after or 0)))

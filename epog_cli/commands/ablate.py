@@ -15,7 +15,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-from epog_cli.atomic import deferred_dir_sync
 from epog_cli.bench.cells import AblationSpec, Cell, expand, llm_label
 from epog_cli.bench.compose import compose_pairs
 from epog_cli.errors import UserError
@@ -27,17 +26,10 @@ PER_CELL_OVERRIDES = {"method": "ablation.methods=[epog,oracle]", "task": "ablat
                       "scene.id": "ablation.scenes=[paper/breakfast_00]", "seed": "ablation.seeds=[0,1]"}
 
 
-def run_ablation_cell(cell: Cell, scene_cache: str | None = None, defer_sync: Sequence[str] = ()) -> dict:
+def run_ablation_cell(cell: Cell, scene_cache: str | None = None) -> dict:
     """Run one sweep cell with its own settings and return the episode's record (picklable);
-    ``scene_cache`` is the folder of the per-scene work cache (navigation map, obstacles);
-    ``defer_sync``: folders whose renames this process leaves to the coordinator's one directory
-    fsync at the end of the sweep (:func:`epog_cli.atomic.defer_dir_sync`)."""
+    ``scene_cache`` is the folder of the per-scene work cache (navigation map, obstacles)."""
     from epog_cli.bench.episode import run_cell
-
-    if defer_sync:
-        from epog_cli.atomic import defer_dir_sync
-
-        defer_dir_sync(*defer_sync)
 
     return run_cell(cell, scene_cache=scene_cache)
 
@@ -236,22 +228,18 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
 
         print_model_line(cfg.get("llm"))
     workers = effective_workers(cfg.get("workers", 1), launcher)
-    cache_dir = str(out_dir / "scene-cache")
     if run_cell is run_ablation_cell:  # per-scene work is shared through a cache beside the records
-        # this machine's pool processes leave the renames' directory fsync to this process's at the end
-        deferred = (str(out_dir / "records"), cache_dir) if launcher == "local" else ()
-        run_cell = functools.partial(run_ablation_cell, scene_cache=cache_dir, defer_sync=deferred)
+        run_cell = functools.partial(run_ablation_cell, scene_cache=str(out_dir / "scene-cache"))
     if launcher != "local":  # a local pool keeps the serial order: each scene group goes to one worker
         from epog_cli.bench.scene_cache import spread_by_scene
 
         cells = spread_by_scene(cells)
     llm = cfg.get("llm") or {}
     try:
-        with deferred_dir_sync(*([cache_dir] if launcher == "local" else [])):
-            summary = run_sweep(cells, run_cell, out_dir, launcher=launcher, workers=workers, progress=progress,
-                                sweep_config=cfg, dask_address=cfg.get("dask_address"), slurm=cfg.get("slurm") or {},
-                                breaker_after=int(llm.get("breaker_after") or 0),
-                                on_tail=import_table_modules if show_table else None)
+        summary = run_sweep(cells, run_cell, out_dir, launcher=launcher, workers=workers, progress=progress,
+                            sweep_config=cfg, dask_address=cfg.get("dask_address"), slurm=cfg.get("slurm") or {},
+                            breaker_after=int(llm.get("breaker_after") or 0),
+                            on_tail=import_table_modules if show_table else None)
     except SweepError as e:  # the library's own terms → the command's one-line message
         raise UserError(e.what, e.problem, e.fix) from None
     except SweepInterrupted as stop:
