@@ -13,7 +13,8 @@ pytest.importorskip("pybullet")
 from epog_cli.executor import checks  # noqa: E402
 from epog_cli.executor import parking  # noqa: E402
 from epog_cli.executor.config import ExecutorConfig  # noqa: E402
-from epog_cli.executor.geometry import approach_poses, footprint_gap, poses_in_reach, subtree_boxes  # noqa: E402
+from epog_cli.executor.geometry import (approach_poses, boxes_at, footprint_gap, poses_in_reach,  # noqa: E402
+                                        subtree_boxes, subtree_offsets)
 from epog_cli.executor.observe import observation, seen_node  # noqa: E402
 from epog_cli.executor.world import World  # noqa: E402
 from epog_cli.planning.belief import _searched_places  # noqa: E402
@@ -145,7 +146,7 @@ def test_place_candidates_match_the_doc_and_the_boxes_match_subtree_boxes():
         add_object(w.scene, "Apple|x|9", PLATE, (*w.scene.node(PLATE).box.center[:2], 1.0), (0.08, 0.08, 0.08))
         for yaw90 in (False, True):
             ref = subtree_boxes(w.scene, PLATE, (1.25, 3.5, 0.95), yaw90)
-            got = checks._boxes_at(checks._offsets(w.scene, PLATE), (1.25, 3.5, 0.95), yaw90)
+            got = boxes_at(subtree_offsets(w.scene, PLATE), (1.25, 3.5, 0.95), yaw90)
             assert got == ref and list(got) == list(ref) and len(got) == 2
 
 

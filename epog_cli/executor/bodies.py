@@ -209,6 +209,12 @@ def pose(cid: int, body: int) -> tuple[tuple[float, float, float], tuple[float, 
     return p.getBasePositionAndOrientation(body, physicsClientId=cid)
 
 
+def all_poses(cid: int) -> dict[int, tuple]:
+    """Return {body: (position, orientation)} for every body of client ``cid``, in body order."""
+    uids = [p.getBodyUniqueId(i, physicsClientId=cid) for i in range(p.getNumBodies(physicsClientId=cid))]
+    return {b: pose(cid, b) for b in uids}
+
+
 def tilt_deg(quat) -> float:
     """Return the angle in degrees between the body's up axis and the world's."""
     m = p.getMatrixFromQuaternion(quat)

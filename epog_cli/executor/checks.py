@@ -62,12 +62,11 @@ from functools import lru_cache
 import pybullet as p
 
 from epog_cli.executor import bodies as B
-from epog_cli.executor.geometry import (approach_point, face_overlap, grid_points, in_face, nearest_point_of_face,
-                                        top_face)
+from epog_cli.executor.geometry import (approach_point, boxes_at, face_overlap, grid_points, in_face,
+                                        nearest_point_of_face, subtree_offsets, top_face)
 from epog_cli.executor.geometry import poses_in_reach as geometry_poses_in_reach
 from epog_cli.executor.observe import closed_enclosure
 from epog_cli.planning.primitives import Action, MotionException, out_of_reach_error
-from epog_cli.scene.model import Box
 from epog_cli.scene.navigation import place_of
 
 RESTING_TOL = 0.01  # m: an underside this close to a top face rests on it
@@ -384,31 +383,6 @@ def _subtree_bodies(w, x: str) -> list[int]:
     return out
 
 
-def _offsets(scene, root: str) -> tuple:
-    """Return, for each node with a box in ``root``'s subtree (pre-order), (id, its centre's
-    offset from root's, size, yaw): what :func:`~epog_cli.executor.geometry.subtree_boxes` moves."""
-    base = scene.node(root).box
-    out = []
-    for nid in scene.subtree(root):
-        b = scene.node(nid).box
-        if b is not None:
-            out.append((nid, tuple(b.center[i] - base.center[i] for i in range(3)), b.size, b.yaw))
-    return tuple(out)
-
-
-def _boxes_at(offsets: tuple, center, yaw90: bool) -> dict:
-    """Return ``subtree_boxes`` (same floats) from the subtree's :func:`_offsets`."""
-    out = {}
-    cx, cy, cz = center
-    for nid, (ox, oy, oz), size, yaw in offsets:
-        if yaw90:
-            ox, oy = -oy, ox
-            size = (size[1], size[0], size[2])
-            yaw = (yaw + 90.0) % 360.0
-        out[nid] = Box((cx + ox, cy + oy, cz + oz), size, yaw)
-    return out
-
-
 def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict, spots=None, need_exc: bool = True):
     """Return (pose, None) for the first free, unblocked spot reachable from base position ``ap``,
     else (None, the blocked or collision exception seen from there; with ``need_exc`` False the
@@ -417,7 +391,7 @@ def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict, sp
     cands = _candidates(w, x, y, ap, spots)
     if not cands:
         return None, MotionException("collision", a, (y,))
-    offsets = _offsets(s, x)
+    offsets = subtree_offsets(s, x)
     goal = {o[0] for o in offsets}
     mine = {w.bodies[i] for i in goal if i in w.bodies}
     lid_owner = {b: c for c, b in w.lids.items()}
@@ -429,7 +403,7 @@ def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict, sp
             if need_exc:
                 spoiled.update(hits_at[key])
             continue
-        boxes = _boxes_at(offsets, (px, py, cz), yaw90)
+        boxes = boxes_at(offsets, (px, py, cz), yaw90)
         w.pose_bodies(boxes)
         if key not in hits_at:
             hits_at[key] = colliding(w, boxes, ignore, mine, lid_owner)
@@ -531,18 +505,10 @@ def _simulate_lift(w, carried: list[int], free: set[int], anchor: int) -> dict[i
     stood then is not simulated again: it answers what that simulation found (a trial and the
     action it checked, or two repairs trying the same Pick, meet it; 1 in 8 lifts of the paper
     sweep)."""
-    key = (tuple(carried), tuple(sorted(free)), anchor, _all_poses(w))
-    memo = w.lift_memo if isinstance(getattr(w, "lift_memo", None), dict) else {}
-    if key not in memo:
-        memo[key] = _lift(w, carried, free, anchor)
-    return dict(memo[key])
-
-
-def _all_poses(w) -> tuple:
-    """Return (body, position, orientation) of every body of the world, in body order."""
-    cid = w.cid
-    uids = [p.getBodyUniqueId(i, physicsClientId=cid) for i in range(p.getNumBodies(physicsClientId=cid))]
-    return tuple((b, *B.pose(cid, b)) for b in uids)
+    key = (tuple(carried), tuple(sorted(free)), anchor, tuple((b, *q) for b, q in B.all_poses(w.cid).items()))
+    if key not in w.lift_memo:
+        w.lift_memo[key] = _lift(w, carried, free, anchor)
+    return dict(w.lift_memo[key])
 
 
 def _lift(w, carried: list[int], free: set[int], anchor: int) -> dict[int, float]:

@@ -141,18 +141,30 @@ def grid_points(face: Face, n: int) -> list[XY]:
 def subtree_boxes(scene, root: str, center, yaw90: bool = False) -> dict:
     """Return {node id: Box} for ``root``'s subtree moved rigidly so that ``root``'s box centre is
     at ``center``, turned by 90° about z first when ``yaw90`` (extents x/y swap, offsets rotate)."""
+    return boxes_at(subtree_offsets(scene, root), center, yaw90)
+
+
+def subtree_offsets(scene, root: str) -> tuple:
+    """Return, for each node with a box in ``root``'s subtree (pre-order), (id, its centre's
+    offset from root's, size, yaw): what :func:`boxes_at` moves (computed once for many poses)."""
     base = scene.node(root).box
-    out = {}
+    out = []
     for nid in scene.subtree(root):
         b = scene.node(nid).box
-        if b is None:
-            continue
-        ox, oy, oz = (b.center[i] - base.center[i] for i in range(3))
-        size = b.size
-        yaw = b.yaw
+        if b is not None:
+            out.append((nid, tuple(b.center[i] - base.center[i] for i in range(3)), b.size, b.yaw))
+    return tuple(out)
+
+
+def boxes_at(offsets: tuple, center, yaw90: bool = False) -> dict:
+    """Return {node id: Box} of a subtree given by its :func:`subtree_offsets`, moved so that its
+    root's centre is at ``center`` (turned by 90° about z first when ``yaw90``)."""
+    out = {}
+    cx, cy, cz = center
+    for nid, (ox, oy, oz), size, yaw in offsets:
         if yaw90:
             ox, oy = -oy, ox
             size = (size[1], size[0], size[2])
             yaw = (yaw + 90.0) % 360.0
-        out[nid] = Box((center[0] + ox, center[1] + oy, center[2] + oz), size, yaw)
+        out[nid] = Box((cx + ox, cy + oy, cz + oz), size, yaw)
     return out

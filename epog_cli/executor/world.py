@@ -459,10 +459,7 @@ class World:
 
     def _poses(self) -> dict[int, tuple]:
         """Return {body: (position, orientation)} for every body of the world."""
-        import pybullet as p
-        cid = self.cid
-        uids = [p.getBodyUniqueId(i, physicsClientId=cid) for i in range(p.getNumBodies(physicsClientId=cid))]
-        return {b: B.pose(cid, b) for b in uids}
+        return B.all_poses(self.cid)
 
     def _put_back(self, poses: dict[int, tuple]) -> None:
         """Move every body whose pose differs from ``poses`` back to it (at rest)."""
