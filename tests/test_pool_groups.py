@@ -1,4 +1,4 @@
-"""A local pool runs each (scene, task, seed) group of cells in one worker, in the given order (so
+"""A local pool runs each (scene, task) group of cells in one worker, in the given order (so
 its episodes share the scene's work and PyBullet bodies as in a serial sweep), with the same
 records as a serial sweep."""
 
@@ -23,6 +23,15 @@ def test_scene_groups_are_the_runs_of_one_scene_task_and_seed():
     groups = scene_groups(jobs)
     assert [[j for j, _ in g] for g in groups] == [[str(3 * k + i) for i in range(3)] for k in range(4)]
     assert scene_groups(jobs[:2] + jobs[6:7] + jobs[2:3]) == [jobs[:2], jobs[6:7], jobs[2:3]]  # runs, not sets
+
+
+def test_a_scene_groups_run_holds_every_method_and_seed_of_its_scene_and_task():
+    from dataclasses import replace
+
+    cells = [replace(c, seed=s) for c in grid_cells(scenes=2, tasks=("breakfast",)) for s in (0, 1, 2)]
+    groups = scene_groups([(str(i), c) for i, c in enumerate(cells)])
+    assert [len(g) for g in groups] == [9, 9]  # 3 methods x 3 seeds per scene, not runs of one cell
+    assert all(len({(c.scene, c.task) for _, c in g}) == 1 for g in groups)
 
 
 def test_a_group_stops_at_a_set_up_error():

@@ -108,8 +108,11 @@ def stop_pool(pool) -> None:
 
 
 def scene_key(cell: Cell) -> tuple:
-    """Return what a cell shares its per-scene work and its PyBullet bodies with: (scene, task, seed)."""
-    return (cell.scene, cell.task, getattr(cell, "seed", 0))
+    """Return what a cell shares its PyBullet bodies with: (scene, task). Each seed's per-scene
+    work differs but stays in the scene cache's memory (a few entries) while the run lasts; with
+    the seed in the key, a sweep of several seeds (seeds vary fastest, ``cells.expand``) would
+    have runs of one cell."""
+    return (cell.scene, cell.task)
 
 
 def scene_groups(jobs) -> list[list]:
@@ -144,7 +147,7 @@ def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_chil
     ``on_tail`` is called once, here, as soon as fewer pool tasks are left than workers (a core
     idles).
 
-    Each run of consecutive jobs of one (scene, task, seed) is one pool task, run in order by one
+    Each run of consecutive jobs of one (scene, task) is one pool task, run in order by one
     worker (:func:`execute_group`): its episodes share the scene's work in memory and take over the
     PyBullet bodies of the one before (``executor.world``), as in a serial sweep. Each cell's
     outcome still comes as soon as it ends (through a queue). With ``tasks_per_child`` (a fresh
@@ -181,8 +184,8 @@ def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_chil
                     tail()
                 try:
                     outcomes = fut.result()
-                except Exception as e:  # the worker process died (killed, out of memory): its cells,
-                    outcomes = [_recorded_or_failed(out_dir, cid, e) for cid, _ in group]  # but those recorded
+                except Exception as e:  # the worker process died (killed, out of memory): its unreported cells
+                    outcomes = [_recorded_or_failed(out_dir, cid, e) for cid, _ in group if cid not in seen]
                 yield from fresh(outcomes)
         finished = True
     finally:
@@ -211,11 +214,7 @@ def _recorded_or_failed(out_dir: str, cid: str, e: Exception) -> Outcome:
     from epog_cli.bench.records import read_record
 
     rec = read_record(record_path(out_dir, cid), cid)
-    return Outcome(cid, rec.to_dict()) if rec is not None else outcome_of(cid, lambda: _raise(e))
-
-
-def _raise(e: Exception):
-    raise e
+    return Outcome(cid, rec.to_dict()) if rec is not None else _failed(cid, e, "".join(traceback.format_exception(e)))
 
 
 #: What the pool's server process imports once, so that every worker forked from it starts with
