@@ -329,7 +329,7 @@ CI_COLUMNS = ("sr_lo", "sr_hi", "en_lo", "en_hi", "td_lo", "td_hi", "p_sr", "p_e
 def spreads_of(records: Sequence[Record], table: Table, level: float = 0.95,
                resamples: int = 2000) -> dict[tuple[str, str], Spread]:
     """Return the bootstrap intervals and paired tests of ``table``'s cells from its ``records``."""
-    return compute_spreads(episodes_from_frame(records_frame(records)), table, level, resamples)
+    return compute_spreads(episodes_of(records), table, level, resamples)
 
 
 def _mark(p: float | None) -> str:

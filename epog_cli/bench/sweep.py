@@ -213,14 +213,3 @@ def sweep_progress_for(total: int, done: int, enabled: bool):
     from epog_cli.bench.progress import sweep_progress
 
     return sweep_progress(total, done, enabled)
-
-
-def import_table_modules() -> None:
-    """Import what a sweep's final table needs (the report code, rich): a sweep's ``on_tail``,
-    so that this runs while the last cells finish on the pool's other cores."""
-    import rich.console  # noqa: F401
-    import rich.table  # noqa: F401
-
-    import epog_cli.bench.audit  # noqa: F401
-    import epog_cli.bench.report  # noqa: F401
-    import epog_cli.commands.report  # noqa: F401

@@ -197,6 +197,17 @@ def report_unfinished(out_dir: Path, summary) -> bool:
     return bool(summary.stopped or summary.not_results or summary.errors)
 
 
+def import_table_modules() -> None:
+    """Import what a sweep's final table needs (the report code, rich): a sweep's ``on_tail``,
+    so that this runs while the last cells finish on the pool's other cores."""
+    import rich.console  # noqa: F401
+    import rich.table  # noqa: F401
+
+    import epog_cli.bench.audit  # noqa: F401
+    import epog_cli.bench.report  # noqa: F401
+    import epog_cli.commands.report  # noqa: F401
+
+
 def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose: Compose = compose_ablate,
                    run_cell: Callable[[Cell], Mapping[str, Any]] = run_ablation_cell, progress: bool = True,
                    show_table: bool = True, preflight: bool = True):
@@ -208,7 +219,7 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
     ``DIR/errors/``), ended without a result (``llm_error``, ``timeout``) or the circuit breaker
     stopped the sweep — re-running retries them; with 130 (SIGINT) or 143 (SIGTERM) when interrupted.
     """
-    from epog_cli.bench.sweep import SweepError, SweepInterrupted, import_table_modules, run_sweep
+    from epog_cli.bench.sweep import SweepError, SweepInterrupted, run_sweep
 
     if out is not None:  # the response cache defaults beside the records (llm.cache=${out}/...)
         overrides = [*overrides, f"out={json.dumps(str(out))}"]
