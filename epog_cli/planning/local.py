@@ -42,9 +42,10 @@ class Driver(Protocol):
         """Count one repair request (raises when the episode's repair budget is spent)."""
         ...
 
-    def check_room(self, exc: MotionException) -> None:
-        """Raise (ending the repair) when ``exc`` could only be repaired by undoing a goal the
-        robot achieved (a goal parent with no room left); return None otherwise."""
+    def check_room(self, exc: MotionException, index: int) -> None:
+        """Raise (ending the repair) when ``exc`` (recorded as exception ``index``) could only be
+        repaired by undoing a goal the robot achieved (a goal parent with no room left); return
+        None otherwise."""
         ...
 
 
@@ -77,7 +78,7 @@ def resolve(driver: Driver, exc: MotionException, repairer: RepairPlanner, max_d
             depth: int = 0) -> str | None:
     """Resolve ``exc`` by corrective actions; return ``None`` if resolved, else the failure reason."""
     index = driver.record_exception(exc)
-    driver.check_room(exc)
+    driver.check_room(exc, index)
     if depth >= max_depth:
         return "unresolved_exception"
     driver.count_repair()

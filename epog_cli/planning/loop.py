@@ -226,12 +226,18 @@ class EpisodeState:
     def note_repair(self, index: int, planner: str, proposal) -> None:
         """Record which planner was asked about exception ``index`` and, when it had no usable
         answer, why (``repair_failure``, ``repair_note``); ``repaired_by`` stays null until resolved."""
+        self.exceptions[index].setdefault("repaired_by", None)
+        self.exceptions[index]["planner"] = planner
+        if proposal.failure is not None or not proposal.actions:
+            self._note_failure(index, proposal.failure or "no_actions", proposal.raw or "")
+
+    def _note_failure(self, index: int, failure: str, note: str) -> None:
+        """Note on exception ``index`` why it found no repair (``repair_failure``, ``repair_note``
+        cut to 500 characters); ``repaired_by`` stays null."""
         e = self.exceptions[index]
         e.setdefault("repaired_by", None)
-        e["planner"] = planner
-        if proposal.failure is not None or not proposal.actions:
-            e["repair_failure"] = proposal.failure or "no_actions"
-            e["repair_note"] = (proposal.raw or "")[:500]
+        e["repair_failure"] = failure
+        e["repair_note"] = note[:500]
 
     def trial(self, actions):
         """Return what ``actions`` would do in a saved state of the world (``None`` if the
@@ -247,10 +253,10 @@ class EpisodeState:
         self.belief = mark_unusable(self.belief, node, self.task)
         self.pending += (f"gave up {node}",)
 
-    def check_room(self, exc: MotionException) -> None:
+    def check_room(self, exc: MotionException, index: int) -> None:
         """Give up the goal parent ``exc`` shows full (:func:`full_parent`), and every known
-        instance of its category that is no bigger (:func:`no_bigger`), note why on the
-        exception just recorded (``repair_failure`` ``no_room``), and raise Rebind; do nothing
+        instance of its category that is no bigger (:func:`no_bigger`), note why on exception
+        ``index`` (``exc`` as recorded: ``repair_failure`` ``no_room``), and raise Rebind; do nothing
         for any other exception.
 
         The reason the parent leaves for its category: ``unresolved_exception`` when what the
@@ -262,12 +268,8 @@ class EpisodeState:
             return
         why = "unresolved_exception" if room_not_disproved(self.belief.scene, self.task, node) else None
         peers = no_bigger(self.belief, node)
-        if self.exceptions and self.exceptions[-1]["action"] == str(exc.action):
-            e = self.exceptions[-1]
-            e.setdefault("repaired_by", None)
-            e["repair_failure"] = "no_room"
-            e["repair_note"] = (f"{exc.objects[0]} already stands on {node} in its goal relation; "
-                                f"{node}{' and ' + ', '.join(peers) if peers else ''} given up")[:500]
+        self._note_failure(index, "no_room", f"{exc.objects[0]} already stands on {node} in its goal relation; "
+                           f"{node}{' and ' + ', '.join(peers) if peers else ''} given up")
         for other in peers:
             self.give_up(other, None)
         self.give_up(node, why)
