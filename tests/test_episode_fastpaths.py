@@ -142,7 +142,7 @@ def test_place_candidates_match_the_doc_and_the_boxes_match_subtree_boxes():
     nav = build_navmap(scene)
     with World(scene, nav, start_room="room|1") as w:
         for ap in checks.poses_in_reach(w, COUNTER)[:3]:
-            assert list(checks._candidates(w, PLATE, COUNTER, ap)) == _brute_candidates(w, PLATE, COUNTER, ap)
+            assert list(checks._candidates(w, ap, checks._spots(w, PLATE, COUNTER))) == _brute_candidates(w, PLATE, COUNTER, ap)
         add_object(w.scene, "Apple|x|9", PLATE, (*w.scene.node(PLATE).box.center[:2], 1.0), (0.08, 0.08, 0.08))
         for yaw90 in (False, True):
             ref = subtree_boxes(w.scene, PLATE, (1.25, 3.5, 0.95), yaw90)

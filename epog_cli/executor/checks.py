@@ -268,10 +268,9 @@ def _spots_of(ybox, container: bool, yparts, xsize, wall_m: float, m: float, n: 
     return parts, tuple(out)
 
 
-def _candidates(w, x: str, y: str, approach, spots=None) -> tuple[tuple[float, bool, tuple[float, float]], ...]:
+def _candidates(w, approach, spots) -> tuple[tuple[float, bool, tuple[float, float]], ...]:
     """Return the candidate spots in reach of base position ``approach``: (-distance rounded to
-    the µm, yaw90, centre), farthest first; ``spots`` is :func:`_spots` of (x, y) when known."""
-    spots = spots if spots is not None else _spots(w, x, y)
+    the µm, yaw90, centre), farthest first; ``spots`` is :func:`_spots` of what goes where."""
     return _candidates_of(spots, (approach[0], approach[1]), w.cfg.secure_margin_m, w.cfg.reach_m)
 
 
@@ -363,8 +362,7 @@ def place_pose(w, a: Action) -> tuple[dict | None, MotionException | None]:
     try:
         for ap in poses:
             # once a pose named another offender than the target, later poses only matter for a spot
-            plan, exc = _place_from(w, a, ap, cz, ignore, hits_at, spots,
-                                    first is None or first.objects == (y,))
+            plan, exc = _place_from(w, a, ap, cz, ignore, hits_at, spots)
             if plan is not None:
                 return plan, None
             if first is None or (first.objects == (y,) and exc.objects != (y,)):
@@ -383,12 +381,11 @@ def _subtree_bodies(w, x: str) -> list[int]:
     return out
 
 
-def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict, spots=None, need_exc: bool = True):
+def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict, spots):
     """Return (pose, None) for the first free, unblocked spot reachable from base position ``ap``,
-    else (None, the blocked or collision exception seen from there; with ``need_exc`` False the
-    caller will not use it, and a placeholder collision with the target comes back instead)."""
+    else (None, the blocked or collision exception seen from there); ``spots``: :func:`_spots`."""
     s, x, y = w.scene, a.obj, a.target
-    cands = _candidates(w, x, y, ap, spots)
+    cands = _candidates(w, ap, spots)
     if not cands:
         return None, MotionException("collision", a, (y,))
     offsets = subtree_offsets(s, x)
@@ -400,8 +397,7 @@ def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict, sp
     for _, yaw90, (px, py) in cands:
         key = (yaw90, px, py)
         if hits_at.get(key):  # seen from an earlier pose: it collides wherever the base stands
-            if need_exc:
-                spoiled.update(hits_at[key])
+            spoiled.update(hits_at[key])
             continue
         boxes = boxes_at(offsets, (px, py, cz), yaw90)
         w.pose_bodies(boxes)
@@ -414,8 +410,6 @@ def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict, sp
         if exc is None:
             return {"center": (px, py, cz), "yaw90": yaw90}, None
         blockers[exc.objects[0]] += 1
-    if not need_exc:
-        return None, MotionException("collision", a, (y,))
     kind, count = ("blocked", blockers) if blockers else ("collision", spoiled)
     worst = sorted(count.items(), key=lambda kv: (-kv[1], kv[0]))[0][0]
     return None, MotionException(kind, a, (worst,))
