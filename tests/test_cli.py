@@ -21,6 +21,16 @@ def test_help_imports_no_heavy_backend():
         assert cmd in helptext.stdout
 
 
+def test_an_offline_sweeps_modules_load_no_tls_or_sqlite():
+    """OpenSSL (through urllib.request) and sqlite3 cost a process ~10 MiB; only the checks and
+    the cache that use them import them."""
+    code = ("import sys, epog_cli.commands.ablate, epog_cli.bench.preflight, epog_cli.bench.episode, "
+            "epog_cli.llm.predictor, epog_cli.llm.cache, epog_cli.methods.epog; "
+            "print(sorted(m for m in ('ssl', 'urllib.request', 'http.client', 'sqlite3') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
 @pytest.mark.parametrize("mutate, node, field", [
     (lambda h: h["objects"][0].pop("assetId"), "objects[0]", "assetId"),
     (lambda h: h["objects"][0].__setitem__("assetId", "No_Such_Asset_9"), None, "assetId"),

@@ -4,6 +4,9 @@ missing key, a model server that does not answer or does not serve the model, an
 response cache, a Dask scheduler that does not answer — and raise one UserError naming the thing
 and the fix. The checks write nothing (the write probe removes its file); the only network they
 touch is the configured ``llm.api_base`` and ``dask_address``.
+
+``urllib.request`` (which loads OpenSSL, ~8 MiB of a process) and ``sqlite3`` are imported by the
+checks that use them: an offline sweep runs neither.
 """
 
 from __future__ import annotations
@@ -12,11 +15,8 @@ import json
 import os
 import shutil
 import socket
-import sqlite3
 import tempfile
-import urllib.error
 import urllib.parse
-import urllib.request
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -76,6 +76,8 @@ def check_cache(cache_path: str | None, must_exist: bool) -> None:
         return
     if not path.is_file():
         raise UserError(f"llm.cache={path}", "is not a file", "point llm.cache at a response-cache file")
+    import sqlite3  # noqa: PLC0415 - only a sweep with a response cache checks one
+
     try:
         conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=10.0)
         try:
@@ -100,6 +102,9 @@ def served_models(api_base: str, key: str | None, timeout_s: float = PROBE_TIMEO
     """Return the model ids an OpenAI-compatible server at ``api_base`` lists (``GET /models``;
     none when it has no such endpoint); UserError when it does not answer, fails (5xx) or
     rejects the key."""
+    import urllib.error  # noqa: PLC0415 - only a sweep with a model server probes one
+    import urllib.request  # noqa: PLC0415
+
     url = api_base.rstrip("/") + "/models"
     what = f"llm.api_base={api_base}"
     if urllib.parse.urlparse(url).scheme not in ("http", "https"):

@@ -242,7 +242,14 @@ def _spots(w, x: str, y: str) -> tuple[tuple | None, list[tuple[bool, tuple, fro
     return _spots_of(*_spots_key(w, x, y))
 
 
-@lru_cache(maxsize=4096)
+#: Entries :func:`_spots_of` and :func:`_candidates_of` keep. A key holds a target's box, so only the
+#: episodes of one scene ask for it again, a few dozen keys apart: in the offline paper sweep 592 of
+#: 912 spot and 1,652 of 2,017 candidate calls are answered from these memos, one fewer than with
+#: 4,096 / 8,192 entries, which held ~12 MiB of entries never asked for again.
+SPOTS_MEMO, CANDIDATES_MEMO = 32, 128
+
+
+@lru_cache(maxsize=SPOTS_MEMO)
 def _spots_of(ybox, container: bool, yparts, xsize, wall_m: float, m: float, n: int):
     """Return :func:`_spots` from the values of :func:`_spots_key` (computed once per values)."""
     if container:
@@ -274,7 +281,7 @@ def _candidates(w, approach, spots) -> tuple[tuple[float, bool, tuple[float, flo
     return _candidates_of(spots, (approach[0], approach[1]), w.cfg.secure_margin_m, w.cfg.reach_m)
 
 
-@lru_cache(maxsize=8192)
+@lru_cache(maxsize=CANDIDATES_MEMO)
 def _candidates_of(spots, approach, m: float, reach: float) -> tuple:
     """Return :func:`_candidates` for :func:`_spots`' answer ``spots`` seen from base position
     ``approach`` (computed once per values)."""

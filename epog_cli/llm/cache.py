@@ -17,14 +17,16 @@ import json
 import math
 import os
 import re
-import sqlite3
 import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 from epog_cli.errors import UserError
+
+if TYPE_CHECKING:  # sqlite3 itself (~2 MiB of a process) is imported by the first connection
+    import sqlite3
 
 SCHEMA_VERSION = 1
 
@@ -119,6 +121,8 @@ def clean_text(text: str) -> str:
 def _set_up(conn: sqlite3.Connection, attempts: int = 50) -> None:
     """Switch ``conn`` to WAL and create the table, retrying while another process holds the lock
     (switching the journal mode can report "database is locked" without waiting)."""
+    import sqlite3  # noqa: PLC0415 - see the module's imports
+
     for i in range(attempts):
         try:
             conn.execute("PRAGMA journal_mode=WAL")
@@ -149,6 +153,8 @@ class ResponseCache:
 
     def _connection(self) -> sqlite3.Connection:
         if self._conn is None or self._pid != os.getpid():
+            import sqlite3  # noqa: PLC0415 - an offline sweep opens no cache
+
             try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
                 conn = sqlite3.connect(str(self.path), timeout=30.0, isolation_level=None,

@@ -31,6 +31,11 @@ def database_path(name: str) -> Path:
 @lru_cache(maxsize=None)
 def load_database(name: str) -> dict:
     """Return the parsed JSON of ``procthor/databases/<name>`` (cached)."""
+    return read_database(name)
+
+
+def read_database(name: str) -> dict:
+    """Return the parsed JSON of ``procthor/databases/<name>``, read now (not cached)."""
     return json.loads(database_path(name).read_text(encoding="utf-8"))
 
 
@@ -87,9 +92,10 @@ class Asset:
 
 @lru_cache(maxsize=None)
 def assets() -> dict[str, Asset]:
-    """Return every asset of ``asset-database.json`` keyed by asset id."""
+    """Return every asset of ``asset-database.json`` keyed by asset id (the file's parsed JSON, ~3
+    MiB of Python objects, is not kept: only these records are)."""
     out: dict[str, Asset] = {}
-    for otype, entries in load_database("asset-database.json").items():
+    for otype, entries in read_database("asset-database.json").items():
         for e in entries:
             bb = e["boundingBox"]
             out[e["assetId"]] = Asset(
