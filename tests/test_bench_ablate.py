@@ -75,3 +75,25 @@ def test_paper_ablation_offline_leaves_out_the_llm_baselines_and_says_so(capsys)
                                          "oracle"}
     _, cells = plan_ablation(["ablation=paper", "llm=uninformed"])
     assert {c.method for c in cells} == {"explore_pog", "epog", "epog_prior", "oracle"}
+
+
+def test_a_sweep_reads_the_scene_files_it_runs_and_names_a_malformed_one(tmp_path, monkeypatch):
+    """A malformed file among the sweep's scenes stops it before anything is written, naming the
+    file, node and field; one the sweep does not run is not read (``epog scenes list`` names it)."""
+    paper = Path(__file__).resolve().parents[1] / "epog_cli" / "scenes" / "paper"
+    mini = tmp_path / "scenes" / "mini"
+    mini.mkdir(parents=True)
+    for name in ("bath_00.json", "bath_01.json"):
+        (mini / name).write_text((paper / name).read_text())
+    broken = json.loads((paper / "bath_01.json").read_text())
+    broken["nodes"][3]["box"]["size"] = [0.4, -1.0, 0.3]
+    (mini / "bath_01.json").write_text(json.dumps(broken))
+    monkeypatch.setenv("EPOG_SCENES", str(tmp_path / "scenes"))
+    base = ["ablation.scene_set=mini", "ablation.tasks=[bath]", "ablation.methods=[oracle]", "ablation.seeds=[0]"]
+
+    with pytest.raises(UserError, match=r"bath_01\.json: node .*: field 'box\.size'.*positive"):
+        ablate_command(base, out=tmp_path / "all", run_cell=fake_run_cell, progress=False)
+    assert not (tmp_path / "all").exists()
+    summary = ablate_command([*base, "ablation.scenes=[mini/bath_00]"], out=tmp_path / "one", run_cell=fake_run_cell,
+                             progress=False, show_table=False)
+    assert (summary.total, summary.ran) == (1, 1)

@@ -236,10 +236,11 @@ def llm_label(llm_config: Mapping[str, Any] | None) -> str:
 
 
 def catalog_scenes(scene_set: str) -> list[dict[str, Any]]:
-    """Return the scene catalogue entries of ``scene_set`` (``epog_cli.scene.catalog.list_scenes``)."""
-    from epog_cli.scene.catalog import list_scenes
+    """Return the scene catalogue entries of ``scene_set`` (``epog_cli.scene.catalog.scene_rows``:
+    id, task and file; the files themselves are checked by the sweep's caller)."""
+    from epog_cli.scene.catalog import scene_rows
 
-    return list(list_scenes(scene_set))
+    return scene_rows(scene_set)
 
 
 def _scene_tasks(entry: Mapping[str, Any], tasks: tuple[str, ...] | None) -> list[str]:
@@ -254,7 +255,8 @@ def _scene_tasks(entry: Mapping[str, Any], tasks: tuple[str, ...] | None) -> lis
 
 def expand(spec: AblationSpec, llm: str = "offline",
            catalog: Callable[[str], Iterable[Mapping[str, Any]]] | None = None) -> list[Cell]:
-    """Return the spec's cells, ordered by (scene, task, method in spec order, seed).
+    """Return the spec's cells, ordered by (scene, task, method in spec order, seed). The scene
+    files are hashed, not read as scenes (``scene.catalog.check_scene_files`` checks them).
 
     A scene with a manifest task runs that task (only if it is in ``spec.tasks`` when tasks are
     given); a scene with no task runs every task of ``spec.tasks``. UserError if nothing is left or

@@ -18,6 +18,7 @@ from typing import Any, Callable, Mapping, Sequence
 from epog_cli.bench.cells import AblationSpec, Cell, expand, llm_label
 from epog_cli.bench.compose import compose_pairs
 from epog_cli.errors import UserError
+from epog_cli.scene.catalog import check_scene_files
 
 Compose = Callable[[list[str]], Mapping[str, Any]]
 
@@ -119,6 +120,7 @@ def plan_ablation(overrides: Sequence[str], compose: Compose = compose_ablate) -
     if dropped or same:
         spec = replace(spec, methods=tuple(m for m in kept if m not in same))
     cells = expand(spec, llm=llm_label(cfg.get("llm")))
+    check_scene_files(c.scene_file for c in cells if c.scene_file)  # only the files the sweep runs
     return cfg, cell_settings(cells, overrides, compose, base)
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import difflib
 import json
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from epog_cli.errors import UserError
@@ -68,9 +68,7 @@ def list_scenes(set_name: str | None = None, root: Path | None = None, feasibili
     from epog_cli.scene.io import load_scene
 
     root = Path(root) if root is not None else scenes_root()
-    sets = scene_sets(root)
-    if set_name is not None and set_name not in sets:
-        raise UserError(f"scene set {set_name!r}", "no such set", _did_you_mean(set_name, sets, "sets"))
+    sets = _known_sets(set_name, root)
     files = [(name, f) for name in (sets if set_name is None else [set_name]) for f in _scene_files(root / name)]
     tasks = _all_tasks() if feasibility else []
     out = []
@@ -94,6 +92,34 @@ def list_scenes(set_name: str | None = None, root: Path | None = None, feasibili
         if on_scene is not None:
             on_scene(done + 1, len(files))
     return out
+
+
+def _known_sets(set_name: str | None, root: Path) -> list[str]:
+    """Return the scene sets under ``root``; UserError when ``set_name`` is given and not one."""
+    sets = scene_sets(root)
+    if set_name is not None and set_name not in sets:
+        raise UserError(f"scene set {set_name!r}", "no such set", _did_you_mean(set_name, sets, "sets"))
+    return sets
+
+
+def scene_rows(set_name: str, root: Path | None = None) -> list[dict]:
+    """Return one dict per scene file and task of set ``set_name`` (``id``, ``set``, ``task`` or
+    None, ``file``) in the order of :func:`list_scenes`, without reading the scene files
+    (:func:`check_scene_files` does). UserError for an unknown set or an unreadable manifest."""
+    root = Path(root) if root is not None else scenes_root()
+    _known_sets(set_name, root)
+    tasks = _tasks_by_file(root / set_name)
+    return [{"id": f"{set_name}/{f.stem}", "set": set_name, "task": t, "file": str(f)}
+            for f in _scene_files(root / set_name) for t in tasks.get(f.name, [None])]
+
+
+def check_scene_files(files: Iterable[str]) -> None:
+    """Read each scene file once, in order; raise the UserError of the first one that is not a
+    valid scene (:class:`~epog_cli.errors.SceneFormatError` names its file, node and field)."""
+    from epog_cli.scene.io import load_scene
+
+    for f in dict.fromkeys(files):
+        load_scene(f)
 
 
 def _tasks_by_file(folder: Path) -> dict[str, list]:
