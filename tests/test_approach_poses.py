@@ -58,8 +58,7 @@ def test_place_uses_a_free_spot_reached_from_another_pose():
         place = Action("Place", FORK, COUNTER)
         # from the pose nearest the counter's centre alone nothing fits: it sees the box
         ap = approach_point(nav, COUNTER, w.scene.node(COUNTER).box.center[:2])
-        plan, exc = checks._place_from(w, place, ap, 0.9 + 0.01 + 0.001, checks._place_ignore(w, COUNTER), {},
-                                       checks._spots(w, FORK, COUNTER))
+        plan, exc = checks._place_from(w, place, ap, checks._search(w, place))
         assert plan is None and exc.objects == ("Box|x|1",)
         r = w.step(place)
         assert r.ok, r.exception

@@ -58,6 +58,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from functools import lru_cache
+from typing import NamedTuple
 
 import pybullet as p
 
@@ -354,22 +355,17 @@ def place_pose(w, a: Action) -> tuple[dict | None, MotionException | None]:
     """Return (the chosen pose ``{"center", "yaw90"}``, None) or (None, the exception of the
     nearest approach pose). Every approach pose in reach of the target is tried, nearest first;
     at each, its candidate spots farthest first (module doc)."""
-    s = w.scene
-    x, y = a.obj, a.target
+    s, y = w.scene, a.target
     ybox = s.node(y).box
     poses = poses_in_reach(w, y) or [approach_point(w.nav, place_of(s, y), ybox.center[:2])]
-    z0, _, _ = _surface(w, y)
-    cz = z0 + s.node(x).box.size[2] / 2 + 0.001
-    ignore = _place_ignore(w, y)
-    hits_at: dict = {}  # (yaw90, point) -> the bodies the placed subtree penetrates there
-    spots = _spots(w, x, y)
+    search = _search(w, a)
     first: MotionException | None = None
-    moved = _subtree_bodies(w, x)  # the only bodies the search moves: put back where they were after
+    moved = _subtree_bodies(w, a.obj)  # the only bodies the search moves: put back where they were after
     start = [(b, B.pose(w.cid, b)) for b in moved]
     try:
         for ap in poses:
             # once a pose named another offender than the target, later poses only matter for a spot
-            plan, exc = _place_from(w, a, ap, cz, ignore, hits_at, spots)
+            plan, exc = _place_from(w, a, ap, search)
             if plan is not None:
                 return plan, None
             if first is None or (first.objects == (y,) and exc.objects != (y,)):
@@ -380,6 +376,31 @@ def place_pose(w, a: Action) -> tuple[dict | None, MotionException | None]:
     return None, first
 
 
+class _Search(NamedTuple):
+    """What every approach pose of one place search shares (:func:`_search`)."""
+
+    cz: float  # the height of the placed object's centre on the target's surface
+    ignore: set[int]  # the bodies it may touch (:func:`_place_ignore`)
+    spots: tuple  # :func:`_spots` of what goes where
+    offsets: tuple  # the placed subtree's :func:`~epog_cli.executor.geometry.subtree_offsets`
+    goal: set[str]  # the placed subtree's node ids (a ray hitting one arrived)
+    mine: set[int]  # the placed subtree's bodies
+    lid_owner: dict[int, str]  # {lid body: its container}
+    hits_at: dict  # (yaw90, x, y) -> the bodies the placed subtree penetrates there, as poses fill it
+
+
+def _search(w, a: Action) -> _Search:
+    """Return the :class:`_Search` of Place ``a``: computed once, before its first approach pose
+    (none of it depends on where the base stands); ``hits_at`` starts empty."""
+    s, x, y = w.scene, a.obj, a.target
+    z0, _, _ = _surface(w, y)
+    offsets = subtree_offsets(s, x)
+    goal = {o[0] for o in offsets}
+    return _Search(cz=z0 + s.node(x).box.size[2] / 2 + 0.001, ignore=_place_ignore(w, y), spots=_spots(w, x, y),
+                   offsets=offsets, goal=goal, mine={w.bodies[i] for i in goal if i in w.bodies},
+                   lid_owner={b: c for c, b in w.lids.items()}, hits_at={})
+
+
 def _subtree_bodies(w, x: str) -> list[int]:
     """Return the bodies (and lids) of ``x``'s subtree: what ``World.pose_bodies`` moves with it."""
     out = []
@@ -388,17 +409,13 @@ def _subtree_bodies(w, x: str) -> list[int]:
     return out
 
 
-def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict, spots):
+def _place_from(w, a: Action, ap, search: _Search):
     """Return (pose, None) for the first free, unblocked spot reachable from base position ``ap``,
-    else (None, the blocked or collision exception seen from there); ``spots``: :func:`_spots`."""
-    s, x, y = w.scene, a.obj, a.target
-    cands = _candidates(w, ap, spots)
+    else (None, the blocked or collision exception seen from there); ``search``: :func:`_search`."""
+    x, y, hits_at = a.obj, a.target, search.hits_at
+    cands = _candidates(w, ap, search.spots)
     if not cands:
         return None, MotionException("collision", a, (y,))
-    offsets = subtree_offsets(s, x)
-    goal = {o[0] for o in offsets}
-    mine = {w.bodies[i] for i in goal if i in w.bodies}
-    lid_owner = {b: c for c, b in w.lids.items()}
     spoiled: Counter = Counter()
     blockers: Counter = Counter()
     for _, yaw90, (px, py) in cands:
@@ -406,16 +423,16 @@ def _place_from(w, a: Action, ap, cz: float, ignore: set[int], hits_at: dict, sp
         if hits_at.get(key):  # seen from an earlier pose: it collides wherever the base stands
             spoiled.update(hits_at[key])
             continue
-        boxes = boxes_at(offsets, (px, py, cz), yaw90)
+        boxes = boxes_at(search.offsets, (px, py, search.cz), yaw90)
         w.pose_bodies(boxes)
         if key not in hits_at:
-            hits_at[key] = colliding(w, boxes, ignore, mine, lid_owner)
+            hits_at[key] = colliding(w, boxes, search.ignore, search.mine, search.lid_owner)
         if hits_at[key]:
             spoiled.update(hits_at[key])
             continue
-        exc = blocked(w, a, boxes[x], goal, y, ap)
+        exc = blocked(w, a, boxes[x], search.goal, y, ap)
         if exc is None:
-            return {"center": (px, py, cz), "yaw90": yaw90}, None
+            return {"center": (px, py, search.cz), "yaw90": yaw90}, None
         blockers[exc.objects[0]] += 1
     kind, count = ("blocked", blockers) if blockers else ("collision", spoiled)
     worst = sorted(count.items(), key=lambda kv: (-kv[1], kv[0]))[0][0]
