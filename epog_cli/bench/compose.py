@@ -19,61 +19,68 @@ PAIR_GROUPS = ("method", "task")
 
 
 def compose_pairs(pairs: Sequence[tuple[str, str]], overrides: Sequence[str],
-                  base: Any = None) -> dict[tuple[str, str], dict]:
+                  base: Any = None, resolved: Mapping[str, Any] | None = None) -> dict[tuple[str, str], dict]:
     """Return {(method, task): the composed ``ablate`` config with ``overrides``, ``method=M`` and
     ``task=T``} (plain, resolved, plug-ins stamped), equal to Hydra composing each pair.
 
     ``base``: the sweep's own composition (``load_config("ablate", overrides)``, a DictConfig;
-    composed here when not given). Each pair is ``base`` with the pair's ``method`` and ``task``
-    nodes derived as the module docstring says. That is the pair's own composition when no
-    value interpolates into or out of either group (checked on the unresolved configs) and
-    :meth:`_Groups.node` can derive every option (otherwise each pair is composed by Hydra; a bad
-    option or override then fails with Hydra's own one-line UserError).
+    composed here when not given); ``resolved``: ``base`` as plain containers when the caller has
+    them already (``to_container(base)``; made here otherwise, never twice). Each pair is
+    ``resolved`` with the pair's ``method`` and ``task`` nodes derived as the module docstring
+    says. That is the pair's own composition when no value interpolates into or out of either
+    group (checked on the unresolved configs) and :meth:`_Groups.node` can derive every option
+    (otherwise each pair is composed by Hydra; a bad option or override then fails with Hydra's
+    own one-line UserError).
     """
-    from omegaconf import OmegaConf
-
-    from epog_cli.config import ABLATE_CONFIG, load_config
+    from epog_cli.config import ABLATE_CONFIG, load_config, to_container
 
     overrides = list(overrides)
     pairs = list(pairs)
     if base is None:
-        base = load_config(ABLATE_CONFIG, overrides)
-    derived = _derive(pairs, overrides, base)
+        base, resolved = load_config(ABLATE_CONFIG, overrides), None
+    if resolved is None:
+        resolved = to_container(base)
+    derived = _derive(pairs, overrides, base, resolved["llm"])
     if derived is None:
         return {(m, t): _composed(overrides, m, t) for m, t in pairs}
-    plain = OmegaConf.to_container(base, resolve=True)
     by_m, by_t = derived
-    return {(m, t): {**plain, "method": copy.deepcopy(by_m[m]), "task": copy.deepcopy(by_t[t])}  # type: ignore[dict-item]
+    return {(m, t): {**resolved, "method": copy.deepcopy(by_m[m]), "task": copy.deepcopy(by_t[t])}
             for m, t in pairs}
 
 
-def _derive(pairs: list[tuple[str, str]], overrides: list[str], base: Any) -> tuple[dict, dict] | None:
+def _derive(pairs: list[tuple[str, str]], overrides: list[str], base: Any,
+            llm: Mapping[str, Any] | None = None) -> tuple[dict, dict] | None:
     """Return ({method: its plain stamped ``method`` node}, {task: its plain ``task`` node}) for
-    splicing into ``base``, or ``None`` when a pair must be composed by Hydra."""
-    from omegaconf import OmegaConf
-
-    from epog_cli.config import _stamp_plugins
+    splicing into ``base``, or ``None`` when a pair must be composed by Hydra. ``llm``: ``base``'s
+    ``llm`` section as plain containers (resolved from ``base`` when not given)."""
+    from epog_cli.config import _stamp_plugins, to_container
 
     groups = _Groups.create(overrides, base)
-    if groups is None:
+    if groups is None or not _no_group_interpolation(_unresolved(base)):
         return None
-    raw_base = OmegaConf.to_container(base, resolve=False)
-    plain_llm = OmegaConf.to_container(base.llm, resolve=True)
+    llm = to_container(base.llm) if llm is None else llm
     out: list[dict] = []
     for group, options in zip(PAIR_GROUPS, (dict.fromkeys(m for m, _ in pairs), dict.fromkeys(t for _, t in pairs))):
         nodes = {}
         for option in options:
             node = groups.node(group, option)
-            if node is None or not _no_group_interpolation({group: OmegaConf.to_container(node, resolve=False)}):
+            if node is None or not _no_group_interpolation({group: _unresolved(node)}):
                 return None
-            plain = {group: OmegaConf.to_container(node, resolve=True), "llm": copy.deepcopy(plain_llm)}
+            plain = {group: to_container(node), "llm": copy.deepcopy(llm)}
             if group == "method":
                 _stamp_plugins(plain)  # method.plugin: the identity of a plug-in method, else None
             nodes[option] = plain[group]
         out.append(nodes)
-    if not _no_group_interpolation(raw_base):
-        return None
     return out[0], out[1]
+
+
+def _unresolved(node: Any) -> Any:
+    """Return a composed node as plain Python containers with its interpolations left as written
+    (``${...}`` strings), for the checks that decide whether a pair may be derived (every plain
+    config a cell carries is made by ``epog_cli.config.to_container`` instead, resolved)."""
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(node, resolve=False)
 
 
 class _Groups:
@@ -122,7 +129,7 @@ class _Groups:
         groups = cls(schema_root, mine)
         for g in PAIR_GROUPS:
             own = groups.node(g, choices.get(g, ""))
-            if own is None or OmegaConf.to_container(own, resolve=False) != OmegaConf.to_container(base[g], resolve=False):
+            if own is None or _unresolved(own) != _unresolved(base[g]):
                 return None
         return groups
 

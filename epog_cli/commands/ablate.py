@@ -78,12 +78,15 @@ def check_overrides(overrides: Sequence[str]) -> None:
                             f"narrow the sweep instead, e.g. {PER_CELL_OVERRIDES[key]}")
 
 
-def cell_settings(cells: Sequence[Cell], overrides: Sequence[str], compose: Compose, base: Any = None) -> list[Cell]:
+def cell_settings(cells: Sequence[Cell], overrides: Sequence[str], compose: Compose, base: Any = None,
+                  resolved: Mapping[str, Any] | None = None) -> list[Cell]:
     """Return the cells carrying their composed configs (one per method × task: with the default
-    ``compose``, :func:`compose_pairs` derives them from the sweep's composition ``base``)."""
+    ``compose``, :func:`compose_pairs` derives them from the sweep's composition ``base``, whose
+    plain resolved form ``resolved``, when given, is spliced into as it is)."""
     cache: dict[tuple[str, str], Mapping[str, Any]] = {}
     if compose is compose_ablate and cells:
-        cache.update(compose_pairs(list(dict.fromkeys((c.method, c.task) for c in cells)), overrides, base))
+        pairs = list(dict.fromkeys((c.method, c.task) for c in cells))
+        cache.update(compose_pairs(pairs, overrides, base, resolved))
     out = []
     for c in cells:
         key = (c.method, c.task)
@@ -121,7 +124,7 @@ def plan_ablation(overrides: Sequence[str], compose: Compose = compose_ablate) -
         spec = replace(spec, methods=tuple(m for m in kept if m not in same))
     cells = expand(spec, llm=llm_label(cfg.get("llm")))
     check_scene_files(c.scene_file for c in cells if c.scene_file)  # only the files the sweep runs
-    return cfg, cell_settings(cells, overrides, compose, base)
+    return cfg, cell_settings(cells, overrides, compose, base, cfg)
 
 
 def effective_workers(workers: Any, launcher: str) -> int:
