@@ -40,16 +40,12 @@ def read_true_scene(scene_id: str) -> tuple[Any, str]:
     the caller gets its own copy."""
     import hashlib
 
-    from epog_cli.errors import SceneFormatError
     from epog_cli.scene.catalog import resolve_scene
-    from epog_cli.scene.io import loads_scene
+    from epog_cli.scene.io import decode_scene, loads_scene, read_scene_bytes
 
     path = resolve_scene(scene_id)
-    try:
-        data = path.read_bytes()
-        text = data.decode("utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise SceneFormatError(str(path), None, None, f"cannot read: {e}") from None
+    data = read_scene_bytes(path)
+    text = decode_scene(data, str(path))
     digest = hashlib.sha256(data).hexdigest()
     key = (str(path), digest)
     if key not in _SCENES:

@@ -288,11 +288,26 @@ def loads_scene(text: str, file: str = "<scene>") -> Scene:
     return scene_from_dict(data, file)
 
 
+def read_scene_bytes(path: str | Path) -> bytes:
+    """Return the bytes of the scene file at ``path`` (SceneFormatError "cannot read" if unreadable)."""
+    p = Path(path)
+    try:
+        return p.read_bytes()
+    except OSError as e:
+        raise SceneFormatError(str(p), None, None, f"cannot read: {e}") from None
+
+
+def decode_scene(data: bytes, file: str = "<scene>") -> str:
+    """Return a scene file's bytes ``data`` as text (SceneFormatError "cannot read" unless UTF-8)."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise SceneFormatError(file, None, None, f"cannot read: {e}") from None
+
+
 def load_scene(path: str | Path) -> Scene:
     """Return the scene stored at ``path`` (SceneFormatError if unreadable or invalid)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise SceneFormatError(str(p), None, None, f"cannot read: {e}") from None
-    return loads_scene(text, str(p))
+    text = decode_scene(read_scene_bytes(p), str(p))
+    # newlines as a text-mode read gives them, so a JSON error's line counts lone CR line ends
+    return loads_scene(text.replace("\r\n", "\n").replace("\r", "\n"), str(p))
