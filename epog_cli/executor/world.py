@@ -102,8 +102,9 @@ class World:
     # ---- bodies -------------------------------------------------------------------------
     def _node_specs(self, n) -> list[tuple]:
         """Return what node ``n``'s body (and its lid, for an openable container) is made of —
-        shape, mass, collision group, everything but the pose —: two bodies of one spec are the
-        same body once posed, so a kept one can stand in for a new one (:meth:`_make`)."""
+        its kind first (``open_box``, ``parts``, ``solid``; ``lid``), then shape, mass, collision
+        group, everything but the pose —: two bodies of one spec are the same body once posed, so
+        a kept one can stand in for a new one (:meth:`_make`); :func:`_build` makes a new one."""
         box, cfg = n.box, self.cfg
         mass, group = self._mass_group(n)
         if n.container:
@@ -153,23 +154,18 @@ class World:
         return body
 
     def _add_body(self, nid: str) -> None:
+        """Give node ``nid`` its body (of :meth:`_node_specs`; kept or new, :meth:`_make`) and, for
+        an openable container, its lid: on while closed, parked while open."""
         n = self.scene.node(nid)
-        box, cfg = n.box, self.cfg
+        box, cid = n.box, self.cid
         specs = self._node_specs(n)
-        spec = specs[0]
         mass, group = self._mass_group(n)
-        if n.container:
-            make = lambda: B.open_box(self.cid, box.center, box.size, cfg.wall_m, mass, group)  # noqa: E731
-        elif n.parts and n.kind != "object":
-            make = lambda: B.parts_body(self.cid, box.center, n.parts, group)  # noqa: E731
-        else:
-            make = lambda: B.solid_box(self.cid, box.center, box.size, mass, group)  # noqa: E731
-        body = self._make(spec, box.center, group, make)
+        body = self._make(specs[0], box.center, group, lambda: _build(cid, specs[0], box.center))
         self.bodies[nid], self.node_at[body], self.masses[body] = body, nid, mass
         self._created[nid] = (box.size[0], box.size[1])
-        if len(specs) > 1:  # openable: a lid, on while closed, parked while open
-            lid = self._make(specs[1], B.lid_center(box.center, box.size, cfg.wall_m), B.LID,
-                             lambda: B.lid(self.cid, box.center, box.size, cfg.wall_m))
+        if len(specs) > 1:
+            lid = self._make(specs[1], B.lid_center(box.center, box.size, self.cfg.wall_m), B.LID,
+                             lambda: _build(cid, specs[1], box.center))
             if n.open is False:
                 self.lids[nid] = lid
             else:
@@ -422,8 +418,9 @@ class World:
             self.pose_bodies({c: n.box})
         elif n.container and n.box is not None and c not in self.lids:
             cx, cy = self._created[c]
-            self.lids[c] = lid = B.lid(self.cid, n.box.center, (cx, cy, n.box.size[2]), self.cfg.wall_m)
-            self._spec_at[lid] = ("lid", c, (cx, cy, n.box.size[2]), self.cfg.wall_m)
+            spec = ("lid", c, (cx, cy, n.box.size[2]), self.cfg.wall_m)
+            self.lids[c] = lid = _build(self.cid, spec, n.box.center)
+            self._spec_at[lid] = spec
             self.pose_bodies({c: n.box})
 
     # ---- trials in a saved state -------------------------------------------------------------
@@ -525,6 +522,23 @@ def overlapping_furniture(scene: Scene, tol: float = 0.01) -> dict[str, frozense
                 out.setdefault(a.id, set()).add(b.id)
                 out.setdefault(b.id, set()).add(a.id)
     return {k: frozenset(v) for k, v in out.items()}
+
+
+def _build(cid: int, spec: tuple, center) -> int:
+    """Return a new body made as ``spec`` (:meth:`World._node_specs`) says, by its kind
+    (``spec[0]``), for a node whose box is centred at ``center``."""
+    kind = spec[0]
+    if kind == "open_box":
+        _, _, size, wall, mass, group = spec
+        return B.open_box(cid, center, size, wall, mass, group)
+    if kind == "lid":
+        _, _, size, wall = spec
+        return B.lid(cid, center, size, wall)
+    if kind == "parts":
+        _, _, _, parts, group = spec
+        return B.parts_body(cid, center, parts, group)
+    _, _, size, mass, group = spec
+    return B.solid_box(cid, center, size, mass, group)
 
 
 def _with_box(node, box: Box):
