@@ -1,6 +1,7 @@
 """The episode's fast paths (issue 12) give the answers of plain re-computations that share no
-code with them: memoised reach and place candidates, the one-walk observation, the graph copy,
-the parking search's numpy prefilter, the placed subtree's boxes."""
+code with them: memoised reach and place candidates, the one-walk observation and a room's
+objects (``Scene.room_walk``), the graph copy, the parking search's numpy prefilter, the placed
+subtree's boxes."""
 
 from __future__ import annotations
 
@@ -229,3 +230,49 @@ def test_parking_block_test_by_prefix_sums_equals_the_block_scan():
                     assert parking._cells_free(nav, ri, cx, cy, half, sums) == want
                     n_true += want
         assert n_true > 0
+
+
+def _brute_room_nodes(scene, room):
+    """The nodes whose ``room_of`` is ``room`` (the room aside), each with its parent and relation."""
+    return {n.id: (scene.parent(n.id), scene.relation(n.id)) for n in scene.nodes()
+            if n.id != room and scene.room_of(n.id) == room}
+
+
+def _brute_enclosed(scene, nid):
+    """Whether a closed container holds ``nid`` (an ``in`` edge from a closed node on its way up)."""
+    chain = [nid, *scene.ancestors(nid)]
+    return any(scene.relation(c) == "in" and scene.node(p).open is False for c, p in zip(chain, chain[1:]))
+
+
+def _nested_scene():
+    """A real ProcTHOR house with a closed Box (holding an apple) in its first room's first
+    receptacle, and a room hung under another receptacle (which cuts the walk off there)."""
+    from test_real_house_feasibility import real_house
+    s = real_house("house_0")
+    rooms = [r.id for r in s.rooms()]
+    recs = [r.id for r in s.receptacles(rooms[0])]
+    add_object(s, "Box|w|1", recs[0], (0.0, 0.0, 1.0), (0.3, 0.3, 0.3), container=True, open=False)
+    add_object(s, "Apple|w|1", "Box|w|1", (0.0, 0.0, 1.0), (0.1, 0.1, 0.1), relation="in")
+    s.add(Node("room|w", "Bathroom", "room", 3, room="room|w"), parent=recs[-1])
+    add_object(s, "Soap|w|1", "room|w", (0.0, 0.0, 0.5), (0.1, 0.1, 0.1))
+    return s
+
+
+def test_room_walk_yields_exactly_the_nodes_of_the_room_parents_first_and_both_callers_agree():
+    s = _nested_scene()
+    for room in [r.id for r in s.rooms()]:
+        walked = [(par, c, rel) for c, _, par, rel, _ in s.room_walk(room)]
+        want = _brute_room_nodes(s, room)
+        assert {c: (par, rel) for par, c, rel in walked} == want and len(walked) == len(want)
+        assert {c: hidden for c, hidden, *_ in s.room_walk(room)} == {c: _brute_enclosed(s, c) for c in want}
+        seen = {room}
+        for par, c, _ in walked:  # every parent comes before its children
+            assert par in seen
+            seen.add(c)
+        assert [n.id for n in checks._find_objects_in(s, room)] == sorted(
+            i for i in want if s.node(i).kind == "object")
+        assert [n.id for n in observation(s, room, room, None).seen] == _brute_visible(s, room)
+    first = s.rooms()[0].id
+    assert "Soap|w|1" not in _brute_room_nodes(s, first) and "room|w" not in _brute_room_nodes(s, first)
+    assert "Apple|w|1" in _brute_room_nodes(s, first)
+    assert "Apple|w|1" not in _brute_visible(s, first)  # hidden in the closed Box

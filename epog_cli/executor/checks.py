@@ -482,18 +482,10 @@ def _objects_in(scene, room: str | None) -> tuple:
 
 
 def _find_objects_in(scene, room: str | None) -> list:
-    """Return :func:`_objects_in`, computed."""
+    """Return :func:`_objects_in`, computed (a room's: one ``Scene.room_walk``)."""
     if room is None:
         return [n for n in scene.objects() if scene.room_of(n.id) is None]
-    out, stack = [], list(scene.children(room))
-    while stack:  # the room's subtree, another room cutting it off (as room_of would)
-        n = scene.node(stack.pop())
-        if n.kind == "room":
-            continue
-        if n.kind == "object":
-            out.append(n)
-        stack.extend(scene.children(n.id))
-    return sorted(out, key=lambda n: n.id)
+    return sorted((t[4] for t in scene.room_walk(room) if t[4].kind == "object"), key=lambda n: n.id)
 
 
 def unstable(w, a: Action) -> MotionException | None:

@@ -44,23 +44,13 @@ def _visible(scene: Scene, room: str) -> list[tuple[str, tuple[str, str] | None]
                                 if n.kind in ("receptacle", "object") and n.id != room
                                 and scene.room_of(n.id) == room
                                 and (n.kind == "receptacle" or closed_enclosure(scene, n.id) is None)]]
-    # one walk down the room's subtree (other rooms cut it off, as room_of would), carrying
-    # whether a closed container encloses the node (closed_enclosure, computed top-down)
-    nodes, adj = scene.graph._node, scene.graph._adj
-    found: dict[str, tuple[str, str]] = {}
-    stack = [(room, closed_enclosure(scene, room) is not None)]
-    while stack:
-        par, hidden = stack.pop()
-        shut = nodes[par]["node"].open is False
-        for c, d in adj[par].items():
-            n = nodes[c]["node"]
-            if n.kind == "room":
-                continue
-            inside = hidden or (shut and d["relation"] == "in")
-            if n.kind == "receptacle" or (n.kind == "object" and not inside):
-                found[c] = (par, d["relation"])
-            stack.append((c, inside))
-    return [(room, None), *sorted(found.items())]
+    # one walk down the room (Scene.room_walk), which carries whether a closed container
+    # encloses each node (closed_enclosure, computed top-down); ids are unique, so sorting the
+    # pairs sorts by id
+    walk = scene.room_walk(room, closed_enclosure(scene, room) is not None)
+    found = [(c, (par, rel)) for c, inside, par, rel, n in walk
+             if n.kind == "receptacle" or (n.kind == "object" and not inside)]
+    return [(room, None), *sorted(found)]
 
 
 def seen_node(scene: Scene, node_id: str, link: tuple[str, str] | None = None) -> SeenNode:

@@ -373,6 +373,27 @@ class Scene:
                 return None
             n = next(iter(ps))
 
+    def room_walk(self, room: str, enclosed: bool = False) -> list[tuple[str, bool, str, Relation, Node]]:
+        """Return (child id, whether a closed container encloses it, parent id, relation, child
+        node) for every node under room ``room`` whose :meth:`room_of` is ``room``: a walk down its
+        subtree that another room cuts off, each parent before its children (depth first,
+        children in the graph's order). ``enclosed``: whether a closed container encloses ``room``."""
+        nodes, adj = self.graph._node, self.graph._adj
+        out: list = []
+        stack = [(room, enclosed, "", "on", nodes[room]["node"])]
+        while stack:  # one tuple per node: the answer's, stacked to walk the node's children
+            par, hidden, _, _, pn = stack.pop()
+            shut = pn.open is False
+            for c, d in adj[par].items():
+                n = nodes[c]["node"]
+                if n.kind == "room":
+                    continue
+                rel = d["relation"]
+                t = (c, hidden or (shut and rel == "in"), par, rel, n)
+                out.append(t)
+                stack.append(t)
+        return out
+
     def enclosing_container(self, node_id: str) -> str | None:
         """Return the nearest ancestor that ``node_id`` is *inside* (via an ``in`` edge chain).
 
