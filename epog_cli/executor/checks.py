@@ -412,8 +412,9 @@ def _subtree_bodies(w, x: str) -> list[int]:
 def _place_from(w, a: Action, ap, search: _Search):
     """Return (pose, None) for the first free, unblocked spot reachable from base position ``ap``,
     else (None, the blocked or collision exception seen from there); ``search``: :func:`_search`."""
-    x, y, hits_at = a.obj, a.target, search.hits_at
-    cands = _candidates(w, ap, search.spots)
+    x, y = a.obj, a.target
+    cz, ignore, spots, offsets, goal, mine, lid_owner, hits_at = search
+    cands = _candidates(w, ap, spots)
     if not cands:
         return None, MotionException("collision", a, (y,))
     spoiled: Counter = Counter()
@@ -423,16 +424,16 @@ def _place_from(w, a: Action, ap, search: _Search):
         if hits_at.get(key):  # seen from an earlier pose: it collides wherever the base stands
             spoiled.update(hits_at[key])
             continue
-        boxes = boxes_at(search.offsets, (px, py, search.cz), yaw90)
+        boxes = boxes_at(offsets, (px, py, cz), yaw90)
         w.pose_bodies(boxes)
         if key not in hits_at:
-            hits_at[key] = colliding(w, boxes, search.ignore, search.mine, search.lid_owner)
+            hits_at[key] = colliding(w, boxes, ignore, mine, lid_owner)
         if hits_at[key]:
             spoiled.update(hits_at[key])
             continue
-        exc = blocked(w, a, boxes[x], search.goal, y, ap)
+        exc = blocked(w, a, boxes[x], goal, y, ap)
         if exc is None:
-            return {"center": (px, py, search.cz), "yaw90": yaw90}, None
+            return {"center": (px, py, cz), "yaw90": yaw90}, None
         blockers[exc.objects[0]] += 1
     kind, count = ("blocked", blockers) if blockers else ("collision", spoiled)
     worst = sorted(count.items(), key=lambda kv: (-kv[1], kv[0]))[0][0]
