@@ -13,14 +13,15 @@ import random
 import pytest
 from test_planning_fixtures import random_instance
 
-from epog_cli.planning.belief import apply_action, location
-from epog_cli.planning.edits import constraints, edit_actions, goal_holds
+from epog_cli.planning.belief import Belief, apply_action, location
+from epog_cli.planning.edits import GoalEdge, constraints, edit_actions, goal_holds
 from epog_cli.planning.primitives import Action
 from epog_cli.planning.search import build_problem, exact_search
 from epog_cli.planning.search.assignment import solve, with_each_column_free
-from epog_cli.planning.search.bounds import Bounds
+from epog_cli.planning.search.bounds import Bounds, _fill, _raw
 from epog_cli.planning.search.exact import metric_closure
 from epog_cli.planning.simulate import check
+from epog_cli.scene.model import Node, Scene
 
 
 def simulated_optimum(b, goal, dist, close_after: bool) -> float | None:
@@ -141,3 +142,39 @@ def test_the_assignment_equals_a_brute_force_over_permutations():
             assert math.isclose(total, min(free), abs_tol=1e-7) and len(set(col)) == n
             assert all(u[r] + v[c] <= cost[r][c] + 1e-9 for r in range(n) for c in range(n + 1))
             assert all(x <= 1e-9 for x in v)
+
+
+def _one_mover_bounds(table_at: float) -> Bounds:
+    """Return the bounds of moving Apple|1 from CounterTop|1 (at 1 on a line) to Table|1 (at
+    ``table_at``; ``inf``: no way there), the robot in Room|0 (at 0) with an empty hand."""
+    s = Scene.empty("one")
+    s.add(Node(id="Room|0", category="Kitchen", kind="room", level=1), None)
+    for r in ("CounterTop|1", "Table|1"):
+        s.add(Node(id=r, category=r.split("|")[0], kind="receptacle", level=2, room="Room|0", supports=True), "Room|0")
+    s.add(Node(id="Apple|1", category="Apple", kind="object", level=3, room="Room|0", pickupable=True), "CounterTop|1")
+    at = {"Room|0": 0.0, "CounterTop|1": 1.0, "Table|1": table_at}
+
+    def dist(a: str, b: str) -> float:
+        return math.inf if math.inf in (at[a], at[b]) else abs(at[a] - at[b])
+
+    p = build_problem(Belief(scene=s, robot_place="Room|0"), (GoalEdge("Apple|1", "on", "Table|1"),), dist)
+    return Bounds(p, metric_closure(p))
+
+
+@pytest.mark.parametrize("table_at", [5.0, math.inf])
+def test_one_pending_object_leads_in_with_its_carry_as_the_general_assignment_would_when_finite(table_at):
+    """With one object to move its stretch ends the walk: its lead-in is its carry, which is what
+    the general assignment gives for a finite carry; for an infinite one (no way to its Place) the
+    general path's forbidden-cost fill would give a finite number instead of ``inf`` — why
+    ``_lead_ins`` keeps its one-object case."""
+    bounds = _one_mover_bounds(table_at)
+    arr = bounds.arrangement(0)
+    (_, lead), = bounds.summary(0, arr).firsts
+    general = with_each_column_free(_fill(_raw(arr, [0], [0])))[0]
+    assert lead == arr.carry[0]
+    if math.isinf(table_at):
+        assert math.isinf(lead) and not math.isinf(general)
+        assert math.isinf(bounds.h(0, "Room|0"))
+    else:
+        assert lead == general == 4.0
+        assert bounds.h(0, "Room|0") == 5.0

@@ -179,7 +179,11 @@ class Bounds:
             return _Leads((), m.places_at, m.picks_at, rest)
         if not pending:
             return _Leads((), None, frozenset(), 0.0)
-        if len(pending) == 1:  # its stretch ends the walk
+        if len(pending) == 1:
+            # Its stretch ends the walk: the bound is its carry. Not the general path's n = 1 case:
+            # for a finite carry that gives the same number, but _fill turns an infinite carry
+            # (no way from its Pick to its Place) into a finite forbidden cost, a weaker bound
+            # (tests/test_exact_search.py, test_one_pending_object_...).
             free = [arr.carry[pending[0]]]
         else:
             free = with_each_column_free(_fill(_raw(arr, pending, pending)))
