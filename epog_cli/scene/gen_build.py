@@ -7,7 +7,7 @@ documents the method)."""
 from __future__ import annotations
 
 import random
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Mapping, Sequence
 
@@ -119,7 +119,8 @@ def _furniture_node(b: _Build, room: _Room, category: str, asset: Asset, centre:
                     ry: float) -> Node:
     """Return a floor piece of ``asset`` standing at ``centre`` turned by ProcTHOR rotation ``ry``
     (degrees about the vertical): box and parts computed by the importer's own functions, from the
-    same position and rotation a ProcTHOR house would give."""
+    same position and rotation a ProcTHOR house would give. It has no id yet: :func:`_named` gives it
+    the room's next one once it fits."""
     h = asset.size_xyz[1]
     obj = {"position": {"x": centre[0], "y": h / 2, "z": centre[1]}, "rotation": {"x": 0.0, "y": ry, "z": 0.0}}
     box = object_box(obj, asset)
@@ -128,9 +129,15 @@ def _furniture_node(b: _Build, room: _Room, category: str, asset: Asset, centre:
     if parts:
         parts = tuple(Part(tuple(_r(v) for v in q.center), tuple(_r(v) for v in q.size), _r(q.yaw))  # type: ignore[arg-type]
                       for q in parts)
-    return Node(id=room.next_id(category), category=category, kind="receptacle", level=2, room=room.id, box=box,
+    return Node(id="", category=category, kind="receptacle", level=2, room=room.id, box=box,
                 supports=asset.receptacle, container=is_container(asset), open=False if asset.openable else None,
                 asset_id=asset.asset_id, parts=parts or None)
+
+
+def _named(room: _Room, node: Node) -> Node:
+    """Return ``node`` with the next id ``room`` gives its category (drawn for a piece that fits, so
+    the ids of a room's pieces count up without gaps)."""
+    return replace(node, id=room.next_id(node.category))
 
 
 def _hull(node: Node) -> Rect:

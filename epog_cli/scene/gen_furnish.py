@@ -15,7 +15,8 @@ from epog_cli.scene.procthor import is_container
 from epog_cli.scene.gen_plan import (ANCHORS, CORNER_SHARE, INCLUDE_P, MAX_COPIES, MORE_P, P_ALLOW_TV_GROUP,
                                      P_CHOOSE_ASSET_GROUP, P_CORNER, P_FLUSH, PRIORITY, TV_GROUP_ROOMS,
                                      _multiple_per_room, _r, floor_categories, keep_out_zones, room_prior)
-from epog_cli.scene.gen_build import _Build, _Room, _asset_choices, _fits, _footprint_on, _furniture_node, _hull, _sides
+from epog_cli.scene.gen_build import (_Build, _Room, _asset_choices, _fits, _footprint_on, _furniture_node, _hull, _named,
+                                      _sides)
 from epog_cli.scene.gen_groups import put_pillows, put_television, tuck_chairs
 
 
@@ -118,8 +119,7 @@ def _counter_try(b: _Build, room: _Room, asset: Asset, mine: list[Rect], zones: 
         fp = Rect(x0, y0, x0 + dx, y0 + dy)
         node = _furniture_node(b, room, "CounterTop", asset, fp.centre, ry)
         if _opens_to_room(node.parts or (), fp, r) and _fits(b, room, fp, None, mine, zones):
-            return node
-        room.counter -= 1  # the id was not used
+            return _named(room, node)
     return None
 
 

@@ -9,7 +9,7 @@ from epog_cli.scene.procthor import is_container
 from epog_cli.scene.gen_plan import (CHAIR_DTHETA, CHAIR_DTUCK, CHAIR_PITCH, NO_PAINTINGS_ABOVE_M, PAINTING_Z,
                                      PAINTINGS_PER_ROOM, PILLOW_FROM_HEAD_M, TUCK_M, _r, keep_out_zones)
 from epog_cli.scene.gen_build import (_Build, _Room, _asset_choices, _assets_of, _fits, _footprint_on, _furniture_node,
-                                      _hull, _pick_weighted, _sides)
+                                      _hull, _named, _pick_weighted, _sides)
 
 
 def tuck_chairs(b: _Build, room: _Room, table: Node, side: str) -> list[Node]:
@@ -42,8 +42,8 @@ def tuck_chairs(b: _Build, room: _Room, table: Node, side: str) -> list[Node]:
             chair = _furniture_node(b, room, "Chair", asset, (_r(cx), _r(cy)), ry % 360.0)
             fp = _hull(chair)
             if not _fits(b, room, fp, None, mine, zones, ignore=[tb], loose=True):
-                room.counter -= 1
                 continue
+            chair = _named(room, chair)
             mine.append(fp)
             b.loose.append(fp)
             b.scene.add(chair, room.id, "on")
