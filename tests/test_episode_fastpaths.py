@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 
+import networkx as nx
 import pytest
 
 pytest.importorskip("pybullet")
@@ -276,3 +277,13 @@ def test_room_walk_yields_exactly_the_nodes_of_the_room_parents_first_and_both_c
     assert "Soap|w|1" not in _brute_room_nodes(s, first) and "room|w" not in _brute_room_nodes(s, first)
     assert "Apple|w|1" in _brute_room_nodes(s, first)
     assert "Apple|w|1" not in _brute_visible(s, first)  # hidden in the closed Box
+
+
+@pytest.mark.parametrize("query", ["parent", "relation", "children", "subtree", "ancestors", "room_of"])
+def test_a_query_about_an_unknown_node_fails_as_the_networkx_view_does(query):
+    scene = two_rooms()
+    with pytest.raises(nx.NetworkXError) as ref:
+        scene.graph.predecessors("Nowhere|9")
+    with pytest.raises(nx.NetworkXError) as got:
+        getattr(scene, query)("Nowhere|9")
+    assert str(got.value) == str(ref.value) == "The node Nowhere|9 is not in the digraph."

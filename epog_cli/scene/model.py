@@ -302,7 +302,7 @@ class Scene:
         try:
             ps = self.graph._pred[node_id]
         except KeyError:
-            raise nx.NetworkXError(f"The node {node_id} is not in the digraph.") from None
+            raise _not_in_graph(node_id) from None
         for p in ps:
             return p
         return None
@@ -311,14 +311,14 @@ class Scene:
         try:
             return self.graph._pred[node_id]
         except KeyError:
-            raise nx.NetworkXError(f"The node {node_id} is not in the digraph.") from None
+            raise _not_in_graph(node_id) from None
 
     def relation(self, node_id: str) -> Relation | None:
         """Return the relation (``on``/``in``) from the parent to ``node_id``."""
         try:
             ps = self.graph._pred[node_id]
         except KeyError:
-            raise nx.NetworkXError(f"The node {node_id} is not in the digraph.") from None
+            raise _not_in_graph(node_id) from None
         for d in ps.values():
             return d["relation"]
         return None
@@ -328,13 +328,13 @@ class Scene:
         try:
             return sorted(self.graph._adj[node_id])
         except KeyError:
-            raise nx.NetworkXError(f"The node {node_id} is not in the digraph.") from None
+            raise _not_in_graph(node_id) from None
 
     def subtree(self, node_id: str) -> list[str]:
         """Return ``node_id`` and all its descendants (pre-order, children sorted)."""
         adj = self.graph._adj
         if node_id not in adj:
-            raise nx.NetworkXError(f"The node {node_id} is not in the digraph.")
+            raise _not_in_graph(node_id)
         out, stack = [], [node_id]
         while stack:
             n = stack.pop()
@@ -449,6 +449,13 @@ class Scene:
                 g._succ[u] = _without(g._succ[u], n)
         _changed(g)
         self._memo.clear()
+
+
+def _not_in_graph(node_id: object) -> nx.NetworkXError:
+    """Return the error a query about ``node_id`` raises when the scene lacks it: networkx's own
+    (type and message), as its views would raise. Built only once a lookup has failed, so the
+    queries' hot paths stay a bare dict lookup."""
+    return nx.NetworkXError(f"The node {node_id} is not in the digraph.")
 
 
 def _without(d: dict, key) -> dict:
