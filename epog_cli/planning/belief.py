@@ -282,20 +282,12 @@ def _searched_places(scene: Scene, ids: Iterable[str]) -> set[str]:
 
 
 def _room_places(scene: Scene, room: str) -> tuple[Node, ...]:
-    """Return every place of ``room`` (in no particular order): its receptacles, parking areas
-    included, and its object-level containers (:func:`object_containers`); remembered by the
-    scene until it changes."""
-    def compute() -> tuple[Node, ...]:
-        out = []
-        for n in scene.nodes_unordered():
-            if n.kind == "receptacle":
-                if n.room == room:
-                    out.append(n)
-            elif n.kind == "object" and n.container and not is_placeholder(n.id) and scene.room_of(n.id) == room:
-                out.append(n)
-        return tuple(out)
-
-    return scene.memo(("room_places", room), compute)
+    """Return every place of ``room``: its receptacles, parking areas included (in no particular
+    order), then its object-level containers (:func:`object_containers`); remembered by the scene
+    until it changes."""
+    return scene.memo(("room_places", room), lambda: (
+        *(n for n in scene.nodes_unordered() if n.kind == "receptacle" and n.room == room),
+        *object_containers(scene, room)))
 
 
 def house_searched(b: Belief) -> bool:
@@ -445,19 +437,28 @@ def update_belief(b: Belief, obs: Observation, task: Task) -> Update:
 
 
 def _may_change(scene: Scene, seen: Sequence[SeenNode]) -> bool:
-    """Return whether :func:`_merge_seen` could change ``scene`` (a node it lacks, another open
-    state, an object under another parent); False means merging is a no-op."""
+    """Return whether :func:`_merge_seen` could change ``scene``: :func:`_change` finds something
+    to change for a seen node; False means merging is a no-op."""
     nodes, pred = scene.graph._node, scene.graph._pred
     for s in seen:
-        d = nodes.get(s.id)
-        if d is None:
-            return True
-        node = d["node"]
-        if s.open is not None and node.open != s.open:
-            return True
-        if node.kind == "object" and next(iter(pred[s.id]), None) != s.parent:
+        if _change(nodes, pred, s):
             return True
     return False
+
+
+_ADD, _REOPEN, _REHANG = 1, 2, 4  # what merging a seen node changes (:func:`_change`)
+
+
+def _change(nodes: dict, pred: dict, s: SeenNode) -> int:
+    """Return what merging ``s`` changes in the scene graph whose node and predecessor dicts are
+    ``nodes`` and ``pred``: ``_ADD`` (a node it lacks), else the bits ``_REOPEN`` (another open
+    state) and ``_REHANG`` (an object under another parent); 0 for nothing."""
+    d = nodes.get(s.id)
+    if d is None:
+        return _ADD
+    node = d["node"]
+    return ((_REOPEN if s.open is not None and node.open != s.open else 0)
+            | (_REHANG if node.kind == "object" and next(iter(pred[s.id]), None) != s.parent else 0))
 
 
 def _merge_seen(scene: Scene, seen: Sequence[SeenNode]) -> list[str]:
@@ -471,7 +472,8 @@ def _merge_seen(scene: Scene, seen: Sequence[SeenNode]) -> list[str]:
                 rest.append(s)
                 continue
             progress = True
-            if s.id not in scene:
+            change = _change(scene.graph._node, scene.graph._pred, s)
+            if change == _ADD:
                 pn = scene.node(s.parent)
                 kind: Kind = "receptacle" if pn.kind in ("house", "room") else "object"
                 pick = kind == "object" if s.pickupable is None else bool(s.pickupable)
@@ -479,13 +481,11 @@ def _merge_seen(scene: Scene, seen: Sequence[SeenNode]) -> list[str]:
                                room=scene.room_of(s.parent), pickupable=pick, supports=True,
                                container=bool(s.container), open=s.open), s.parent, s.relation)
                 continue
-            node = scene.node(s.id)
-            if s.open is not None and node.open != s.open:
-                scene.replace_node(replace(node, open=s.open))
-            if node.kind == "object" and scene.parent(s.id) != s.parent:
-                if s.parent not in scene.subtree(s.id):
-                    scene.move(s.id, s.parent, s.relation)
-                    moved.append(s.id)
+            if change & _REOPEN:
+                scene.replace_node(replace(scene.node(s.id), open=s.open))
+            if change & _REHANG and s.parent not in scene.subtree(s.id):
+                scene.move(s.id, s.parent, s.relation)
+                moved.append(s.id)
         if not progress:
             break
         todo = rest
