@@ -222,11 +222,18 @@ def blocked(w, a: Action, aim_box, goal: set[str], anchor: str, origin=None) -> 
 
 # ---- collision ------------------------------------------------------------------------------------
 def _surface(w, y: str):
+    """Return :func:`_surface_of` node ``y``'s box in world ``w``."""
     node = w.scene.node(y)
-    if node.container:
-        t = B.wall_thickness(node.box.size, w.cfg.wall_m)
-        return node.box.bottom + t, top_face(node.box, inset=t), True
-    return node.box.top, top_face(node.box), False
+    return _surface_of(node.box, bool(node.container), w.cfg.wall_m)
+
+
+def _surface_of(box, container: bool, wall_m: float):
+    """Return (the height things stand at, the face they stand on, whether that is inside) of a
+    target with ``box``: a container's floor inside its walls, else the box's top."""
+    if container:
+        t = B.wall_thickness(box.size, wall_m)
+        return box.bottom + t, top_face(box, inset=t), True
+    return box.top, top_face(box), False
 
 
 def _spots_key(w, x: str, y: str) -> tuple:
@@ -253,11 +260,7 @@ SPOTS_MEMO, CANDIDATES_MEMO = 32, 128
 @lru_cache(maxsize=SPOTS_MEMO)
 def _spots_of(ybox, container: bool, yparts, xsize, wall_m: float, m: float, n: int):
     """Return :func:`_spots` from the values of :func:`_spots_key` (computed once per values)."""
-    if container:
-        t = B.wall_thickness(ybox.size, wall_m)
-        face, inside = top_face(ybox, inset=t), True
-    else:
-        face, inside = top_face(ybox), False
+    _, face, inside = _surface_of(ybox, container, wall_m)
     parts = yparts if (yparts and not inside) else None
     out = []
     for yaw90 in (False, True):

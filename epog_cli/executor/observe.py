@@ -30,15 +30,10 @@ def closed_enclosure(scene: Scene, node_id: str) -> str | None:
     return None
 
 
-def visible_in_room(scene: Scene, room: str) -> list[str]:
-    """Return the ids visible in ``room``: the room, its receptacles and its objects not hidden
-    in a closed container, in id order (the room first)."""
-    return [i for i, _ in _visible(scene, room)]
-
-
 def _visible(scene: Scene, room: str) -> list[tuple[str, tuple[str, str] | None]]:
-    """Return :func:`visible_in_room`'s ids, each with (its parent, the relation) when the walk
-    down the room found them (None for the room itself, or when ``room`` is no room)."""
+    """Return the ids visible in ``room`` — the room, its receptacles and its objects not hidden in
+    a closed container, in id order (the room first) — each with (its parent, the relation) when
+    the walk down the room found them (None for the room itself, or when ``room`` is no room)."""
     if room not in scene or scene.node(room).kind != "room":  # not a room: the rule, node by node
         return [(room, None), *[(n.id, None) for n in scene.nodes()
                                 if n.kind in ("receptacle", "object") and n.id != room

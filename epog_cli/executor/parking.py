@@ -89,10 +89,11 @@ def _parking_box(nav, room: str, cfg: ExecutorConfig) -> Box:
     ri = list(nav.rooms).index(room)
     sx, sy = nav.point(room)
     sums = _free_sums(nav, ri)
+    near = _near_cells(nav, ri, (sx, sy), cfg.reach_m - 0.1)  # the same for every mat size
     for size in cfg.parking_sizes_m:
         half = size / 2
         best = None
-        for r, c in _near_cells(nav, ri, (sx, sy), cfg.reach_m - 0.1):
+        for r, c in near:
             cx, cy = nav.center((r, c))
             gap = max(abs(cx - sx) - half, abs(cy - sy) - half)  # Chebyshev gap mat → point
             d = math.hypot(cx - sx, cy - sy)

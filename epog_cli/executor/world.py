@@ -88,11 +88,12 @@ class World:
         self._explored: set[str] = set()
         built = [n for n in self.scene.nodes() if n.box is not None and n.kind in ("receptacle", "object")]
         robot_spec = ("robot", config.robot_radius_m, config.robot_height_m)
-        self._take_stock([("floor",), robot_spec, *(s for n in built for s in self._node_specs(n))])
+        specs = {n.id: self._node_specs(n) for n in built}
+        self._take_stock([("floor",), robot_spec, *(s for n in built for s in specs[n.id])])
         self.floor = self._make(("floor",), (0.0, 0.0, 0.0), B.FLOOR, lambda: B.floor(self.cid))
         self.overlapping = overlapping_furniture(self.scene)
         for n in built:
-            self._add_body(n.id)
+            self._add_body(n.id, specs[n.id])
         x, y = nav.point(start_room)
         self.robot = self._make(robot_spec, (x, y, config.robot_height_m / 2), B.ROBOT,
                                 lambda: B.robot(self.cid, (x, y), config.robot_radius_m, config.robot_height_m))
@@ -153,12 +154,12 @@ class World:
         self._spec_at[body] = spec
         return body
 
-    def _add_body(self, nid: str) -> None:
-        """Give node ``nid`` its body (of :meth:`_node_specs`; kept or new, :meth:`_make`) and, for
-        an openable container, its lid: on while closed, parked while open."""
+    def _add_body(self, nid: str, specs: list[tuple] | None = None) -> None:
+        """Give node ``nid`` its body (of ``specs``, its :meth:`_node_specs` when not given; kept or
+        new, :meth:`_make`) and, for an openable container, its lid: on while closed, parked while open."""
         n = self.scene.node(nid)
         box, cid = n.box, self.cid
-        specs = self._node_specs(n)
+        specs = self._node_specs(n) if specs is None else specs
         mass, group = self._mass_group(n)
         body = self._make(specs[0], box.center, group, lambda: _build(cid, specs[0], box.center))
         self.bodies[nid], self.node_at[body], self.masses[body] = body, nid, mass
