@@ -282,12 +282,10 @@ def _searched_places(scene: Scene, ids: Iterable[str]) -> set[str]:
 
 
 def _room_places(scene: Scene, room: str) -> tuple[Node, ...]:
-    """Return every place of ``room``: its receptacles, parking areas included (in no particular
-    order), then its object-level containers (:func:`object_containers`); remembered by the scene
-    until it changes."""
-    return scene.memo(("room_places", room), lambda: (
-        *(n for n in scene.nodes_unordered() if n.kind == "receptacle" and n.room == room),
-        *object_containers(scene, room)))
+    """Return every place of ``room``: its receptacles, parking areas included
+    (:meth:`Scene.receptacles`), then its object-level containers (:func:`object_containers`);
+    remembered by the scene until it changes."""
+    return scene.memo(("room_places", room), lambda: (*scene.receptacles(room), *object_containers(scene, room)))
 
 
 def house_searched(b: Belief) -> bool:

@@ -227,20 +227,20 @@ class Scene:
         par = parent or self.house
         g._succ[node.id], g._pred[node.id], g._node[node.id] = {}, {}, {"node": node}
         _link(g, par, node.id, relation)
-        self._memo.clear()
+        self._memo = {}
         return node
 
     def copy(self) -> "Scene":
         """Return an independent copy: it shares the graph's inner dicts with this scene until
         either changes them (module doc), so copying costs three dict copies."""
         c = Scene(self.id, _share_graph(self.graph), self.doors, self.walls, _copy_data(self.source))
-        c._memo.update(self._memo)
+        c._memo = self._memo  # shared like the graph's dicts: a change gives the changed scene a new one
         return c
 
     def memo(self, key, compute: Callable[[], Any]) -> Any:
         """Return ``compute()``, computed once per ``key`` until the graph changes (through this
-        scene's methods, as every change must: module doc); a copy starts with the answers of its
-        original. ``compute`` must depend on the graph alone and return an immutable value."""
+        scene's methods, as every change must: module doc); a copy shares its original's answers
+        until either changes. ``compute`` must depend on the graph alone and return an immutable value."""
         try:
             return self._memo[key]
         except KeyError:
@@ -428,7 +428,7 @@ class Scene:
         nodes = self.graph._node
         nodes[node.id] = {**nodes[node.id], "node": node}
         _changed(self.graph)
-        self._memo.clear()
+        self._memo = {}
 
     def move(self, node_id: str, new_parent: str, relation: Relation) -> None:
         """Re-hang ``node_id`` (with its subtree) under ``new_parent`` with ``relation``."""
@@ -436,7 +436,7 @@ class Scene:
         if old is not None:
             _unlink(self.graph, old, node_id)
         _link(self.graph, new_parent, node_id, relation)
-        self._memo.clear()
+        self._memo = {}
 
     def remove(self, node_id: str) -> None:
         """Remove ``node_id`` and its subtree."""
@@ -448,7 +448,7 @@ class Scene:
             for u in g._pred.pop(n):
                 g._succ[u] = _without(g._succ[u], n)
         _changed(g)
-        self._memo.clear()
+        self._memo = {}
 
 
 def _not_in_graph(node_id: object) -> nx.NetworkXError:
@@ -482,11 +482,13 @@ def _unlink(g: nx.DiGraph, u: str, v: str) -> None:
     g._pred[v] = _without(g._pred[v], u)
 
 
+_CLEAR_CACHE = getattr(nx, "_clear_cache", None)  # networkx >= 3.3
+
+
 def _changed(g: nx.DiGraph) -> None:
     """Drop what networkx caches about ``g`` (its backends' conversions), as its own changes do."""
-    clear = getattr(nx, "_clear_cache", None)
-    if clear is not None:
-        clear(g)
+    if _CLEAR_CACHE is not None:
+        _CLEAR_CACHE(g)
 
 
 def _share_graph(g: nx.DiGraph) -> nx.DiGraph:
