@@ -16,9 +16,9 @@ pytest.importorskip("pybullet")
 
 from epog_cli.bench.scene_cache import obstacle_to_dict  # noqa: E402
 from epog_cli.executor.inject import plan_obstacles  # noqa: E402
+from epog_cli.scene.catalog import load_task  # noqa: E402
 from epog_cli.scene.io import load_scene  # noqa: E402
 from epog_cli.scene.navigation import build_navmap  # noqa: E402
-from epog_cli.scene.tasks import Task  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "golden" / "inject_plans.json"
@@ -29,12 +29,9 @@ CASES = [("bath_05", "bath", 1), ("bedroom_work_01", "bedroom_work", 0), ("bath_
 
 def _plan(scene_name: str, task_name: str, seed: int) -> dict:
     """Return the case's scene file digest and its planned obstacles as JSON-ready data."""
-    import yaml
-
     path = ROOT / "epog_cli" / "scenes" / "paper" / f"{scene_name}.json"
     scene = load_scene(path)
-    task = Task.from_mapping(yaml.safe_load((ROOT / "epog_cli" / "conf" / "task" / f"{task_name}.yaml").read_text()))
-    obs = plan_obstacles(scene, task, seed, nav=build_navmap(scene))
+    obs = plan_obstacles(scene, load_task(task_name), seed, nav=build_navmap(scene))
     return {"scene_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
             "obstacles": [obstacle_to_dict(o) for o in obs]}
 

@@ -17,11 +17,10 @@ from epog_cli.executor.inject import _dims, _targets, _unstable, obstacle_assets
 from epog_cli.executor.inject_access import BOX_TYPE, access_candidates, box_assets, inner_floor  # noqa: E402
 from epog_cli.executor.inject_block import Sight, reach_poses  # noqa: E402
 from epog_cli.executor.inject_screen import TOL, Occupied, overhang_centres  # noqa: E402
-from epog_cli.planning.primitives import Action  # noqa: E402
+from epog_cli.scene.catalog import load_task  # noqa: E402
 from epog_cli.scene.io import load_scene  # noqa: E402
 from epog_cli.scene.model import Box  # noqa: E402
 from epog_cli.scene.navigation import build_navmap, place_of  # noqa: E402
-from epog_cli.scene.tasks import Task  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = [("bath_05", "bath"), ("bedroom_work_01", "bedroom_work"), ("breakfast_01", "breakfast"),
@@ -29,11 +28,7 @@ SCENES = [("bath_05", "bath"), ("bedroom_work_01", "bedroom_work"), ("breakfast_
 
 
 def _load(name: str, task: str):
-    import yaml
-
-    scene = load_scene(ROOT / "epog_cli" / "scenes" / "paper" / f"{name}.json")
-    t = Task.from_mapping(yaml.safe_load((ROOT / "epog_cli" / "conf" / "task" / f"{task}.yaml").read_text()))
-    return scene, t
+    return load_scene(ROOT / "epog_cli" / "scenes" / "paper" / f"{name}.json"), load_task(task)
 
 
 def _overlaps(a: Box, b: Box, tol: float) -> bool:
@@ -147,10 +142,10 @@ def test_box_candidates_equal_a_per_asset_loop(case):
                                  tb.size, tb.yaw)
                     want.append((t, rec, a.asset_id, box, inside))
                     break
-    got = [(o.moves[0][0], o.parent, o.node.asset_id, o.node.box, o.moves[0][1])
-           for o in access_candidates(scene, task, assets, f"{BOX_TYPE}|inj|0", wall, Occupied(scene).free_arrays)]
+    found = list(access_candidates(scene, task, assets, f"{BOX_TYPE}|inj|0", wall, Occupied(scene).free_arrays))
+    got = [(o.moves[0][0], o.parent, o.node.asset_id, o.node.box, o.moves[0][1]) for o in found]
     assert got == want and want
-    assert all(str(Action("Pick", t, f"{BOX_TYPE}|inj|0")) for t, *_ in got)
+    assert [o.action for o in found] == [f"Pick({t}, {BOX_TYPE}|inj|0)" for t, *_ in want]
 
 
 def _targets_on_receptacles(scene, task) -> list[str]:
