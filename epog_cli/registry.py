@@ -47,20 +47,22 @@ class Registry(Generic[T]):
         without importing it (a test checks they equal the target's own).
         Returns the decorator when ``target`` is omitted, else ``None``.
         """
-        if traits:
-            self._traits[name] = dict(traits)
         if target is None:
             def deco(obj: T) -> T:
-                self._add(name, obj)
+                self._add(name, obj, traits)
                 return obj
             return deco
-        self._add(name, target)
+        self._add(name, target, traits)
         return None
 
-    def _add(self, name: str, target: T | str) -> None:
+    def _add(self, name: str, target: T | str, traits: dict[str, Any]) -> None:
+        """Enter ``target`` (and its declared ``traits``) under ``name``; ValueError for a name
+        taken already (its entry and traits stay as they were)."""
         if name in self._entries:
             raise ValueError(f"{self.kind} {name!r} is already registered")
         self._entries[name] = target
+        if traits:
+            self._traits[name] = dict(traits)
 
     def trait(self, name: str, key: str, default: Any = None) -> Any:
         """Return attribute ``key`` of the factory ``name`` (``default`` if it has none): the

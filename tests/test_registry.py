@@ -57,3 +57,14 @@ def test_every_builtin_method_declares_what_its_class_says():
     for name in METHODS.builtin_names():
         declared = METHODS._traits[name]["needs_generative_model"]
         assert declared is getattr(METHODS.get(name), "needs_generative_model", False), name
+
+
+def test_a_refused_duplicate_leaves_the_first_registration_and_its_traits():
+    reg = Registry("method", "method")
+    reg.register("epog", "json:dumps", needs_generative_model=False)
+    with pytest.raises(ValueError, match="already registered"):
+        reg.register("epog", "json:loads", needs_generative_model=True)
+    assert reg.trait("epog", "needs_generative_model") is False
+    import json
+
+    assert reg.get("epog") is json.dumps
