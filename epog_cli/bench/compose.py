@@ -87,7 +87,12 @@ class _Groups:
     """Derives a ``method``/``task`` group node of a sweep's composition for another option."""
 
     def __init__(self, schema_root: Any, overrides: dict[str, list]) -> None:
-        self.schema_root, self.overrides = schema_root, overrides
+        from omegaconf import OmegaConf
+
+        # per group, a root holding only that group's schema node: an option's YAML merges into it
+        # (a copy of the whole schema per option cost ~6 ms, and the other groups are never read)
+        self.schema_roots = {g: OmegaConf.create({g: schema_root[g]}) for g in PAIR_GROUPS}
+        self.overrides = overrides
         self.nodes: dict[tuple[str, str], Any] = {}
 
     @classmethod
@@ -156,7 +161,7 @@ class _Groups:
             loaded = OmegaConf.load(path)  # as Hydra's FileConfigSource reads a config file
             if not isinstance(loaded, DictConfig) or "defaults" in loaded:
                 return None
-            root = copy.deepcopy(self.schema_root)
+            root = copy.deepcopy(self.schema_roots[group])
             with flag_override(root, "no_deepcopy_set_nodes", True):  # as _compose_config_from_defaults_list
                 embedded = OmegaConf.create()  # at the group's package, as _embed_result_config
                 OmegaConf.update(embedded, group, loaded, merge=False)
