@@ -1,14 +1,15 @@
 """The offline paper sweep, this code beside the code before the performance work, in one run.
 
-Usage: ``python benchmarks/bench_paper_sweep.py [--base 96dd2a0] [--scenes N] [--scenes-from base|now]
-[--skip-parallel] [--only-now [--repeat N]]``. The base commit is checked out as a detached ``git worktree`` in a temporary
+Usage: ``python benchmarks/bench_paper_sweep.py [--base 96dd2a0] [--scenes N] [--seeds 0,1,2]
+[--scenes-from base|now] [--skip-parallel] [--only-now [--repeat N]]``. The base commit is checked out as a detached ``git worktree`` in a temporary
 folder (removed at the end); both trees run with this Python and their own package on
 ``PYTHONPATH``, the same command, on the SAME scene files (``--scenes-from base``, the default: a
 copy of the base tree's ``scenes/`` given to both through ``EPOG_SCENES``; ``now``: this tree's):
 
     epog ablate ablation=paper llm=offline ablation.seeds=[0] "ablation.methods=[explore_pog,epog,oracle]" [workers=2] --out DIR
 
-(seed 0 and the three offline methods: the base ran exactly these, 138 episodes). Per tree it prints
+(seed 0 and the three offline methods: the base ran exactly these, 138 episodes; ``--seeds 0,1,2``
+runs the paper's three seeds instead, 414 episodes, where the sweep's fixed start-up weighs less). Per tree it prints
 the wall and CPU time of a fresh sweep serially and with ``workers=2`` (CPU: all processes of the
 sweep, the figure to compare on a shared machine), the peak resident memory of the largest process
 (sampled every 50 ms over the process tree; serially that process is the worker), and the median of
@@ -121,6 +122,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default="96dd2a0", help="the commit before the performance work")
     ap.add_argument("--scenes", type=int, default=0, help="only the first N paper scenes (0: all 46)")
+    ap.add_argument("--seeds", default="0", help="the seeds to sweep, comma-separated (default: 0)")
     ap.add_argument("--scenes-from", choices=("base", "now"), default="base",
                     help="whose scene files both trees run on (default: the base tree's)")
     ap.add_argument("--skip-parallel", action="store_true")
@@ -129,6 +131,8 @@ def main() -> None:
     ap.add_argument("--only-now", action="store_true",
                     help="time this tree only (serial, workers=2, the records compared), no base tree")
     args = ap.parse_args()
+    seeds = [int(s) for s in args.seeds.split(",")]
+    SWEEP[SWEEP.index("ablation.seeds=[0]")] = f"ablation.seeds=[{','.join(map(str, seeds))}]"
     if args.only_now:
         return only_now(args)
     tmp = Path(tempfile.mkdtemp(prefix="epog-bench-paper-"))
@@ -159,7 +163,7 @@ def main() -> None:
             rows["now"]["own"], rows["now"]["own_mem"], rows["now"]["own_cpu"] = epog(
                 ROOT, narrowed(ROOT / "epog_cli" / "scenes"), tmp / "now-own")
         n = len(records(tmp / "now-serial"))
-        print(f"offline paper sweep, {n} episodes (seed 0), {os.cpu_count()} cores; before = {args.base}; "
+        print(f"offline paper sweep, {n} episodes (seeds {args.seeds}), {os.cpu_count()} cores; before = {args.base}; "
               f"scene files: the {'base' if args.scenes_from == 'base' else 'current'} tree's paper set, for both")
         print(f"{'':<30}{'before':>10}{'now':>10}{'ratio':>9}")
         b, a = rows["before"], rows["now"]
