@@ -36,7 +36,7 @@ def test_bytes_that_are_not_utf8_are_named_with_the_codecs_reason():
         decode_scene(b'{"id": \xff}', "houses/h.json")
     assert e.value.file == "houses/h.json"
     assert "cannot read: 'utf-8' codec can't decode byte 0xff in position 7: invalid start byte" in str(e.value)
-    assert decode_scene("{\"id\": \"Küche\"}\r\n".encode(), "f") == "{\"id\": \"Küche\"}\r\n"  # newlines kept
+    assert decode_scene("{\"id\": \"Küche\"}\r\n\r".encode(), "f") == "{\"id\": \"Küche\"}\n\n"  # as text mode reads
 
 
 @pytest.mark.parametrize("eol", ["\n", "\r\n", "\r"])
@@ -47,8 +47,11 @@ def test_load_scene_reports_json_errors_at_the_line_a_text_read_sees(tmp_path, e
         with pytest.raises(json.JSONDecodeError) as want:
             json.loads(f.read())
     assert want.value.lineno == 3
-    with pytest.raises(SceneFormatError, match=f"not valid JSON: {want.value.msg} at line 3"):
+    with pytest.raises(SceneFormatError, match=f"not valid JSON: {want.value.msg} at line 3") as got:
         load_scene(p)
+    with pytest.raises(SceneFormatError) as episode:  # the episode's own read says the same
+        read_true_scene(str(p))
+    assert str(episode.value) == str(got.value)
 
 
 def test_read_true_scene_memo_follows_the_bytes(tmp_path):

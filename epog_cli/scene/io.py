@@ -298,16 +298,18 @@ def read_scene_bytes(path: str | Path) -> bytes:
 
 
 def decode_scene(data: bytes, file: str = "<scene>") -> str:
-    """Return a scene file's bytes ``data`` as text (SceneFormatError "cannot read" unless UTF-8)."""
+    """Return a scene file's bytes ``data`` as text, with newlines as a text-mode read gives them
+    (``\r\n`` and a lone ``\r`` become ``\n``, so a JSON error's line number counts every line
+    end; JSON's own whitespace, so a valid file parses the same); SceneFormatError "cannot read"
+    unless UTF-8."""
     try:
-        return data.decode("utf-8")
+        text = data.decode("utf-8")
     except UnicodeDecodeError as e:
         raise SceneFormatError(file, None, None, f"cannot read: {e}") from None
+    return text.replace("\r\n", "\n").replace("\r", "\n") if "\r" in text else text
 
 
 def load_scene(path: str | Path) -> Scene:
     """Return the scene stored at ``path`` (SceneFormatError if unreadable or invalid)."""
     p = Path(path)
-    text = decode_scene(read_scene_bytes(p), str(p))
-    # newlines as a text-mode read gives them, so a JSON error's line counts lone CR line ends
-    return loads_scene(text.replace("\r\n", "\n").replace("\r", "\n"), str(p))
+    return loads_scene(decode_scene(read_scene_bytes(p), str(p)), str(p))
