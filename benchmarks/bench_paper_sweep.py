@@ -37,6 +37,13 @@ import psutil
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ["ablate", "ablation=paper", "llm=offline", "ablation.seeds=[0]", "ablation.methods=[explore_pog,epog,oracle]"]
+
+
+def sweep_command(seeds: str = "0") -> list[str]:
+    """Return the sweep's ``epog`` arguments with ``seeds`` ("0,1,2") in place of seed 0."""
+    return [a if not a.startswith("ablation.seeds=") else f"ablation.seeds=[{seeds}]" for a in SWEEP]
+
+
 SKIP = ("wall_time_s", "planner_time_s", "cell_id", "versions", "git_commit", "config")
 
 
@@ -131,8 +138,6 @@ def main() -> None:
     ap.add_argument("--only-now", action="store_true",
                     help="time this tree only (serial, workers=2, the records compared), no base tree")
     args = ap.parse_args()
-    seeds = [int(s) for s in args.seeds.split(",")]
-    SWEEP[SWEEP.index("ablation.seeds=[0]")] = f"ablation.seeds=[{','.join(map(str, seeds))}]"
     if args.only_now:
         return only_now(args)
     tmp = Path(tempfile.mkdtemp(prefix="epog-bench-paper-"))
@@ -145,7 +150,8 @@ def main() -> None:
     def narrowed(folder: Path) -> list[str]:
         """Return the sweep command, on the first ``--scenes`` paper scenes of ``folder`` when asked."""
         ids = sorted(p.stem for p in (folder / "paper").glob("*.json") if p.name != "manifest.json")
-        return [*SWEEP, f"ablation.scenes=[{','.join('paper/' + i for i in ids[: args.scenes])}]"] if args.scenes else list(SWEEP)
+        sweep = sweep_command(args.seeds)
+        return [*sweep, f"ablation.scenes=[{','.join('paper/' + i for i in ids[: args.scenes])}]"] if args.scenes else sweep
 
     sweep = narrowed(scenes)
     rows: dict[str, dict[str, float]] = {k: {} for k in trees}
@@ -197,7 +203,9 @@ def only_now(args) -> None:
     compared."""
     tmp = Path(tempfile.mkdtemp(prefix="epog-bench-paper-"))
     ids = sorted(p.stem for p in (ROOT / "epog_cli" / "scenes" / "paper").glob("*.json") if p.name != "manifest.json")
-    sweep = [*SWEEP, f"ablation.scenes=[{','.join('paper/' + i for i in ids[: args.scenes])}]"] if args.scenes else SWEEP
+    sweep = sweep_command(args.seeds)
+    if args.scenes:
+        sweep.append(f"ablation.scenes=[{','.join('paper/' + i for i in ids[: args.scenes])}]")
     runs: dict[str, list[float]] = {"serial": [], "w2": []}
     try:
         for i in range(max(1, args.repeat)):

@@ -32,7 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench_paper_sweep import ROOT, SWEEP, compare, epog, records
+from bench_paper_sweep import ROOT, compare, epog, records, sweep_command
 
 LOOP = "s = 0\nfor i in range(12_000_000):\n    s += i * i % 7\n"
 
@@ -54,7 +54,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3, help="rounds (default 3)")
     ap.add_argument("--seeds", default="0", help="the seeds to sweep, comma-separated (default: 0)")
     args = ap.parse_args()
-    sweep = [a if not a.startswith("ablation.seeds=") else f"ablation.seeds=[{args.seeds}]" for a in SWEEP]
+    sweep = sweep_command(args.seeds)
     ids = sorted(p.stem for p in (ROOT / "epog_cli" / "scenes" / "paper").glob("*.json") if p.name != "manifest.json")
     halves = [ids[0::2], ids[1::2]]
     env = dict(os.environ, PYTHONPATH=str(ROOT), LITELLM_LOCAL_MODEL_COST_MAP="True")
