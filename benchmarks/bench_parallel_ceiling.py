@@ -38,15 +38,24 @@ LOOP = "s = 0\nfor i in range(12_000_000):\n    s += i * i % 7\n"
 
 
 def together(cmds: list[list[str]], env: dict[str, str]) -> float:
-    """Start every command at once (from ``ROOT``, output discarded); return the wall seconds until
-    the last one has exited (SystemExit if one fails)."""
-    t0 = time.perf_counter()
-    procs = [subprocess.Popen(c, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) for c in cmds]
-    for p in procs:
-        _, err = p.communicate()
-        if p.returncode != 0:
-            raise SystemExit(f"{' '.join(p.args[:6])}... exited {p.returncode}: {err.decode()[-800:]}")
-    return time.perf_counter() - t0
+    """Start every command at once (from ``ROOT``, output discarded, stderr kept in a file so that
+    no process waits on a full pipe); return the wall seconds until the last one has exited
+    (SystemExit if one fails)."""
+    errs = [tempfile.TemporaryFile() for _ in cmds]
+    try:
+        t0 = time.perf_counter()
+        procs = [subprocess.Popen(c, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=e) for c, e in zip(cmds, errs)]
+        for p in procs:
+            p.wait()
+        wall = time.perf_counter() - t0
+        for p, e in zip(procs, errs):
+            if p.returncode != 0:
+                e.seek(0)
+                raise SystemExit(f"{' '.join(p.args[:6])}... exited {p.returncode}: {e.read().decode()[-800:]}")
+        return wall
+    finally:
+        for e in errs:
+            e.close()
 
 
 def main() -> None:
