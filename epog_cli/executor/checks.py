@@ -416,25 +416,24 @@ def _place_from(w, a: Action, ap, search: _Search):
     """Return (pose, None) for the first free, unblocked spot reachable from base position ``ap``,
     else (None, the blocked or collision exception seen from there); ``search``: :func:`_search`."""
     x, y = a.obj, a.target
-    cz, ignore, spots, offsets, goal, mine, lid_owner, hits_at = search
-    cands = _candidates(w, ap, spots)
+    cz, hits_at = search.cz, search.hits_at
+    cands = _candidates(w, ap, search.spots)
     if not cands:
         return None, MotionException("collision", a, (y,))
     spoiled: Counter = Counter()
     blockers: Counter = Counter()
     for _, yaw90, (px, py) in cands:
         key = (yaw90, px, py)
-        if hits_at.get(key):  # seen from an earlier pose: it collides wherever the base stands
-            spoiled.update(hits_at[key])
+        hit = hits_at.get(key)  # seen from an earlier pose, it collides wherever the base stands
+        if not hit:
+            boxes = boxes_at(search.offsets, (px, py, cz), yaw90)
+            w.pose_bodies(boxes)
+            if hit is None:
+                hit = hits_at[key] = colliding(w, boxes, search.ignore, search.mine, search.lid_owner)
+        if hit:
+            spoiled.update(hit)
             continue
-        boxes = boxes_at(offsets, (px, py, cz), yaw90)
-        w.pose_bodies(boxes)
-        if key not in hits_at:
-            hits_at[key] = colliding(w, boxes, ignore, mine, lid_owner)
-        if hits_at[key]:
-            spoiled.update(hits_at[key])
-            continue
-        exc = blocked(w, a, boxes[x], goal, y, ap)
+        exc = blocked(w, a, boxes[x], search.goal, y, ap)
         if exc is None:
             return {"center": (px, py, cz), "yaw90": yaw90}, None
         blockers[exc.objects[0]] += 1
@@ -519,23 +518,24 @@ def _simulate_lift(w, carried: list[int], free: set[int], anchor: int) -> dict[i
     stood then is not simulated again: it answers what that simulation found (a trial and the
     action it checked, or two repairs trying the same Pick, meet it; 1 in 8 lifts of the paper
     sweep)."""
-    key = (tuple(carried), tuple(sorted(free)), anchor, tuple((b, *q) for b, q in B.all_poses(w.cid).items()))
+    poses = B.all_poses(w.cid)
+    key = (tuple(carried), tuple(sorted(free)), anchor, tuple(poses.items()))
     if key not in w.lift_memo:
-        w.lift_memo[key] = _lift(w, carried, free, anchor)
+        w.lift_memo[key] = _lift(w, carried, free, anchor, poses)
     return dict(w.lift_memo[key])
 
 
-def _lift(w, carried: list[int], free: set[int], anchor: int) -> dict[int, float]:
-    """Return :func:`_simulate_lift`'s answer, simulated."""
+def _lift(w, carried: list[int], free: set[int], anchor: int, poses: dict[int, tuple]) -> dict[int, float]:
+    """Return :func:`_simulate_lift`'s answer, simulated from the world's body ``poses``."""
     cid, cfg = w.cid, w.cfg
     frozen = [b for b, m in w.masses.items() if m > 0 and b not in free]
     # only the carried and the free bodies move (the frozen ones have no mass): put back after
-    back = [(b, B.pose(cid, b)) for b in [*carried, *sorted(free)]]
+    back = [(b, poses[b]) for b in [*carried, *sorted(free)]]
     try:
         for b in frozen:
             p.changeDynamics(b, -1, mass=0.0, physicsClientId=cid)
-        start = {b: B.pose(cid, b) for b in carried}
-        free0 = {b: B.pose(cid, b)[0] for b in free}
+        start = {b: poses[b] for b in carried}
+        free0 = {b: poses[b][0] for b in free}
         a0 = start[anchor][0]
         total = cfg.lift_steps + cfg.settle_steps
         for i in range(total):

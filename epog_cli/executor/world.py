@@ -73,7 +73,7 @@ class World:
         self._closing: set[str] = {ob.node.id for ob in obstacles if ob.purpose == "inaccessible"}
         self.parking = add_parking(self.scene, nav, config)
         self.cid, self._stock = B.connect(config.gui)
-        self._spec_at: dict[int, tuple] = {}  # body -> what it was made as (see _node_spec)
+        self._spec_at: dict[int, tuple] = {}  # body -> what it was made as (see _node_specs)
         self.bodies: dict[str, int] = {}
         self.node_at: dict[int, str] = {}
         self.masses: dict[int, float] = {}
@@ -414,14 +414,8 @@ class World:
         c = action.obj
         n = _with_open(self.scene.node(c), False)
         self.scene.replace_node(n)
-        if c in self._parked_lids and n.box is not None:
+        if c in self._parked_lids and n.box is not None:  # every openable container has its lid (_add_body)
             self.lids[c] = self._parked_lids.pop(c)
-            self.pose_bodies({c: n.box})
-        elif n.container and n.box is not None and c not in self.lids:
-            cx, cy = self._created[c]
-            spec = ("lid", c, (cx, cy, n.box.size[2]), self.cfg.wall_m)
-            self.lids[c] = lid = _build(self.cid, spec, n.box.center)
-            self._spec_at[lid] = spec
             self.pose_bodies({c: n.box})
 
     # ---- trials in a saved state -------------------------------------------------------------
@@ -438,7 +432,7 @@ class World:
         self.scene, self.lids, self._parked_lids = self.scene.copy(), dict(self.lids), dict(self._parked_lids)
         self._closing = set(self._closing)
         self._path, self._explored = list(self._path), set(self._explored)
-        poses = self._poses()
+        poses = B.all_poses(self.cid)
         travel = 0.0
         try:
             for i, a in enumerate(actions):
@@ -454,10 +448,6 @@ class World:
             (self.scene, self.lids, self._parked_lids, self._place, self._holding, self._travel, self._path,
              self._explored, self._last_obs, self._closing) = saved
             self._reset_groups()
-
-    def _poses(self) -> dict[int, tuple]:
-        """Return {body: (position, orientation)} for every body of the world."""
-        return B.all_poses(self.cid)
 
     def _put_back(self, poses: dict[int, tuple]) -> None:
         """Move every body whose pose differs from ``poses`` back to it (at rest)."""
