@@ -55,8 +55,11 @@ def _derive(pairs: list[tuple[str, str]], overrides: list[str], base: Any,
     ``llm`` section as plain containers (resolved from ``base`` when not given)."""
     from epog_cli.config import _stamp_plugins, to_container
 
-    groups = _Groups.create(overrides, base)
-    if groups is None or not _no_group_interpolation(_unresolved(base)):
+    raw = _unresolved(base)
+    if not _no_group_interpolation(raw):  # the cheap refusal first
+        return None
+    groups = _Groups.create(overrides, raw)
+    if groups is None:
         return None
     llm = to_container(base.llm) if llm is None else llm
     out: list[dict] = []
@@ -96,13 +99,13 @@ class _Groups:
         self.nodes: dict[tuple[str, str], Any] = {}
 
     @classmethod
-    def create(cls, overrides: list[str], base: Any) -> "_Groups | None":
+    def create(cls, overrides: list[str], raw: Mapping[str, Any]) -> "_Groups | None":
         """Return the deriver for ``overrides`` (the sweep's), or ``None`` when deriving cannot
         be shown equal to Hydra's composition: an override of ``hydra.*`` (it may move the config
         search path) or of a group itself, a config file that places itself elsewhere (a
         ``@package`` header) or has its own defaults list, or a primary config that sets a group.
-        It also checks itself: the group nodes it derives for ``base``'s own options must equal
-        ``base``'s."""
+        It also checks itself: the group nodes it derives for the sweep's own options must equal
+        those of ``raw``, the sweep's composition unresolved (:func:`_unresolved`)."""
         try:
             from hydra.core.config_store import ConfigStore
             from hydra.core.override_parser.overrides_parser import OverridesParser
@@ -134,7 +137,7 @@ class _Groups:
         groups = cls(schema_root, mine)
         for g in PAIR_GROUPS:
             own = groups.node(g, choices.get(g, ""))
-            if own is None or _unresolved(own) != _unresolved(base[g]):
+            if own is None or _unresolved(own) != raw[g]:
                 return None
         return groups
 

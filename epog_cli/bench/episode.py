@@ -41,17 +41,16 @@ def read_true_scene(scene_id: str) -> tuple[Any, str]:
     import hashlib
 
     from epog_cli.scene.catalog import resolve_scene
-    from epog_cli.scene.io import decode_scene, loads_scene, read_scene_bytes
+    from epog_cli.scene.io import loads_scene_bytes, read_scene_bytes
 
     path = resolve_scene(scene_id)
     data = read_scene_bytes(path)
-    text = decode_scene(data, str(path))
     digest = hashlib.sha256(data).hexdigest()
     key = (str(path), digest)
     if key not in _SCENES:
         while len(_SCENES) >= 4:
             _SCENES.pop(next(iter(_SCENES)))
-        _SCENES[key] = loads_scene(text, str(path))
+        _SCENES[key] = loads_scene_bytes(data, str(path))
     return _SCENES[key].copy(), digest
 
 

@@ -54,15 +54,17 @@ def execute_cell(run_cell: RunCell, cell: Cell, cid: str, out_dir: str | None) -
     return rec
 
 
-def _failed(cid: str, e: Exception, trace: str) -> Outcome:
-    return Outcome(cid, None, f"{type(e).__name__}: {e}", trace, e if isinstance(e, UserError) else None)
+def _failed(cid: str, e: Exception) -> Outcome:
+    """Return the Outcome of cell ``cid`` that ended with ``e`` (its traceback as the trace)."""
+    return Outcome(cid, None, f"{type(e).__name__}: {e}", "".join(traceback.format_exception(e)),
+                   e if isinstance(e, UserError) else None)
 
 
 def _safe(run_cell: RunCell, cell: Cell, cid: str, write_dir: str | None) -> Outcome:
     try:
         return Outcome(cid, execute_cell(run_cell, cell, cid, write_dir))
     except Exception as e:  # a crashing episode must not stop the sweep; it re-runs on resume
-        return _failed(cid, e, traceback.format_exc())
+        return _failed(cid, e)
 
 
 def outcome_of(cid: str, result: Callable[[], dict[str, Any]]) -> Outcome:
@@ -70,7 +72,7 @@ def outcome_of(cid: str, result: Callable[[], dict[str, Any]]) -> Outcome:
     try:
         return Outcome(cid, result())
     except Exception as e:
-        return _failed(cid, e, "".join(traceback.format_exception(e)))
+        return _failed(cid, e)
 
 
 def run_serial(jobs, run_cell: RunCell, out_dir: str) -> Iterator[Outcome]:
@@ -214,7 +216,7 @@ def _recorded_or_failed(out_dir: str, cid: str, e: Exception) -> Outcome:
     from epog_cli.bench.records import read_record
 
     rec = read_record(record_path(out_dir, cid), cid)
-    return Outcome(cid, rec.to_dict()) if rec is not None else _failed(cid, e, "".join(traceback.format_exception(e)))
+    return Outcome(cid, rec.to_dict()) if rec is not None else _failed(cid, e)
 
 
 #: What the pool's server process imports once, so that every worker forked from it starts with

@@ -35,7 +35,8 @@ def scene_sets(root: Path | None = None) -> list[str]:
     root = Path(root) if root is not None else scenes_root()
     if not root.is_dir():
         return []
-    return sorted(p.name for p in root.iterdir() if p.is_dir() and any(_scene_files(p)))
+    return sorted(p.name for p in root.iterdir()
+                  if p.is_dir() and any(f.name != "manifest.json" for f in p.glob("*.json")))  # no listing sorted
 
 
 def _scene_files(folder: Path) -> list[Path]:

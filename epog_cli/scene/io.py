@@ -309,7 +309,12 @@ def decode_scene(data: bytes, file: str = "<scene>") -> str:
     return text.replace("\r\n", "\n").replace("\r", "\n") if "\r" in text else text
 
 
+def loads_scene_bytes(data: bytes, file: str = "<scene>") -> Scene:
+    """Return the scene in a scene file's bytes ``data`` (SceneFormatError if not UTF-8, not JSON
+    or invalid; ``file`` names it)."""
+    return loads_scene(decode_scene(data, file), file)
+
+
 def load_scene(path: str | Path) -> Scene:
     """Return the scene stored at ``path`` (SceneFormatError if unreadable or invalid)."""
-    p = Path(path)
-    return loads_scene(decode_scene(read_scene_bytes(p), str(p)), str(p))
+    return loads_scene_bytes(read_scene_bytes(path), str(Path(path)))
