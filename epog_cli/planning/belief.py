@@ -242,8 +242,13 @@ def candidate_receptacles(scene: Scene, room: str) -> list[Node]:
 
 def object_containers(scene: Scene, room: str) -> list[Node]:
     """Return the object-level containers known in ``room`` (a Box on a counter, a Box in a Box),
-    in id order: places an unseen object may be hidden in."""
-    return [n for n in scene.objects() if n.container and not is_placeholder(n.id) and scene.room_of(n.id) == room]
+    in id order: places an unseen object may be hidden in. One walk of the room's subtree
+    (:meth:`Scene.room_walk`: the nodes whose room is ``room``), remembered until the scene changes."""
+    if room not in scene or scene.node(room).kind != "room":
+        return []
+    return list(scene.memo(("object_containers", room), lambda: tuple(sorted(
+        (n for _, _, _, _, n in scene.room_walk(room) if n.kind == "object" and n.container and not is_placeholder(n.id)),
+        key=lambda n: n.id))))
 
 
 def candidate_places(scene: Scene, room: str) -> list[Node]:

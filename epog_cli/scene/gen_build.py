@@ -115,8 +115,7 @@ def _fits(b: _Build, room: _Room, fp: Rect, side: str | None, mine: list[Rect], 
         room_walkable(room.rect, b.doors, [*mine, fp], spare)
 
 
-def _furniture_node(b: _Build, room: _Room, category: str, asset: Asset, centre: tuple[float, float],
-                    ry: float) -> Node:
+def _furniture_node(room: _Room, category: str, asset: Asset, centre: tuple[float, float], ry: float) -> Node:
     """Return a floor piece of ``asset`` standing at ``centre`` turned by ProcTHOR rotation ``ry``
     (degrees about the vertical): box and parts computed by the importer's own functions, from the
     same position and rotation a ProcTHOR house would give. It has no id yet: :func:`_named` gives it

@@ -117,7 +117,7 @@ def _counter_try(b: _Build, room: _Room, asset: Asset, mine: list[Rect], zones: 
         elif slide is not None:
             y0 = min(_r(r.y0 + round(slide * (r.h - dy) / 0.05) * 0.05), r.y1 - dy)
         fp = Rect(x0, y0, x0 + dx, y0 + dy)
-        node = _furniture_node(b, room, "CounterTop", asset, fp.centre, ry)
+        node = _furniture_node(room, "CounterTop", asset, fp.centre, ry)
         if _opens_to_room(node.parts or (), fp, r) and _fits(b, room, fp, None, mine, zones):
             return _named(room, node)
     return None

@@ -39,7 +39,7 @@ def tuck_chairs(b: _Build, room: _Room, table: Node, side: str) -> list[Node]:
                 cy = tb.y0 + t * tb.h
                 cx = tb.x0 - cd / 2 + tuck if edge == "W" else tb.x1 + cd / 2 - tuck
             ry = {"S": 0.0, "N": 180.0, "W": 90.0, "E": 270.0}[edge] + round(b.rng.uniform(-CHAIR_DTHETA, CHAIR_DTHETA))
-            chair = _furniture_node(b, room, "Chair", asset, (_r(cx), _r(cy)), ry % 360.0)
+            chair = _furniture_node(room, "Chair", asset, (_r(cx), _r(cy)), ry % 360.0)
             fp = _hull(chair)
             if not _fits(b, room, fp, None, mine, zones, ignore=[tb], loose=True):
                 continue
