@@ -273,7 +273,7 @@ def test_room_walk_yields_exactly_the_nodes_of_the_room_parents_first_and_both_c
         assert [n.id for n in checks._find_objects_in(s, room)] == sorted(
             i for i in want if s.node(i).kind == "object")
         assert [n.id for n in observation(s, room, room, None).seen] == _brute_visible(s, room)
-    first = s.rooms()[0].id
+    first = s.rooms()[0].id  # the fixture's own guards: the nested room is cut off, the Box hides the Apple
     assert "Soap|w|1" not in _brute_room_nodes(s, first) and "room|w" not in _brute_room_nodes(s, first)
     assert "Apple|w|1" in _brute_room_nodes(s, first)
     assert "Apple|w|1" not in _brute_visible(s, first)  # hidden in the closed Box

@@ -17,7 +17,7 @@ from epog_cli.bench.sweep import run_sweep  # noqa: E402
 from epog_cli.errors import UserError  # noqa: E402
 
 
-def test_scene_groups_are_the_runs_of_one_scene_task_and_seed():
+def test_scene_groups_are_the_runs_of_one_scene_and_task():
     cells = grid_cells(scenes=2, tasks=("breakfast", "bath"))
     jobs = [(str(i), c) for i, c in enumerate(cells)]
     groups = scene_groups(jobs)

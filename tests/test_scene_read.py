@@ -54,15 +54,21 @@ def test_load_scene_reports_json_errors_at_the_line_a_text_read_sees(tmp_path, e
     assert str(episode.value) == str(got.value)
 
 
-def test_read_true_scene_memo_follows_the_bytes(tmp_path):
+def test_read_true_scene_memo_follows_the_bytes(tmp_path, monkeypatch):
+    import epog_cli.scene.io as io
+
+    parsed = []
+    monkeypatch.setattr(io, "loads_scene_bytes", lambda data, file: parsed.append(file) or io.loads_scene(
+        io.decode_scene(data, file), file))
     p = save_scene(_scene("test/one"), tmp_path / "s.json")
     first, digest = read_true_scene(str(p))
     assert digest == hashlib.sha256(p.read_bytes()).hexdigest() and first.id == "test/one"
     again, same = read_true_scene(str(p))
     assert same == digest and again is not first and dumps_scene(again) == dumps_scene(first)
+    assert parsed == [str(p)]  # the second read came from the memo
     p.write_text(dumps_scene(_scene("test/two")), encoding="utf-8")
     changed, other = read_true_scene(str(p))
-    assert other != digest and changed.id == "test/two"
+    assert other != digest and changed.id == "test/two" and parsed == [str(p)] * 2
     p.write_bytes(b'{"id": \xff}')
     with pytest.raises(SceneFormatError) as e:
         read_true_scene(str(p))
