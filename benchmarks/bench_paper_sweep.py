@@ -39,9 +39,28 @@ ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ["ablate", "ablation=paper", "llm=offline", "ablation.seeds=[0]", "ablation.methods=[explore_pog,epog,oracle]"]
 
 
-def sweep_command(seeds: str = "0") -> list[str]:
-    """Return the sweep's ``epog`` arguments with ``seeds`` ("0,1,2") in place of seed 0."""
-    return [a if not a.startswith("ablation.seeds=") else f"ablation.seeds=[{seeds}]" for a in SWEEP]
+CLI = [sys.executable, "-c", "from epog_cli.cli import main; main()"]  # the tree on PYTHONPATH, not an install
+
+
+def paper_ids(scenes: Path) -> list[str]:
+    """Return the scene ids (``paper/<stem>``) of the paper set in the scene folder ``scenes``."""
+    return sorted(f"paper/{p.stem}" for p in (scenes / "paper").glob("*.json") if p.name != "manifest.json")
+
+
+def sweep_command(seeds: str = "0", scene_ids: list[str] | None = None) -> list[str]:
+    """Return the sweep's ``epog`` arguments with ``seeds`` ("0,1,2") in place of seed 0 and, when
+    given, only the scenes ``scene_ids``."""
+    out = [a if not a.startswith("ablation.seeds=") else f"ablation.seeds=[{seeds}]" for a in SWEEP]
+    return [*out, f"ablation.scenes=[{','.join(scene_ids)}]"] if scene_ids is not None else out
+
+
+def tree_env(tree: Path, scenes: Path | None = None) -> dict[str, str]:
+    """Return the environment that runs ``tree``'s package (on ``scenes`` when given, else its own)."""
+    env = dict(os.environ, PYTHONPATH=str(tree), LITELLM_LOCAL_MODEL_COST_MAP="True")
+    env.pop("EPOG_SCENES", None)
+    if scenes is not None:
+        env["EPOG_SCENES"] = str(scenes)
+    return env
 
 
 SKIP = ("wall_time_s", "planner_time_s", "cell_id", "versions", "git_commit", "config")
@@ -50,11 +69,8 @@ SKIP = ("wall_time_s", "planner_time_s", "cell_id", "versions", "git_commit", "c
 def epog(tree: Path, args: list[str], out: Path | None = None, scenes: Path | None = None) -> tuple[float, float, float]:
     """Run ``epog ARGS`` from ``tree`` (with ``EPOG_SCENES=scenes`` when given); return (wall s,
     peak RSS MiB of the largest process, CPU s of the processes it waited for)."""
-    env = dict(os.environ, PYTHONPATH=str(tree), LITELLM_LOCAL_MODEL_COST_MAP="True")
-    env.pop("EPOG_SCENES", None)
-    if scenes is not None:
-        env["EPOG_SCENES"] = str(scenes)
-    cmd = [sys.executable, "-c", "from epog_cli.cli import main; main()", *args]
+    env = tree_env(tree, scenes)
+    cmd = [*CLI, *args]
     if out is not None:
         cmd += ["--out", str(out)]
     peak: dict[int, int] = {}
@@ -85,11 +101,11 @@ def epog(tree: Path, args: list[str], out: Path | None = None, scenes: Path | No
 
 def help_time(tree: Path, n: int = 7) -> float:
     """Return the median wall time (s) of ``epog --help`` from ``tree``."""
-    env = dict(os.environ, PYTHONPATH=str(tree))
+    env = tree_env(tree)
     times = []
     for _ in range(n):
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", "from epog_cli.cli import main; main()", "--help"], cwd=tree, env=env,
+        subprocess.run([*CLI, "--help"], cwd=tree, env=env,
                        stdout=subprocess.DEVNULL, check=True)
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
@@ -149,9 +165,7 @@ def main() -> None:
     shutil.copytree((trees["before"] if args.scenes_from == "base" else ROOT) / "epog_cli" / "scenes", scenes)
     def narrowed(folder: Path) -> list[str]:
         """Return the sweep command, on the first ``--scenes`` paper scenes of ``folder`` when asked."""
-        ids = sorted(p.stem for p in (folder / "paper").glob("*.json") if p.name != "manifest.json")
-        sweep = sweep_command(args.seeds)
-        return [*sweep, f"ablation.scenes=[{','.join('paper/' + i for i in ids[: args.scenes])}]"] if args.scenes else sweep
+        return sweep_command(args.seeds, paper_ids(folder)[: args.scenes] if args.scenes else None)
 
     sweep = narrowed(scenes)
     rows: dict[str, dict[str, float]] = {k: {} for k in trees}
@@ -202,10 +216,7 @@ def only_now(args) -> None:
     ``workers=2`` (alternating), each run printed, then the medians, the spread and the records
     compared."""
     tmp = Path(tempfile.mkdtemp(prefix="epog-bench-paper-"))
-    ids = sorted(p.stem for p in (ROOT / "epog_cli" / "scenes" / "paper").glob("*.json") if p.name != "manifest.json")
-    sweep = sweep_command(args.seeds)
-    if args.scenes:
-        sweep.append(f"ablation.scenes=[{','.join('paper/' + i for i in ids[: args.scenes])}]")
+    sweep = sweep_command(args.seeds, paper_ids(ROOT / "epog_cli" / "scenes")[: args.scenes] if args.scenes else None)
     runs: dict[str, list[float]] = {"serial": [], "w2": []}
     try:
         for i in range(max(1, args.repeat)):

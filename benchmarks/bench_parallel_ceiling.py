@@ -17,7 +17,7 @@ wall seconds from start to the last process's exit:
 
 It prints each round, then the medians: ``serial / workers=2`` (the issue's figure),
 ``serial / halves`` (the ceiling) and their quotient (how much of the ceiling the pool reaches),
-and checks that the pool's records and the union of the halves' records equal the serial ones.
+and compares the pool's records and the union of the halves' records with the serial ones.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench_paper_sweep import ROOT, compare, epog, records, sweep_command
+from bench_paper_sweep import CLI, ROOT, compare, epog, paper_ids, records, sweep_command, tree_env
 
 LOOP = "s = 0\nfor i in range(12_000_000):\n    s += i * i % 7\n"
 
@@ -64,11 +64,9 @@ def main() -> None:
     ap.add_argument("--seeds", default="0", help="the seeds to sweep, comma-separated (default: 0)")
     args = ap.parse_args()
     sweep = sweep_command(args.seeds)
-    ids = sorted(p.stem for p in (ROOT / "epog_cli" / "scenes" / "paper").glob("*.json") if p.name != "manifest.json")
+    ids = paper_ids(ROOT / "epog_cli" / "scenes")
     halves = [ids[0::2], ids[1::2]]
-    env = dict(os.environ, PYTHONPATH=str(ROOT), LITELLM_LOCAL_MODEL_COST_MAP="True")
-    env.pop("EPOG_SCENES", None)
-    cli = [sys.executable, "-c", "from epog_cli.cli import main; main()"]
+    env = tree_env(ROOT)
     tmp = Path(tempfile.mkdtemp(prefix="epog-bench-ceiling-"))
     runs: dict[str, list[float]] = {k: [] for k in ("serial", "w2", "halves", "loop1", "loop2")}
     try:
@@ -76,8 +74,8 @@ def main() -> None:
             runs["serial"].append(epog(ROOT, sweep, tmp / f"serial-{i}")[0])
             runs["w2"].append(epog(ROOT, [*sweep, "workers=2"], tmp / f"w2-{i}")[0])
             runs["halves"].append(together(
-                [[*cli, *sweep, f"ablation.scenes=[{','.join('paper/' + s for s in half)}]", "--out", str(tmp / f"h{j}-{i}")]
-                 for j, half in enumerate(halves)], env))
+                [[*CLI, *sweep_command(args.seeds, half), "--out", str(tmp / f"h{j}-{i}")] for j, half in enumerate(halves)],
+                env))
             runs["loop1"].append(together([[sys.executable, "-c", LOOP]], env))
             runs["loop2"].append(together([[sys.executable, "-c", LOOP]] * 2, env))
             print(f"round {i + 1}: serial {runs['serial'][-1]:.2f} s, workers=2 {runs['w2'][-1]:.2f} s, "
@@ -85,14 +83,14 @@ def main() -> None:
                   f"x2 {runs['loop2'][-1]:.2f} s; load {os.getloadavg()[0]:.2f}", flush=True)
         med = {k: statistics.median(v) for k, v in runs.items()}
         pool, ceiling = med["serial"] / med["w2"], med["serial"] / med["halves"]
-        n = len(records(tmp / "serial-0"))
+        serial = records(tmp / "serial-0")
+        n = len(serial)
         print(f"{n} episodes, {os.cpu_count()} cores, medians of {len(runs['serial'])} rounds: serial {med['serial']:.2f} s, "
               f"workers=2 {med['w2']:.2f} s, two halves at once {med['halves']:.2f} s")
         print(f"  serial / workers=2          {pool:.2f}x")
         print(f"  serial / two halves (ceiling) {ceiling:.2f}x   -> the pool reaches {pool / ceiling:.0%} of it")
         print(f"  two loops at once: each at {med['loop1'] / med['loop2']:.2f} of its speed alone, "
               f"{2 * med['loop1'] / med['loop2']:.2f}x the work per second (x1 {med['loop1']:.2f} s, x2 {med['loop2']:.2f} s)")
-        serial = records(tmp / "serial-0")
         halves_recs = {**records(tmp / "h0-0"), **records(tmp / "h1-0")}
         print("records, serial vs workers=2:", compare(serial, records(tmp / "w2-0")))
         print("records, serial vs the two halves:", compare(serial, halves_recs))
