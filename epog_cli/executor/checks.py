@@ -525,9 +525,11 @@ def _simulate_lift(w, carried: list[int], free: set[int], anchor: int) -> dict[i
     return dict(w.lift_memo[key])
 
 
-def _lift(w, carried: list[int], free: set[int], anchor: int, poses: dict[int, tuple]) -> dict[int, float]:
-    """Return :func:`_simulate_lift`'s answer, simulated from the world's body ``poses``."""
+def _lift(w, carried: list[int], free: set[int], anchor: int, poses: dict[int, tuple] | None = None) -> dict[int, float]:
+    """Return :func:`_simulate_lift`'s answer, simulated from the world's body ``poses`` (read
+    now when not given)."""
     cid, cfg = w.cid, w.cfg
+    poses = B.all_poses(cid) if poses is None else poses
     frozen = [b for b, m in w.masses.items() if m > 0 and b not in free]
     # only the carried and the free bodies move (the frozen ones have no mass): put back after
     back = [(b, poses[b]) for b in [*carried, *sorted(free)]]
