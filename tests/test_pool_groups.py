@@ -106,7 +106,33 @@ def test_a_dead_workers_cell_is_a_result_when_its_record_was_written(tmp_path):
     (tmp_path / "records").mkdir()
     rec = execute_cell(fake_run_cell, done, cell_id(done), str(tmp_path))  # written, report lost
     died = RuntimeError("A process in the process pool was terminated abruptly")
-    kept = _recorded_or_failed(str(tmp_path), cell_id(done), died)
+    kept = _recorded_or_failed(str(tmp_path), cell_id(done), done, died)
     assert kept.record == rec and kept.error is None
-    gone = _recorded_or_failed(str(tmp_path), cell_id(lost), died)
+    gone = _recorded_or_failed(str(tmp_path), cell_id(lost), lost, died)
     assert gone.record is None and "terminated abruptly" in gone.error
+
+
+def test_a_dead_workers_cell_is_not_answered_by_a_record_an_earlier_sweep_left(tmp_path):
+    """A cell runs again because its record was not a result (an outage) or another cell's; if its
+    worker then dies before writing, that old record is not its outcome: the death is."""
+    import json
+
+    from epog_cli.bench.cells import cell_id
+    from epog_cli.bench.launchers import _recorded_or_failed, execute_cell
+    from epog_cli.bench.records import write_record
+    from epog_cli.bench.sweep_dir import record_path
+    from test_sweep_doubles import fake_run_cell
+
+    cell, other = grid_cells(scenes=1, tasks=("breakfast",))[:2]
+    (tmp_path / "records").mkdir()
+    rec = execute_cell(fake_run_cell, cell, cell_id(cell), str(tmp_path))
+    died = RuntimeError("A process in the process pool was terminated abruptly")
+    path = record_path(str(tmp_path), cell_id(cell))
+    outage = dict(rec, success=False, failure_reason="llm_error")
+    write_record(path, outage)
+    assert json.loads(path.read_text())["failure_reason"] == "llm_error"  # the stale record is valid
+    left = _recorded_or_failed(str(tmp_path), cell_id(cell), cell, died)
+    assert left.record is None and "terminated abruptly" in left.error
+    write_record(path, dict(rec, method=other.method))  # another cell's record under this id
+    mixed = _recorded_or_failed(str(tmp_path), cell_id(cell), cell, died)
+    assert mixed.record is None and "terminated abruptly" in mixed.error

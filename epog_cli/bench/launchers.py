@@ -19,7 +19,7 @@ from typing import Any, Callable, Iterator, Mapping
 
 from epog_cli.bench.cells import Cell
 from epog_cli.bench.records import write_record
-from epog_cli.bench.resume import complete_record
+from epog_cli.bench.resume import complete_record, recorded
 from epog_cli.bench.sweep_dir import SweepError, record_path
 from epog_cli.errors import UserError
 
@@ -187,7 +187,7 @@ def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_chil
                 try:
                     outcomes = fut.result()
                 except Exception as e:  # the worker process died (killed, out of memory): its unreported cells
-                    outcomes = [_recorded_or_failed(out_dir, cid, e) for cid, _ in group if cid not in seen]
+                    outcomes = [_recorded_or_failed(out_dir, cid, cell, e) for cid, cell in group if cid not in seen]
                 yield from fresh(outcomes)
         finished = True
     finally:
@@ -210,12 +210,12 @@ def _drained(done) -> list[Outcome]:
             return out
 
 
-def _recorded_or_failed(out_dir: str, cid: str, e: Exception) -> Outcome:
+def _recorded_or_failed(out_dir: str, cid: str, cell: Cell, e: Exception) -> Outcome:
     """Return the Outcome of cell ``cid`` of a group whose worker died with ``e``: its record when
-    the worker wrote a valid one before dying (its report was lost with the process), else ``e``."""
-    from epog_cli.bench.records import read_record
-
-    rec = read_record(record_path(out_dir, cid), cid)
+    the worker wrote one before dying (its report was lost with the process) — a valid result of
+    this cell, as resume would keep it, never a record an earlier sweep left there (of another
+    cell, or not a result: that is why the cell ran) — else ``e``."""
+    _, rec = recorded(out_dir, cid, cell)
     return Outcome(cid, rec.to_dict()) if rec is not None else _failed(cid, e)
 
 

@@ -46,23 +46,32 @@ def identity_mismatch(record: Any, identity: Mapping[str, Any]) -> str | None:
     return None
 
 
+def recorded(out_dir, cid: str, cell: Cell) -> tuple[str, Any]:
+    """Return what the folder ``out_dir`` holds for cell ``cid``: ``("result", record)`` for a valid
+    record of this cell that is a result, else ``("missing" | "corrupt" | "mismatched" |
+    "not_result", None)``."""
+    path = record_path(out_dir, cid)
+    if not path.exists():
+        return "missing", None
+    rec = read_record(path, expected_id=cid)
+    if rec is None:
+        return "corrupt", None
+    if identity_mismatch(rec, cell_identity(cell)) is not None:
+        return "mismatched", None
+    if rec.failure_reason in NOT_RESULTS:
+        return "not_result", None
+    return "result", rec
+
+
 def plan_sweep(cells: Sequence[Cell], out_dir) -> Plan:
     """Return which cells still need running: no record, a corrupt one, one that is not a result,
     or one whose identity fields are another cell's."""
     plan = Plan()
+    lists = {"corrupt": plan.corrupt, "mismatched": plan.mismatched, "not_result": plan.not_results}
     for cid, cell in unique_cells(cells):
-        path = record_path(out_dir, cid)
-        rec = read_record(path, expected_id=cid) if path.exists() else None
+        kind, rec = recorded(out_dir, cid, cell)
         if rec is None:
-            if path.exists():
-                plan.corrupt.append(cid)
-        elif identity_mismatch(rec, cell_identity(cell)) is not None:
-            plan.mismatched.append(cid)
-            rec = None
-        elif rec.failure_reason in NOT_RESULTS:
-            plan.not_results.append(cid)
-            rec = None
-        if rec is None:
+            lists.get(kind, []).append(cid)
             plan.todo.append((cid, cell))
         else:
             plan.done[cid] = rec.success
