@@ -2,10 +2,12 @@
 ``epog ablate`` (composition, the offline filter, the cells, the manifest, the first episode, the
 end of the sweep, the table), for the tree on ``PYTHONPATH``.
 
-Usage: ``python benchmarks/bench_startup.py [--out DIR] [OVERRIDES...]`` (default: the offline
-paper sweep of ``benchmarks/bench_paper_sweep.py``, serial; add ``workers=2`` for a pool, whose
-episodes then run in other processes). CPU is this process's only (``time.process_time``), the
-figure to compare on a shared machine; wall counts from the process's creation.
+Usage: ``python benchmarks/bench_startup.py [--out DIR] [OVERRIDES...]``: the offline paper sweep
+of ``benchmarks/bench_paper_sweep.py``, serial, with the OVERRIDES added (``workers=2`` for a pool,
+whose episodes then run in other processes). CPU is this process's only (``time.process_time``), the
+figure to compare on a shared machine; wall counts from the process's creation (to 10 ms: the
+kernel's start tick against the boot-time clock; psutil's ``create_time`` adds the whole-second
+rounding of the boot time, up to 1 s).
 """
 
 from __future__ import annotations
@@ -18,9 +20,17 @@ import sys
 import tempfile
 import time
 
-import psutil
 
-START = psutil.Process().create_time()
+
+def _started_ago() -> float:
+    """Return the seconds since this process was created (Linux: its start tick in /proc/self/stat,
+    field 22, against CLOCK_BOOTTIME, the clock that tick counts on)."""
+    with open("/proc/self/stat") as f:
+        start_ticks = int(f.read().rsplit(")", 1)[1].split()[19])
+    return time.clock_gettime(time.CLOCK_BOOTTIME) - start_ticks / os.sysconf("SC_CLK_TCK")
+
+
+START = time.time() - _started_ago()
 MARKS: list[tuple[str, float, float]] = []
 SWEEP = ["ablation=paper", "llm=offline", "ablation.seeds=[0]", "ablation.methods=[explore_pog,epog,oracle]"]
 PHASES = [("epog_cli.config", "load_config"), ("epog_cli.commands.ablate", "usable_methods"),
@@ -75,7 +85,7 @@ def main(argv: list[str]) -> None:
     episode.run_cell = first_marked
     mark("epog's CLI imported")
     try:
-        epog(["ablate", *(argv or SWEEP), "--out", out])
+        epog(["ablate", *SWEEP, *argv, "--out", out])
     except SystemExit as e:
         if e.code not in (0, None):
             raise
