@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 from epog_cli.bench.cells import Cell, cell_id, identity_config
-from epog_cli.bench.records import SCHEMA, provenance, read_record, validate_record
+from epog_cli.bench.records import SCHEMA, Record, provenance, read_record, validate_record
 from epog_cli.bench.sweep_dir import IDENTITY_FIELDS, cell_identity, record_path
 from epog_cli.vocabulary import NOT_RESULTS
 
@@ -46,7 +46,7 @@ def identity_mismatch(record: Any, identity: Mapping[str, Any]) -> str | None:
     return None
 
 
-def recorded(out_dir, cid: str, cell: Cell) -> tuple[str, Any]:
+def recorded(out_dir, cid: str, cell: Cell) -> tuple[str, Record | None]:
     """Return what the folder ``out_dir`` holds for cell ``cid``: ``("result", record)`` for a valid
     record of this cell that is a result, else ``("missing" | "corrupt" | "mismatched" |
     "not_result", None)``."""
@@ -71,7 +71,8 @@ def plan_sweep(cells: Sequence[Cell], out_dir) -> Plan:
     for cid, cell in unique_cells(cells):
         kind, rec = recorded(out_dir, cid, cell)
         if rec is None:
-            lists.get(kind, []).append(cid)
+            if kind in lists:  # else missing
+                lists[kind].append(cid)
             plan.todo.append((cid, cell))
         else:
             plan.done[cid] = rec.success
