@@ -21,7 +21,6 @@ import tempfile
 import time
 
 
-
 def _started_ago() -> float:
     """Return the seconds since this process was created (Linux: its start tick in /proc/self/stat,
     field 22, against CLOCK_BOOTTIME, the clock that tick counts on)."""

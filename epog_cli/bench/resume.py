@@ -8,7 +8,7 @@ A cell whose valid record exists is skipped, unless the record is not a result (
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Literal, Mapping, Sequence
 
 from epog_cli.bench.cells import Cell, cell_id, identity_config
 from epog_cli.bench.records import SCHEMA, Record, provenance, read_record, validate_record
@@ -46,10 +46,13 @@ def identity_mismatch(record: Any, identity: Mapping[str, Any]) -> str | None:
     return None
 
 
-def recorded(out_dir, cid: str, cell: Cell) -> tuple[str, Record | None]:
+#: What a sweep folder holds for a cell: only a ``"result"`` is kept; every other state re-runs it.
+RecordState = Literal["result", "missing", "corrupt", "mismatched", "not_result"]
+
+
+def recorded(out_dir, cid: str, cell: Cell) -> tuple[RecordState, Record | None]:
     """Return what the folder ``out_dir`` holds for cell ``cid``: ``("result", record)`` for a valid
-    record of this cell that is a result, else ``("missing" | "corrupt" | "mismatched" |
-    "not_result", None)``."""
+    record of this cell that is a result, else the state that makes it re-run and ``None``."""
     path = record_path(out_dir, cid)
     if not path.exists():
         return "missing", None
@@ -67,7 +70,8 @@ def plan_sweep(cells: Sequence[Cell], out_dir) -> Plan:
     """Return which cells still need running: no record, a corrupt one, one that is not a result,
     or one whose identity fields are another cell's."""
     plan = Plan()
-    lists = {"corrupt": plan.corrupt, "mismatched": plan.mismatched, "not_result": plan.not_results}
+    lists: dict[RecordState, list[str]] = {"corrupt": plan.corrupt, "mismatched": plan.mismatched,
+                                           "not_result": plan.not_results}
     for cid, cell in unique_cells(cells):
         kind, rec = recorded(out_dir, cid, cell)
         if rec is None:
