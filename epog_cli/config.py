@@ -186,6 +186,9 @@ def load_config(name: str = RUN_CONFIG, overrides: list[str] | tuple[str, ...] =
         raise UserError("override", _one_line(e), _fix_for(e, overrides)) from None
     finally:
         GlobalHydra.instance().clear()
+    from epog_cli.config_ranges import check_ranges
+
+    check_ranges(cfg, _SCHEMAS.get(f"{name}_schema", RunConf))  # every number finite and in range
     _stamp_plugins(cfg)
     return cfg
 
