@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 export LITELLM_LOCAL_MODEL_COST_MAP := True
 
-.PHONY: install test test-all run bench lint clean
+.PHONY: install test test-all run bench lint versions clean
 
 install: $(VENV)/.installed
 
@@ -29,6 +29,9 @@ bench: install
 lint: install  ## ruff (rules explained in pyproject.toml), then mypy on the pure packages
 	$(BIN)/ruff check epog_cli tests benchmarks examples
 	$(BIN)/mypy
+
+versions: install  ## record the behaviour digests after bumping a results version (docs/versions.md)
+	$(BIN)/python -m epog_cli.behaviour --record
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info

@@ -1,5 +1,6 @@
 """The benchmark's fixed vocabulary, defined once: tasks, room types, methods, exception types,
-record failure reasons and the record schema (DESIGN.md §5, §7, §8, §9).
+record failure reasons (DESIGN.md §5, §7, §8, §9; the record schema's version is in
+:mod:`epog_cli.versions`).
 
 Every module that needs one of these names imports it from here; scripts that read records rely
 on the strings, so they never change meaning. Pure data: no imports beyond the standard library.
@@ -36,10 +37,6 @@ PARKING_CATEGORY = "ParkingArea"
 #: its values).
 ExceptionType = Literal["inaccessible", "blocked", "collision", "unstable"]
 EXCEPTION_TYPES: tuple[str, ...] = get_args(ExceptionType)
-
-#: The record format version.
-RecordSchema = Literal["epog-record/1"]
-RECORD_SCHEMA: str = get_args(RecordSchema)[0]
 
 #: ``failure_reason`` of a record (``None`` when the episode succeeded) → what it means.
 FAILURE_REASONS = MappingProxyType({

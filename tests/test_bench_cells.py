@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import pytest
 
-from epog_cli.bench.cells import (AblationSpec, Cell, cell_id, expand, fingerprint, llm_label, strip_config)
+from epog_cli.bench.cells import AblationSpec, Cell, cell_id, expand, fingerprint, llm_label, results_versions, strip_config
 from epog_cli.commands.ablate import cell_settings, check_overrides
 from epog_cli.errors import UserError
 
@@ -53,7 +53,10 @@ def test_strip_config_keeps_token_budgets_but_drops_secrets():
 def test_fingerprint_ignores_per_cell_keys_and_tracks_the_rest():
     assert fingerprint(BASE) == fingerprint({**BASE, "seed": 3, "scene": {"id": "t"}, "method": {"name": "llm"}})
     assert fingerprint(BASE) != fingerprint({**BASE, "executor": {"reach_m": 2.0}})
-    assert fingerprint(BASE, version="0.0.9") != fingerprint(BASE, version="0.1.0")
+    ours = results_versions(BASE)
+    assert fingerprint(BASE) == fingerprint(BASE, ours)
+    assert fingerprint(BASE, {**ours, "executor": 2}) != fingerprint(BASE, ours)
+    assert fingerprint(BASE, {**ours, "method": {"name": "epog", "version": 9}}) == fingerprint(BASE, ours)
 
 
 def test_llm_label():

@@ -11,8 +11,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_sweep_doubles import make_record  # noqa: E402
 
-from epog_cli.bench.records import (FAILURE_REASONS, RecordError, provenance, read_record,  # noqa: E402
-                                    validate_record, write_record)
+from epog_cli.bench.records import RecordError, provenance, read_record, validate_record, write_record  # noqa: E402
+from epog_cli.vocabulary import FAILURE_REASONS  # noqa: E402
 
 DESIGN_FIELDS = ["cell_id", "scene", "task", "method", "llm", "seed", "success", "failure_reason",
                  "explored_nodes", "travel_distance_m", "actions", "exceptions", "replans", "llm_calls",

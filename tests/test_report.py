@@ -121,7 +121,11 @@ def test_corrupt_records_are_skipped_with_a_warning(tmp_path, capsys):
 
 
 def test_records_of_another_version_or_config_are_not_mixed(tmp_path):
-    old = make_record("aaaaaaaaaaaaaaaa", scene="paper/breakfast_A", versions={"epog": "0.0.9"})
+    edited = make_record("aaaaaaaaaaaaaaaa", scene="paper/breakfast_Q", versions={"epog": "0.1.0+src.0123456789ab"})
+    d = _write_example(tmp_path / "edited", [edited])  # other source, same results versions: one table
+    assert "### records of" not in render_report(d, "markdown")
+    old = make_record("aaaaaaaaaaaaaaaa", scene="paper/breakfast_A", versions={"epog": "0.0.9"},
+                      results_versions={"executor": 0})
     d = _write_example(tmp_path / "sweep", [old])
     with pytest.raises(UserError, match="mixes records of 2"):
         render_report(d, "markdown")

@@ -94,10 +94,10 @@ def test_a_cache_file_is_used_only_for_its_own_key(tmp_path):
 
 def test_the_key_changes_with_everything_the_work_depends_on():
     base = dict(scene_sha256="0" * 64, scene_id="paper/bath_00", task={"name": "bath"}, seed=0,
-                executor={"inject_exceptions": True}, code="0.1+src.abc")
+                executor={"inject_exceptions": True}, executor_version=1)
     k = work_key(**base)
     changed = [dict(base, scene_sha256="1" * 64), dict(base, scene_id="paper/bath_01"), dict(base, task={"name": "x"}),
-               dict(base, seed=1), dict(base, executor={"inject_exceptions": False}), dict(base, code="0.1+src.abd")]
+               dict(base, seed=1), dict(base, executor={"inject_exceptions": False}), dict(base, executor_version=2)]
     keys = {work_key(**c) for c in changed}
     assert k not in keys and len(keys) == len(changed)
     assert work_key(**base) == k

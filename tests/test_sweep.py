@@ -95,9 +95,23 @@ def test_incompatible_directory_is_refused(tmp_path):
     run_sweep(grid_cells(scenes=1, methods=("explore_pog",)), fake_run_cell, out, progress=False)
     manifest = json.loads((out / "sweep.json").read_text())
     assert set(manifest["methods"]) == {"llm", "epog", "oracle", "explore_pog"}
-    manifest["code_version"] = "0.0.1"
+    manifest["code_version"] = "0.0.1+src.0123456789ab"  # other source, same results versions: it resumes
     (out / "sweep.json").write_text(json.dumps(manifest))
-    with pytest.raises(SweepError, match="0.0.1"):
+    assert run_sweep(grid_cells(scenes=1), fake_run_cell, out, progress=False).ran == 0
+    manifest = json.loads((out / "sweep.json").read_text())
+    manifest["results"]["executor"] = 0
+    (out / "sweep.json").write_text(json.dumps(manifest))
+    with pytest.raises(SweepError, match="executor 0"):
+        run_sweep(grid_cells(scenes=1), fake_run_cell, out, progress=False)
+
+
+def test_a_bumped_method_version_is_refused_in_its_old_sweep(tmp_path, monkeypatch):
+    from epog_cli import versions
+
+    out = tmp_path / "s"
+    run_sweep(grid_cells(scenes=1), fake_run_cell, out, progress=False)
+    monkeypatch.setattr(versions, "METHOD_VERSIONS", {**versions.METHOD_VERSIONS, "oracle": 99})
+    with pytest.raises(SweepError, match="method 'oracle' with another method config or results version"):
         run_sweep(grid_cells(scenes=1), fake_run_cell, out, progress=False)
 
 

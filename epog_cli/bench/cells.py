@@ -4,7 +4,10 @@ expansion of an ablation spec (``conf/ablation/*.yaml``) into cells.
 A cell id is the short sha256 of the canonical JSON of everything that changes the episode's
 result: the scene id and the scene file's digest, task, method, llm, seed, the cell's composed
 config (method, task, llm and executor groups; run-time keys such as ``workers`` and secrets
-removed), the code version and the record schema. Two cells with the same id give the same record.
+removed) and the *results versions* of its method, predictor, the executor and the record schema
+(:mod:`epog_cli.versions`; a plug-in's package version and source digest are in the config). The
+source digest is not part of it (it stays in each record as provenance), so editing a comment keeps
+every id. Two cells with the same id give the same record.
 """
 
 from __future__ import annotations
@@ -15,8 +18,9 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from epog_cli.bench.records import SCHEMA, code_version
+from epog_cli import versions
 from epog_cli.errors import UserError
+from epog_cli.llm.settings import predictor_name
 
 ID_LENGTH = 16
 
@@ -193,12 +197,37 @@ def scene_digest(cell: Cell) -> str | None:
     return None
 
 
+def _versioned(name: str, table: Mapping[str, int], plugin: Any) -> dict[str, Any]:
+    """Return ``{"name", "version"}`` of a built-in, ``{"name", "plugin"}`` of a plug-in (its
+    identity: package, version, source digest), ``{"name", "version": None}`` of an unknown name."""
+    if plugin:
+        return {"name": name, "plugin": dict(plugin)}
+    return {"name": name, "version": table.get(name)}
+
+
+def results_versions(config: Mapping[str, Any]) -> dict[str, Any]:
+    """Return the results versions a cell of composed config ``config`` (plain, stripped or not)
+    depends on: ``executor``, ``record`` (the schema), ``method`` and ``predictor`` (each its name
+    and version, or a plug-in's identity)."""
+    method = dict(config.get("method") or {})
+    llm = dict(config.get("llm") or {})
+    predictor = predictor_name(method.get("predictor"), llm.get("predictor"), str(llm.get("backend") or "offline"))
+    return {"executor": versions.EXECUTOR_VERSION, "record": versions.RECORD_SCHEMA,
+            "method": _versioned(str(method.get("name")), versions.METHOD_VERSIONS, method.get("plugin")),
+            "predictor": _versioned(predictor, versions.PREDICTOR_VERSIONS,
+                                    llm.get("predictor_plugin") if llm.get("predictor") == predictor else None)}
+
+
+#: The results versions every cell of a sweep shares (the others are per method).
+SWEEP_VERSIONS = ("executor", "record", "code_version")
+
+
 def cell_key(cell: Cell, code_config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Return the mapping a cell id hashes (see the module docstring)."""
     config = identity_config(strip_config(code_config) if code_config is not None else cell.settings())
     return {"scene": cell.scene, "scene_sha256": scene_digest(cell), "task": cell.task,
             "method": cell.method, "llm": cell.llm, "seed": cell.seed, "config": config,
-            "code_version": code_version(), "schema": SCHEMA}
+            "results": results_versions(config)}
 
 
 def cell_id(cell: Cell, code_config: Mapping[str, Any] | None = None) -> str:
@@ -209,17 +238,22 @@ def cell_id(cell: Cell, code_config: Mapping[str, Any] | None = None) -> str:
     return short_hash(cell_key(cell, code_config))
 
 
-def fingerprint(config: Mapping[str, Any], version: str | None = None, schema: str = SCHEMA) -> str:
-    """Return the compatibility fingerprint of a sweep: code version (default: this code's),
-    record schema and the config without per-cell keys (scene, task, seed, method) and run-time
-    keys. Records with different fingerprints must not be mixed in one table."""
+def fingerprint(config: Mapping[str, Any], results: Mapping[str, Any] | None = None) -> str:
+    """Return the compatibility fingerprint of a sweep: the results versions its cells share
+    (``results``: a record's ``results_versions``; default: this code's for ``config``; see
+    :data:`SWEEP_VERSIONS`) and the config without per-cell keys (scene, task, seed, method) and
+    run-time keys. Records with different fingerprints must not be mixed in one table."""
+    results = results_versions(config) if results is None else results
     base = {k: v for k, v in identity_config(strip_config(config)).items() if k not in PER_CELL_KEYS}
-    return short_hash({"code_version": version or code_version(), "schema": schema, "config": base})
+    return short_hash({"results": {k: results[k] for k in SWEEP_VERSIONS if k in results}, "config": base})
 
 
-def method_fingerprint(config: Mapping[str, Any]) -> str:
-    """Return the short hash of a cell config's ``method`` group (one per method per sweep)."""
-    return short_hash(strip_config(config).get("method"))
+def method_fingerprint(config: Mapping[str, Any], results: Mapping[str, Any] | None = None) -> str:
+    """Return the short hash of a cell config's ``method`` group and the results versions of its
+    method and predictor (one per method per sweep; ``results`` as in :func:`fingerprint`)."""
+    results = results_versions(config) if results is None else results
+    return short_hash({"method": strip_config(config).get("method"),
+                       "results": {k: results.get(k) for k in ("method", "predictor")}})
 
 
 def llm_label(llm_config: Mapping[str, Any] | None) -> str:

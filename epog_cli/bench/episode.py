@@ -80,12 +80,13 @@ def build_episode(cfg: Mapping[str, Any], scene_cache: str | None = None) -> Epi
 def scene_work(cfg: Mapping[str, Any], scene, scene_sha256: str, task, ex_cfg,
                folder: str | None) -> tuple[Any, tuple]:
     """Return (navigation map, injected obstacles) of the episode's (scene file by its sha256,
-    task, seed, executor, code version), computed once and shared (:mod:`epog_cli.bench.scene_cache`)."""
+    task, seed, executor settings and results version), computed once and shared
+    (:mod:`epog_cli.bench.scene_cache`)."""
     from epog_cli.bench import scene_cache
     from epog_cli.bench.cells import strip_config
-    from epog_cli.bench.records import code_version
     from epog_cli.executor.inject import plan_obstacles
     from epog_cli.scene.navigation import build_navmap
+    from epog_cli.versions import EXECUTOR_VERSION
 
     seed = int(cfg.get("seed", 0))
 
@@ -96,7 +97,7 @@ def scene_work(cfg: Mapping[str, Any], scene, scene_sha256: str, task, ex_cfg,
 
     plain = strip_config({"task": cfg["task"], "executor": cfg.get("executor") or {}})
     key = scene_cache.work_key(scene_sha256, scene.id, plain["task"], seed,
-                               plain["executor"], code_version())
+                               plain["executor"], EXECUTOR_VERSION)
     work = scene_cache.scene_work(key, build, folder)
     return work.nav, work.obstacles
 
@@ -200,7 +201,7 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
     """Return the episode's record (DESIGN.md §9 fields, plus path, predictions and what was
     injected), built once from the cell (identity), the outcome (what the method did) and the
     world (the scene, what was walked and seen, the judge of success: ``methods.base.judge``)."""
-    from epog_cli.bench.cells import cell_id, identity_config, strip_config
+    from epog_cli.bench.cells import cell_id, identity_config, results_versions, strip_config
     from epog_cli.bench.records import SCHEMA, provenance
     from epog_cli.methods.base import judge
     from epog_cli.plugins import provenance as plugin_provenance
@@ -232,6 +233,7 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
         "config": identity_config(strip_config(cfg)),
         "versions": {**prov["versions"], **{p["package"]: p["version"] for p in plugins}},
         "git_commit": prov["git_commit"], **({"plugins": plugins} if plugins else {}),
+        "results_versions": results_versions(cell.settings()),
         "path": [tuple(round(c, 4) for c in p) for p in ep.world.path],
         "predictions": list(outcome.predictions),
         "invalid_actions": list(getattr(outcome, "invalid", ())),

@@ -21,8 +21,8 @@ from typing import Any, Mapping
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from epog_cli.atomic import dumps_canonical, write_text_atomic
-from epog_cli.vocabulary import (EXCEPTION_TYPES, FAILURE_REASONS, NOT_RESULTS, RECORD_SCHEMA,  # noqa: F401
-                                 ExceptionType, RecordSchema)
+from epog_cli.versions import RECORD_SCHEMA, RecordSchema
+from epog_cli.vocabulary import FAILURE_REASONS, ExceptionType
 
 SCHEMA = RECORD_SCHEMA
 
@@ -77,6 +77,7 @@ class Record(BaseModel):
     config: dict[str, Any]
     versions: dict[str, str]
     git_commit: str
+    results_versions: dict[str, Any] = Field(default_factory=dict)
     path: list[tuple[float, float]] = Field(default_factory=list)
     missing_categories: list[str] = Field(default_factory=list)
 

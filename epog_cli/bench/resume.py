@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Literal, Mapping, Sequence
 
-from epog_cli.bench.cells import Cell, cell_id, identity_config
+from epog_cli.bench.cells import Cell, cell_id, identity_config, results_versions
 from epog_cli.bench.records import SCHEMA, Record, provenance, read_record, validate_record
 from epog_cli.bench.sweep_dir import IDENTITY_FIELDS, cell_identity, record_path
 from epog_cli.vocabulary import NOT_RESULTS
@@ -89,7 +89,7 @@ def complete_record(raw: Mapping[str, Any], cell: Cell, cid: str, wall_time_s: f
     The cell fixes the identity fields (cell_id, scene, task, method, llm, seed) and ``config``
     (the settings its id hashed, when it carries any: without the transport settings, so records
     do not depend on where the cache lives); ``schema``, ``versions``, ``git_commit`` and
-    ``wall_time_s`` are filled in when missing.
+    ``wall_time_s`` are filled in when missing, ``results_versions`` from the cell's settings.
     """
     rec = dict(raw)
     rec.update(cell_id=cid, **cell_identity(cell))
@@ -101,4 +101,6 @@ def complete_record(raw: Mapping[str, Any], cell: Cell, cid: str, wall_time_s: f
     rec.setdefault("versions", prov["versions"])
     rec.setdefault("git_commit", prov["git_commit"])
     rec.setdefault("wall_time_s", wall_time_s)
+    if settings:
+        rec["results_versions"] = results_versions(settings)
     return validate_record(rec).to_dict()

@@ -1,6 +1,7 @@
 """Per-scene work done once (DESIGN.md §10): the navigation map and the injected obstacles.
 
-Both depend only on (scene file, task, seed, executor settings, code version) — never on the
+Both depend only on (scene file, task, seed, executor settings, the executor's results version,
+:data:`epog_cli.versions.EXECUTOR_VERSION`) — never on the
 method — so every cell of a sweep that shares them, and every later sweep in the same folder,
 reuses one computation. :func:`scene_work` returns them from
 
@@ -9,8 +10,8 @@ reuses one computation. :func:`scene_work` returns them from
 3. a fresh computation, then written to the cache atomically (temp file, fsync, rename).
 
 A cache file holds its own key; a file whose key, format or contents do not match is never used
-(it is recomputed and overwritten), so a changed scene file, seed, executor setting or code version
-can only miss. The values are the ones a fresh computation gives, so records are the same whether
+(it is recomputed and overwritten), so a changed scene file, seed, executor setting or executor
+version can only miss. The values are the ones a fresh computation gives, so records are the same whether
 the cache was cold, warm or off.
 """
 
@@ -42,12 +43,13 @@ class SceneWork:
 
 
 def work_key(scene_sha256: str, scene_id: str, task: Mapping[str, Any], seed: int,
-             executor: Mapping[str, Any] | None, code: str) -> str:
-    """Return the cache key (64 hex digits): the sha256 of everything the work depends on."""
+             executor: Mapping[str, Any] | None, executor_version: int) -> str:
+    """Return the cache key (64 hex digits): the sha256 of everything the work depends on
+    (``executor_version``: the executor's results version)."""
     from epog_cli.bench.cells import canonical_json
 
     key = {"format": FORMAT, "scene_sha256": scene_sha256, "scene": scene_id, "task": dict(task), "seed": int(seed),
-           "executor": dict(executor or {}), "code": code}
+           "executor": dict(executor or {}), "executor_version": int(executor_version)}
     return hashlib.sha256(canonical_json(key).encode("ascii")).hexdigest()
 
 

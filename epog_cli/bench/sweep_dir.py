@@ -15,8 +15,9 @@ import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from epog_cli.bench.cells import Cell, cell_id, fingerprint, method_fingerprint, short_hash, strip_config
-from epog_cli.bench.records import SCHEMA, code_version, provenance
+from epog_cli.bench.cells import (SWEEP_VERSIONS, Cell, cell_id, fingerprint, method_fingerprint, results_versions,
+                                  short_hash, strip_config)
+from epog_cli.bench.records import code_version, provenance
 
 
 class SweepError(ValueError):
@@ -33,7 +34,7 @@ class SweepError(ValueError):
         return (type(self), (self.what, self.problem, self.fix))
 
 
-SWEEP_FORMAT = "epog-sweep/1"
+SWEEP_FORMAT = "epog-sweep/2"  # 2: cells by results versions, the code version only as provenance
 IDENTITY_FIELDS = ("scene", "task", "method", "llm", "seed")
 
 
@@ -59,9 +60,11 @@ def ablation_name(sweep_config: Mapping[str, Any] | None) -> str | None:
 
 
 def sweep_manifest(cells: Sequence[Cell], sweep_config: Mapping[str, Any] | None) -> dict[str, Any]:
-    """Return the sweep.json content for these cells: composed config, versions, git commit, the
-    compatibility ``fingerprint`` (config without per-cell and transport keys, plus the
-    ablation's name), one config hash per method, and the identity of every cell by id."""
+    """Return the sweep.json content for these cells: composed config, the results versions the
+    cells share (``results``), package versions and git commit (provenance), the compatibility
+    ``fingerprint`` (those results versions and the config without per-cell and transport keys,
+    plus the ablation's name), one hash per method (its config and results versions), and the
+    identity of every cell by id."""
     fps = {fingerprint(c.settings()) for c in cells}
     if len(fps) > 1:
         raise ValueError("the cells of one sweep differ outside scene/task/method/seed; split the sweep")
@@ -69,7 +72,9 @@ def sweep_manifest(cells: Sequence[Cell], sweep_config: Mapping[str, Any] | None
     base = fps.pop() if fps else fingerprint({})
     name = ablation_name(sweep_config)
     last = {c.method: c for c in sorted(cells, key=lambda c: c.method)}  # each method's config: its last cell's
-    return {"format": SWEEP_FORMAT, "schema": SCHEMA, "code_version": code_version(),
+    shared = results_versions(cells[0].settings() if cells else {})
+    return {"format": SWEEP_FORMAT, "results": {k: shared[k] for k in SWEEP_VERSIONS if k in shared},
+            "code_version": code_version(),
             "fingerprint": short_hash({"fingerprint": base, "ablation": name}) if name else base,
             "ablation": name,
             "methods": {m: method_fingerprint(c.settings()) for m, c in last.items()},
@@ -90,8 +95,10 @@ def read_manifest(out_dir: str | Path) -> dict[str, Any] | None:
 def check_compatible(out_dir: str | Path, manifest: Mapping[str, Any]) -> dict[str, Any]:
     """Return the manifest merged with the directory's sweep.json; SweepError if incompatible.
 
-    Compatible: same code version, schema and fingerprint (so the same ablation), and the same
-    config for every method both ran. A directory with records but no sweep.json is refused too.
+    Compatible: same format, shared results versions (executor, record schema) and fingerprint (so
+    the same ablation), and the same config and results versions for every method both ran. The
+    code version may differ (it is provenance): an edit that changes no results version resumes.
+    A directory with records but no sweep.json is refused too.
     """
     path = Path(out_dir) / "sweep.json"
     if not path.exists():
@@ -105,21 +112,30 @@ def check_compatible(out_dir: str | Path, manifest: Mapping[str, Any]) -> dict[s
         old_cells = dict(old.get("cells") or {})
     except (OSError, ValueError, KeyError, TypeError):
         raise SweepError(str(path), "is not a readable sweep manifest", "choose another --out directory") from None
-    fix = "use another --out directory, or the code version and overrides that wrote it"
-    if old.get("code_version") != manifest["code_version"] or old.get("schema") != manifest["schema"]:
-        raise SweepError(str(out_dir), f"was written by epog {old.get('code_version')} (records "
-                        f"{old.get('schema')}), this is epog {manifest['code_version']} ({manifest['schema']})", fix)
+    fix = "use another --out directory, or the epog release and overrides that wrote it"
+    if old.get("format") != manifest["format"] or old.get("results") != manifest["results"]:
+        raise SweepError(str(out_dir), f"was written by epog {old.get('code_version')} (results versions "
+                        f"{_versions_text(old.get('results'))}), this is epog {manifest['code_version']} "
+                        f"({_versions_text(manifest['results'])})", fix)
     if old_fp != manifest["fingerprint"]:
         was = f"ablation={old.get('ablation')}, " if old.get("ablation") != manifest.get("ablation") else ""
         raise SweepError(str(out_dir), f"was swept with another config ({was}fingerprint {old_fp}, now "
                         f"{manifest['fingerprint']})", fix)
     for m, h in manifest["methods"].items():
         if m in old_methods and old_methods[m] != h:
-            raise SweepError(str(out_dir), f"ran method {m!r} with another method config", fix)
+            raise SweepError(str(out_dir), f"ran method {m!r} with another method config or results version "
+                             "(its cells would re-run beside the old records)", fix)
     merged = dict(manifest)
     merged["methods"] = dict(sorted({**old_methods, **manifest["methods"]}.items()))
     merged["cells"] = dict(sorted({**old_cells, **manifest["cells"]}.items()))
     return merged
+
+
+def _versions_text(results: Any) -> str:
+    """Return e.g. ``executor 1, record epog-record/2`` (``unknown`` when absent)."""
+    if not isinstance(results, Mapping) or not results:
+        return "unknown"
+    return ", ".join(f"{k} {v}" for k, v in sorted(results.items()))
 
 
 class DirLock:

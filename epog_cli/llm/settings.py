@@ -21,6 +21,21 @@ def is_generative(backend: str | None) -> bool:
     return (backend or "offline") not in NON_GENERATIVE
 
 
+#: The location predictor of each non-generative backend (``llm.predictor`` names); a backend
+#: with a model predicts with ``llm``.
+OWN_PREDICTOR = {"offline": "priors", "uninformed": "uninformed"}
+
+
+def predictor_name(fixed: str | None, chosen: str | None, backend: str) -> str:
+    """Return the location predictor an episode uses (as ``bench.episode.run_episode`` makes it):
+    ``chosen`` (``llm.predictor``) first, else the own predictor of ``fixed`` (``method.predictor``,
+    a bound row's backend: offline or uninformed), else the backend's own (:data:`OWN_PREDICTOR`;
+    ``llm`` for a backend with a model)."""
+    if chosen:
+        return chosen
+    return OWN_PREDICTOR.get(fixed or backend, "llm")
+
+
 @dataclass(frozen=True)
 class LLMSettings:
     """How to reach a model.
