@@ -17,7 +17,7 @@ from types import MappingProxyType
 from typing import Literal, get_args
 
 #: The record format (``Record.schema``); records of an older format are migrated on read.
-RecordSchema = Literal["epog-record/1"]
+RecordSchema = Literal["epog-record/2"]
 RECORD_SCHEMA: str = get_args(RecordSchema)[0]
 
 #: The benchmark's side of an episode: the PyBullet world, its exceptions and their injection,

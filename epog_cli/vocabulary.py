@@ -38,7 +38,11 @@ PARKING_CATEGORY = "ParkingArea"
 ExceptionType = Literal["inaccessible", "blocked", "collision", "unstable"]
 EXCEPTION_TYPES: tuple[str, ...] = get_args(ExceptionType)
 
-#: ``failure_reason`` of a record (``None`` when the episode succeeded) → what it means.
+#: ``failure_reason`` of a record (``None`` when the episode succeeded): a type, and each value →
+#: what it means (a test holds the two to the same names).
+FailureReason = Literal["object_not_found", "unresolved_exception", "repair_budget", "replan_budget", "attempt_limit",
+                        "step_limit", "no_plan", "goal_not_reached", "invalid_action", "llm_error", "timeout",
+                        "interrupted"]
 FAILURE_REASONS = MappingProxyType({
     "object_not_found": "a task category has no usable instance in the house: none at all, none that can "
                         "be picked up, walked to or reached by the arm from any side of its place, or none "

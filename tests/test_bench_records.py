@@ -23,16 +23,18 @@ DESIGN_FIELDS = ["cell_id", "scene", "task", "method", "llm", "seed", "success",
 def test_record_round_trip_keeps_design_field_names(tmp_path):
     path = write_record(tmp_path / "r.json", make_record())
     data = json.loads(path.read_text())
-    assert set(DESIGN_FIELDS) <= set(data) and data["schema"] == "epog-record/1" and data["path"] == [[0.0, 0.0], [1.0, 2.0]]
-    assert data["exceptions"][0] == {"type": "blocked", "action": "Pick(Apple|1|0, CounterTop|1|0)", "resolved": True}
+    assert set(DESIGN_FIELDS) <= set(data) and data["schema"] == "epog-record/2" and data["path"] == [[0.0, 0.0], [1.0, 2.0]]
+    assert {k: v for k, v in data["exceptions"][0].items() if v not in (None, "", [])} == {
+        "type": "blocked", "action": "Pick(Apple|1|0, CounterTop|1|0)", "resolved": True}
     rec = read_record(path)
     assert rec is not None and rec.to_dict() == data
     assert path.read_text() == json.dumps(data, sort_keys=True, indent=2) + "\n"  # canonical
 
 
-def test_extra_fields_are_kept(tmp_path):
-    rec = read_record(write_record(tmp_path / "r.json", make_record(error_text="raw model text")))
-    assert rec.to_dict()["error_text"] == "raw model text"
+def test_undeclared_fields_are_refused_and_nothing_is_written(tmp_path):
+    with pytest.raises(RecordError, match="error_text"):
+        write_record(tmp_path / "r.json", make_record(error_text="raw model text"))
+    assert not list(tmp_path.iterdir())
 
 
 @pytest.mark.parametrize("damage", ["truncate", "garbage", "empty", "not_object"])

@@ -65,7 +65,7 @@ def test_example_runs_one_episode_and_its_record_names_the_plugin(site, tmp_path
     # the oracle's travel is a lower bound on any method's, the greedy planner's included
     oracle = run_command(["method=oracle", *SCENE], json_out=True, out=tmp_path / "runs")
     assert rec["travel_distance_m"] >= oracle["travel_distance_m"] - 1e-6
-    assert "plugins" not in oracle and "plugin" in oracle["config"]["method"]
+    assert oracle["plugins"] == [] and "plugin" in oracle["config"]["method"]
     assert oracle["config"]["method"]["plugin"] is None
 
 

@@ -56,7 +56,7 @@ def crashing_run_cell(cell) -> dict:
 def make_record(cell_id: str = "0123456789abcdef", **fields) -> dict:
     """Return a complete, valid record dict with fixed provenance; ``fields`` override any key."""
     rec = {
-        "schema": "epog-record/1", "cell_id": cell_id, "scene": "paper/breakfast_00", "task": "breakfast",
+        "schema": "epog-record/2", "cell_id": cell_id, "scene": "paper/breakfast_00", "task": "breakfast",
         "method": "epog", "llm": "offline", "seed": 0, "success": True, "failure_reason": None,
         "explored_nodes": 10, "travel_distance_m": 20.0, "actions": ["Pick(Apple|1|0, CounterTop|1|0)"],
         "exceptions": [{"type": "blocked", "action": "Pick(Apple|1|0, CounterTop|1|0)", "resolved": True}],

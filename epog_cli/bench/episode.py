@@ -11,9 +11,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import TYPE_CHECKING, Any, Callable, Mapping
 
 from epog_cli.errors import UserError
+
+if TYPE_CHECKING:
+    from epog_cli.bench.records import Record
 
 @dataclass
 class Episode:
@@ -165,10 +168,7 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
         outcome, error = _play_method(str(cfg["method"]["name"]), method_cls, ctx, ep)
         if snapshot:
             ep.world.snapshot_png(snapshot)
-        record = build_record(cell, cfg, ep, outcome, usage, time.perf_counter() - t0)
-        if error is not None:
-            record["error"] = error
-        return record
+        return build_record(cell, cfg, ep, outcome, usage, time.perf_counter() - t0, error).to_dict()
     finally:
         ep.world.close()
 
@@ -197,12 +197,14 @@ def _play_method(name: str, method_cls: Any, ctx: Any, ep: Episode) -> tuple[Any
                               int(w.explored_nodes), 0, 0), str(err)
 
 
-def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, wall_s: float) -> dict:
-    """Return the episode's record (DESIGN.md §9 fields, plus path, predictions and what was
-    injected), built once from the cell (identity), the outcome (what the method did) and the
-    world (the scene, what was walked and seen, the judge of success: ``methods.base.judge``)."""
+def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, wall_s: float,
+                 error: str | None = None) -> "Record":
+    """Return the episode's :class:`~epog_cli.bench.records.Record` (DESIGN.md §9 fields, plus
+    path, predictions and what was injected), built once from the cell (identity), the outcome
+    (what the method did) and the world (the scene, what was walked and seen, the judge of success:
+    ``methods.base.judge``); ``error``: why an unfinished episode has no result."""
     from epog_cli.bench.cells import cell_id, identity_config, results_versions, strip_config
-    from epog_cli.bench.records import SCHEMA, provenance
+    from epog_cli.bench.records import SCHEMA, Record, provenance
     from epog_cli.methods.base import judge
     from epog_cli.plugins import provenance as plugin_provenance
     from epog_cli.vocabulary import NOT_RESULTS
@@ -213,34 +215,33 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
         success, reason = judge(outcome, ep.world, ep.task)
     prov = provenance()
     plugins = plugin_provenance(cfg)
-    return {
-        "schema": SCHEMA,
-        "cell_id": cell_id(cell),
-        "scene": ep.scene.id, "task": cell.task, "method": cell.method, "llm": cell.llm, "seed": cell.seed,
-        "success": success, "failure_reason": reason,
-        "missing_categories": [] if success else list(getattr(outcome, "missing_categories", ())),
-        "explored_nodes": int(ep.world.explored_nodes),
-        "travel_distance_m": round(float(ep.world.travel_distance_m), 6),
-        "actions": list(outcome.actions),
-        "exceptions": [dict(e) for e in outcome.exceptions],
-        "replans": int(outcome.replans),
-        "llm_calls": usage.calls, "tokens_in": usage.tokens_in, "tokens_out": usage.tokens_out,
-        "cost_usd": float(usage.cost_usd),
-        "llm_calls_cached": int(getattr(usage, "cached_calls", 0)),
-        "cost_usd_billed": billed_cost(usage),
-        "planner_time_s": round(float(outcome.planner_time_s), 6),
-        "wall_time_s": round(wall_s, 6),
-        "config": identity_config(strip_config(cfg)),
-        "versions": {**prov["versions"], **{p["package"]: p["version"] for p in plugins}},
-        "git_commit": prov["git_commit"], **({"plugins": plugins} if plugins else {}),
-        "results_versions": results_versions(cell.settings()),
-        "path": [tuple(round(c, 4) for c in p) for p in ep.world.path],
-        "predictions": list(outcome.predictions),
-        "invalid_actions": list(getattr(outcome, "invalid", ())),
-        "injected": [o.purpose for o in ep.obstacles],
-        "llm_failures": list(usage.failures),
-        "llm_rejected": [dict(r) for r in getattr(usage, "rejected", ())],
-    }
+    return Record(
+        schema=SCHEMA, cell_id=cell_id(cell),
+        scene=ep.scene.id, task=cell.task, method=cell.method, llm=cell.llm, seed=cell.seed,
+        success=success, failure_reason=reason,
+        missing_categories=[] if success else list(getattr(outcome, "missing_categories", ())),
+        explored_nodes=int(ep.world.explored_nodes),
+        travel_distance_m=round(float(ep.world.travel_distance_m), 6),
+        actions=list(outcome.actions),
+        exceptions=[dict(e) for e in outcome.exceptions],
+        replans=int(outcome.replans),
+        llm_calls=usage.calls, tokens_in=usage.tokens_in, tokens_out=usage.tokens_out,
+        cost_usd=float(usage.cost_usd), llm_calls_cached=int(getattr(usage, "cached_calls", 0)),
+        cost_usd_billed=billed_cost(usage),
+        planner_time_s=round(float(outcome.planner_time_s), 6),
+        wall_time_s=round(wall_s, 6),
+        config=identity_config(strip_config(cfg)),
+        results_versions=results_versions(cell.settings()),
+        versions={**prov["versions"], **{p["package"]: p["version"] for p in plugins}},
+        git_commit=prov["git_commit"], plugins=plugins,
+        path=[tuple(round(c, 4) for c in p) for p in ep.world.path],
+        predictions=list(outcome.predictions),
+        invalid_actions=list(getattr(outcome, "invalid", ())),
+        injected=[o.purpose for o in ep.obstacles],
+        llm_failures=list(usage.failures),
+        llm_rejected=[dict(r) for r in getattr(usage, "rejected", ())],
+        error=error,
+    )
 
 
 def billed_cost(usage: Any) -> float:

@@ -77,7 +77,7 @@ def load_records(directory: str | Path) -> LoadedRecords:
 
 def record_fingerprint(rec: Record) -> str:
     """Return the compatibility fingerprint of a record (from its own config and results versions)."""
-    return fingerprint(rec.config, rec.results_versions)
+    return fingerprint(rec.config, rec.results_versions.plain())
 
 
 def group_records(records: Iterable[Record]) -> list[RecordGroup]:
@@ -91,7 +91,7 @@ def group_records(records: Iterable[Record]) -> list[RecordGroup]:
     out = []
     for fp, recs in groups.items():
         for m in sorted({r.method for r in recs}):
-            configs = {method_fingerprint(r.config, r.results_versions) for r in recs if r.method == m}
+            configs = {method_fingerprint(r.config, r.results_versions.plain()) for r in recs if r.method == m}
             if len(configs) > 1:
                 raise UserError(f"method {m!r}", f"has records from {len(configs)} different method configs",
                                 "keep one sweep per directory (move the others out)")

@@ -49,7 +49,7 @@ def exception_counts(records: Sequence[Record], methods: Sequence[str] | None = 
             scenes.setdefault(key, set()).add(r.scene)
             if e.resolved:
                 resolved[key] = resolved.get(key, 0) + 1
-                who = (e.model_extra or {}).get("repaired_by") or UNNAMED
+                who = e.repaired_by or UNNAMED
                 by[(*key, str(who))] = by.get((*key, str(who)), 0) + 1
     order = list(methods) if methods is not None else sorted(episodes, key=method_rank)
     return ExceptionCounts(tuple(order), episodes, raised, resolved, {k: len(v) for k, v in scenes.items()}, by)
