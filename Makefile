@@ -26,9 +26,10 @@ run: install
 bench: install
 	$(BIN)/python benchmarks/run_all.py
 
-lint: install  ## ruff (rules explained in pyproject.toml), then mypy on the pure packages
+lint: install  ## ruff (rules explained in pyproject.toml), mypy on the pure packages, the import contracts
 	$(BIN)/ruff check epog_cli tests benchmarks examples
 	$(BIN)/mypy
+	$(BIN)/lint-imports
 
 versions: install  ## record the behaviour digests after bumping a results version (docs/versions.md)
 	$(BIN)/python -m epog_cli.behaviour --record

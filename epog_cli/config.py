@@ -16,6 +16,8 @@ from typing import Any, Optional
 
 from epog_cli.errors import UserError
 from epog_cli.executor.config import ExecutorConfig
+from epog_cli.llm.config import LLMConf
+from epog_cli.methods.config import MethodConf
 from epog_cli.vocabulary import PAPER_METHODS, ROOM_TYPES
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"
@@ -46,54 +48,6 @@ class TaskConf:
     rooms: list[str] = field(default_factory=lambda: list(ROOM_TYPES))
     placement: dict[str, str] = field(default_factory=dict)
     scene_count: int = 10
-
-
-@dataclass
-class MethodConf:
-    """A planning method and its knobs (not every method reads every knob). These are the
-    production defaults; ``conf/method/<name>.yaml`` sets only what a method changes."""
-
-    name: str = "epog"
-    search: str = "exact"              # exact | dfs (the paper's Algorithm 2) | brute (tests)
-    max_expansions: Optional[int] = None  # dfs expansion cap
-    close_after: bool = False          # Close(c) after taking things out of c
-    repair_depth: int = 3              # local planner recursion limit
-    max_steps: int = 300               # executor steps per episode
-    max_repairs: int = 20              # local-planner calls per episode
-    max_replans: int = 60              # global replans per episode
-    max_invalid: int = 3               # invalid actions tolerated per episode (the next one ends it)
-    max_failed_attempts: int = 20      # LLM-only planners: failed actions allowed
-    predictor: Optional[str] = None    # fix the location predictor: offline | uninformed (None: the llm's)
-    repair: str = "auto"               # local planner: llm | search | rules | auto (llm with a model, else search)
-    repair_asks: int = 3               # repair=llm: asks per exception, each answer checked in a saved world state
-    params: dict[str, Any] = field(default_factory=dict)  # a plug-in method's own knobs
-    plugin: Optional[dict[str, str]] = None  # filled in: a plug-in method's identity (docs/plugins.md)
-
-
-@dataclass
-class LLMConf:
-    """Which model answers the three decision points (DESIGN.md §11). Keys come from the
-    environment only: ``api_key_env`` names the variable, never the key."""
-
-    backend: str = "offline"           # offline | uninformed | local | litellm | replay
-    model: Optional[str] = None        # litellm provider string, e.g. openai/gpt-4o-mini
-    api_base: Optional[str] = None
-    api_key_env: Optional[str] = None
-    temperature: float = 0.0
-    max_tokens: int = 512
-    timeout_s: float = 60.0            # each attempt of a call
-    episode_timeout_s: float = 1800.0  # all calls of one episode (0: unbounded); past it: `timeout`
-    max_retries: int = 3               # after the first attempt; 429/5xx/timeouts only
-    breaker_after: int = 3             # a sweep stops after this many cells in a row got no answer (0: never)
-    cache: Optional[str] = "${out}/llm-cache.sqlite"  # beside the records, wherever --out puts them
-    model_path: Optional[str] = None   # llm=local: any instruct GGUF file (None: the shipped SmolLM2)
-    n_ctx: int = 8192                  # llm=local: context size in tokens
-    # llm=local: CPU threads. One by default: llama.cpp's spinning worker threads slow down by an
-    # order of magnitude when the cores are shared (measured: 0.9 s vs 13 s per SmolLM2 answer).
-    n_threads: int = 1
-    predictor: Optional[str] = None    # belief predictor: priors | llm | a plug-in (None: the backend's own)
-    plugin: Optional[dict[str, str]] = None  # filled in: a plug-in backend's identity
-    predictor_plugin: Optional[dict[str, str]] = None  # filled in: a plug-in predictor's identity
 
 
 @dataclass
@@ -241,21 +195,12 @@ def group_options(group: str) -> list[str]:
 
 # ---------------------------------------------------------------------------------- plug-ins
 _PLUGIN_GROUPS = {"method": ("epog.methods", "name"), "llm": ("epog.llm_backends", "backend")}
-_FILLED_IN = {"name", "backend", "plugin", "predictor_plugin"}
-
-
-def plugin_config_keys(group: str) -> frozenset[str]:
-    """Return the keys a plug-in's ``config`` defaults may set in ``group`` (method or llm)."""
-    schema = MethodConf if group == "method" else LLMConf
-    return frozenset(schema.__dataclass_fields__) - _FILLED_IN
-
-
 def _plugin_names(group: str) -> list[str]:
     if group not in _PLUGIN_GROUPS:
         return []
     from epog_cli.plugins import registry_for
 
-    return list(registry_for(_PLUGIN_GROUPS[group][0]).plugins())
+    return list(registry_for(_PLUGIN_GROUPS[group][0]).extensions())
 
 
 def _store_plugin_option(override: str) -> None:
@@ -278,7 +223,8 @@ def _stamp_plugins(cfg: Any) -> None:
     """Write the identity of every plug-in the config selects into it (method.plugin,
     llm.plugin, llm.predictor_plugin; a DictConfig or plain dicts holding ``method`` and ``llm``);
     UserError for an unknown ``llm.predictor``."""
-    from epog_cli.plugins import PREDICTORS, identity, selected
+    from epog_cli.llm.predictor import PREDICTORS
+    from epog_cli.plugins import identity, selected
 
     for section in ("method", "llm"):
         for key in ("plugin", "predictor_plugin"):

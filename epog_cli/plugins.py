@@ -162,9 +162,20 @@ def _config_problems(obj: Any, allowed: frozenset[str]) -> list[str]:
             f"(keys: {', '.join(sorted(allowed))}; a method's own knobs go under params)"] if bad else []
 
 
-def _check_method(obj: Any) -> list[str]:
-    from epog_cli.config import plugin_config_keys
+#: Keys of the ``method``/``llm`` groups that epog fills in (a plug-in's ``config`` may not set them).
+_FILLED_IN = frozenset({"name", "backend", "plugin", "predictor_plugin"})
 
+
+def plugin_config_keys(group: str) -> frozenset[str]:
+    """Return the keys a plug-in's ``config`` defaults may set in ``group`` (method or llm)."""
+    from epog_cli.llm.config import LLMConf
+    from epog_cli.methods.config import MethodConf
+
+    schema = MethodConf if group == "method" else LLMConf
+    return frozenset(schema.__dataclass_fields__) - _FILLED_IN
+
+
+def _check_method(obj: Any) -> list[str]:
     problems = [] if callable(obj) else ["it is not a class (or factory) to instantiate"]
     problems += _missing_callables(obj, ("run",))
     if not isinstance(getattr(obj, "needs_generative_model", False), bool):
@@ -175,8 +186,6 @@ def _check_method(obj: Any) -> list[str]:
 
 
 def _check_backend(obj: Any) -> list[str]:
-    from epog_cli.config import plugin_config_keys
-
     problems = [] if callable(obj) else ["it is not a class taking the LLM settings"]
     problems += _missing_callables(obj, ("check", "call"))
     problems += [f"{a} is not True or False" for a in ("generative", "cache_only")
@@ -237,34 +246,36 @@ def registry_for(group: str) -> Registry:
         from epog_cli.llm.backends import BACKENDS
 
         return BACKENDS
+    from epog_cli.llm.predictor import PREDICTORS
+
     return PREDICTORS
 
 
-#: Belief predictors for ``llm.predictor=NAME`` (default: the llm backend's own — the ProcTHOR
-#: priors offline, the model's answers otherwise). A factory is called as ``factory(llm, usage)``.
-PREDICTORS: Registry = Registry("predictor", "llm.predictor", entry_point_group="epog.predictors")
-PREDICTORS.register("priors", "epog_cli.llm.predictor:OfflineLocationPredictor")
-PREDICTORS.register("llm", "epog_cli.llm.predictor:LLMLocationPredictor")
-PREDICTORS.register("uninformed", "epog_cli.llm.predictor:UninformedLocationPredictor")
+@dataclass(frozen=True)
+class EntryPoints:
+    """The :class:`~epog_cli.registry.Extensions` of one entry-point group: installed plug-ins."""
+
+    group: str
+
+    def find(self, registry: Registry) -> dict[str, PluginInfo]:
+        """Return the group's plug-ins by name (UserError for one taking a built-in's name)."""
+        return discover(self.group, registry.kind, registry.override_key, frozenset(registry.builtin_names()))
+
+    def load(self, found: PluginInfo) -> Any:
+        """Return the plug-in, imported and checked (:func:`load`)."""
+        return load(found)
 
 
-def make_predictor(name: str, llm: Any, usage: Any) -> Any:
-    """Return the predictor ``llm.predictor=name`` selects; ``llm`` is the LLM client (``None``
-    offline), ``usage`` the episode's counters. UserError for ``llm`` without a model."""
-    factory = PREDICTORS.get(name)
-    if name in ("priors", "uninformed"):
-        return factory(usage)
-    if name == "llm":
-        if llm is None:
-            raise UserError("llm.predictor=llm", "needs a generative model, and llm=offline has none",
-                            "use llm=local or llm=litellm llm.model=PROVIDER/MODEL, or llm.predictor=priors")
-        return factory(llm)
-    return factory(llm, usage)
+def wire() -> None:
+    """Offer the installed plug-ins in the three registries (done once, when this module is
+    imported: by the face — the CLI's config composition, the episode runner)."""
+    for group in GROUPS:
+        registry_for(group).extend_with(EntryPoints(group))
 
 
 def plugin_of(group: str, name: Any) -> PluginInfo | None:
     """Return the plug-in ``name`` in ``group`` (``None`` for built-ins, unknown names or no name)."""
-    return registry_for(group).plugin(name) if isinstance(name, str) and name else None
+    return registry_for(group).extension(name) if isinstance(name, str) and name else None
 
 
 def selected(cfg: Mapping[str, Any]) -> list[tuple[str, str, PluginInfo]]:
@@ -403,3 +414,6 @@ def play(name: str, method: Any, ctx: Any) -> Any:
         predictions=tuple(dict(p) for p in result.predictions), planner_time_s=max(0.0, spent - env.env_time_s),
         travel_m=env.travel_m, explored_nodes=0, steps=env.steps, repairs=int(result.repairs),
         invalid=tuple(env.invalid))
+
+
+wire()

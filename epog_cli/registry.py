@@ -1,41 +1,51 @@
 """One registry per extension point (methods, LLM backends, belief predictors).
 
 A registry maps a name to a factory. Built-in entries are registered in code (as
-``"module:attr"`` strings, so heavy backends are imported only when used); a registry with an
-``entry_point_group`` also offers the plug-ins installed packages declare in that group
-(``epog.methods``, ``epog.llm_backends``, ``epog.predictors``; see :mod:`epog_cli.plugins`).
+``"module:attr"`` strings, so heavy backends are imported only when used). A registry may also be
+given :class:`Extensions` — more names found elsewhere — by a layer above it: that is how
+installed plug-ins are offered (:mod:`epog_cli.plugins` wires its entry-point discovery into the
+three registries when it is imported, at the face). The registry itself knows nothing of plug-ins
+and imports nothing of epog but its error type: it is a leaf (an import-linter contract).
 
-Rules: registering a name twice is an error; a plug-in may not take a built-in name, nor two
-plug-ins one name (both refused with a :class:`~epog_cli.errors.UserError` naming the
-packages); asking for an unknown name raises UserError with a "did you mean" suggestion.
-Installed packages are scanned on the first question that needs them (reading their metadata,
-importing nothing); a plug-in is imported and checked only when its name is asked for.
+Rules: registering a name twice is an error; the extensions decide what they refuse (a plug-in
+taking a built-in name...); asking for an unknown name raises UserError with a "did you mean"
+suggestion. Extensions are asked for their names on the first question that needs them, and an
+extension is loaded only when its name is asked for.
 """
 
 from __future__ import annotations
 
 import difflib
 import importlib
-from typing import TYPE_CHECKING, Any, Callable, Generic, TypeVar
+from typing import Any, Callable, Generic, Mapping, Protocol, TypeVar
 
 from epog_cli.errors import UserError
 
-if TYPE_CHECKING:
-    from epog_cli.plugins import PluginInfo
-
 T = TypeVar("T")
+
+
+class Extensions(Protocol):
+    """More entries for a registry, found by a layer above it (e.g. installed plug-ins)."""
+
+    def find(self, registry: "Registry") -> Mapping[str, Any]:
+        """Return {name: what :meth:`load` needs} (raise UserError for a refused one)."""
+        ...
+
+    def load(self, found: Any) -> Any:
+        """Return the factory of one entry :meth:`find` returned (imported and checked)."""
+        ...
 
 
 class Registry(Generic[T]):
     """A named set of factories of one kind (``kind`` is used in messages, e.g. ``"method"``;
     ``override_key`` is how a user selects one, e.g. ``"method"`` for ``method=NAME``)."""
 
-    def __init__(self, kind: str, override_key: str, entry_point_group: str | None = None) -> None:
+    def __init__(self, kind: str, override_key: str) -> None:
         self.kind = kind
         self.override_key = override_key
-        self.entry_point_group = entry_point_group
         self._entries: dict[str, T | str] = {}
-        self._plugins: dict[str, PluginInfo] | None = None  # discovered lazily
+        self._extensions: Extensions | None = None
+        self._found: dict[str, Any] | None = None  # found lazily
         self._loaded: dict[str, T] = {}
         self._traits: dict[str, dict[str, Any]] = {}
 
@@ -69,59 +79,57 @@ class Registry(Generic[T]):
         value declared at registration for a built-in, without importing it; else the loaded
         factory's own (UserError for an unknown name, as :meth:`get`)."""
         declared = self._traits.get(name, {})
-        if key in declared and name not in self.plugins():
+        if key in declared and name not in self.extensions():
             return declared[key]
         return getattr(self.get(name), key, default)
 
-    # ---- plug-ins ---------------------------------------------------------------------------
-    def plugins(self) -> dict[str, "PluginInfo"]:
-        """Return the installed plug-ins of this registry's entry-point group, by name (none
-        without a group). UserError when a plug-in takes a built-in name or two take one name."""
-        if self._plugins is None:
-            if self.entry_point_group is None:
-                self._plugins = {}
-            else:
-                from epog_cli.plugins import discover
+    # ---- extensions -------------------------------------------------------------------------
+    def extend_with(self, extensions: Extensions | None) -> None:
+        """Offer the entries ``extensions`` finds beside the built-ins (``None``: none); what was
+        found or loaded before is forgotten."""
+        self._extensions = extensions
+        self.reset_extensions()
 
-                self._plugins = discover(self.entry_point_group, self.kind, self.override_key,
-                                         builtins=frozenset(self._entries))
-        return self._plugins
+    def extensions(self) -> dict[str, Any]:
+        """Return the entries the extensions found, by name (asked once; none without extensions)."""
+        if self._found is None:
+            self._found = {} if self._extensions is None else dict(self._extensions.find(self))
+        return self._found
 
-    def plugin(self, name: str) -> "PluginInfo | None":
-        """Return the plug-in registered as ``name`` (``None`` for a built-in or unknown name)."""
-        return self.plugins().get(name)
+    def extension(self, name: str) -> Any:
+        """Return what the extensions found as ``name`` (``None`` for a built-in or unknown name)."""
+        return self.extensions().get(name)
 
     def builtin_names(self) -> list[str]:
         """Return the built-in names, sorted."""
         return sorted(self._entries)
 
-    def reset_plugins(self) -> None:
-        """Forget discovered and loaded plug-ins (the next question scans the packages again)."""
-        self._plugins = None
+    def reset_extensions(self) -> None:
+        """Forget found and loaded extensions (the next question asks the extensions again)."""
+        self._found = None
         self._loaded.clear()
 
     # ---- lookup -----------------------------------------------------------------------------
     def names(self) -> list[str]:
         """Return the built-in and plug-in names, sorted."""
-        return sorted({*self._entries, *self.plugins()})
+        return sorted({*self._entries, *self.extensions()})
 
     def __contains__(self, name: object) -> bool:
-        return name in self._entries or (isinstance(name, str) and name in self.plugins())
+        return name in self._entries or (isinstance(name, str) and name in self.extensions())
 
     def get(self, name: str) -> T:
-        """Return the factory registered as ``name`` (importing it if registered lazily; a
-        plug-in is imported and checked against its interface and API version).
+        """Return the factory registered as ``name`` (importing it if registered lazily; an
+        extension is loaded by its :class:`Extensions`, which checks it).
 
         Raises UserError naming the unknown name, the closest match and the valid names, or the
-        plug-in package that failed to import or does not fit.
+        extensions' own UserError (a plug-in package that failed to import or does not fit).
         """
-        plugins = self.plugins()  # a name collision is refused whatever name is asked for
+        found = self.extensions()  # a refused extension is refused whatever name is asked for
         if name in self._loaded:
             return self._loaded[name]
-        if name in plugins:
-            from epog_cli.plugins import load
-
-            obj: Any = load(plugins[name])
+        if name in found:
+            assert self._extensions is not None
+            obj: Any = self._extensions.load(found[name])
         elif name in self._entries:
             obj = self._entries[name]
             if isinstance(obj, str):

@@ -60,12 +60,12 @@ TRACKED = MappingProxyType({
     "record": ("bench/records.py", "bench/episode.py"),
 })
 
-#: Modules no result depends on: the face (CLI, commands, plug-in machinery), sweeps and their
-#: launchers, reports and figures, scene import and generation (a scene file is hashed by its
-#: content), transport (cache, breaker, redaction) and these tables themselves.
-NOT_RESULTS = ("__init__.py", "api.py", "atomic.py", "cli.py", "config.py", "config_ranges.py", "errors.py", "plugins.py",
-               "registry.py",
-               "versions.py", "behaviour.py", "commands/*.py", "bench/__init__.py", "bench/audit.py",
+#: Modules no result depends on: the face (CLI, commands, plug-in machinery), the config schemas
+#: (the composed values are part of a cell's identity themselves), sweeps and their launchers,
+#: reports and figures, scene import and generation (a scene file is hashed by its content),
+#: transport (cache, breaker, redaction) and these tables themselves.
+NOT_RESULTS = ("__init__.py", "api.py", "atomic.py", "cli.py", "config.py", "*/config.py", "config_ranges.py",
+               "errors.py", "plugins.py", "registry.py", "versions.py", "behaviour.py", "commands/*.py", "bench/__init__.py", "bench/audit.py",
                "bench/cells.py", "bench/compose.py", "bench/figures.py", "bench/floorplan.py", "bench/intervals.py",
                "bench/launchers.py", "bench/metrics.py", "bench/paper.py", "bench/preflight.py", "bench/progress.py",
                "bench/report.py", "bench/report_exceptions.py", "bench/resume.py", "bench/scene_cache.py",

@@ -50,10 +50,11 @@ def reset_plugins(*module_prefixes: str) -> None:
     """Make epog scan for plug-ins afresh and forget the given plug-in modules."""
     from epog_cli.llm.backends import BACKENDS
     from epog_cli.methods import METHODS
-    from epog_cli.plugins import PREDICTORS, _identity
+    from epog_cli.llm.predictor import PREDICTORS
+    from epog_cli.plugins import _identity
 
     for reg in (METHODS, BACKENDS, PREDICTORS):
-        reg.reset_plugins()
+        reg.reset_extensions()
     _identity.cache_clear()
     for name in list(sys.modules):
         if name.split(".")[0] in module_prefixes:

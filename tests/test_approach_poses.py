@@ -13,7 +13,7 @@ pytest.importorskip("pybullet")
 from epog_cli.errors import SceneFormatError  # noqa: E402
 from epog_cli.executor import checks  # noqa: E402
 from epog_cli.executor.config import ExecutorConfig  # noqa: E402
-from epog_cli.executor.geometry import approach_point, approach_poses, dist_xy, footprint_gap  # noqa: E402
+from epog_cli.scene.reach import approach_point, approach_poses, dist_xy, footprint_gap  # noqa: E402
 from epog_cli.executor.world import World  # noqa: E402
 from epog_cli.planning.primitives import Action  # noqa: E402
 from epog_cli.scene.io import dumps_scene, loads_scene  # noqa: E402

@@ -15,8 +15,8 @@ pytest.importorskip("pybullet")
 from epog_cli.executor import checks  # noqa: E402
 from epog_cli.executor import parking  # noqa: E402
 from epog_cli.executor.config import ExecutorConfig  # noqa: E402
-from epog_cli.executor.geometry import (approach_poses, boxes_at, footprint_gap, poses_in_reach,  # noqa: E402
-                                        subtree_boxes, subtree_offsets)
+from epog_cli.executor.geometry import boxes_at, subtree_boxes, subtree_offsets  # noqa: E402
+from epog_cli.scene.reach import approach_poses, footprint_gap, poses_in_reach  # noqa: E402
 from epog_cli.executor.observe import observation, seen_node  # noqa: E402
 from epog_cli.executor.world import World  # noqa: E402
 from epog_cli.planning.belief import _searched_places  # noqa: E402

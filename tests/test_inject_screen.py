@@ -91,7 +91,7 @@ def test_overhang_centres_equal_the_per_asset_formula():
 
 def test_instability_candidates_equal_a_per_asset_loop(case):
     scene, task, nav = case
-    from epog_cli.executor.geometry import approach_point
+    from epog_cli.scene.reach import approach_point
 
     assets = obstacle_assets(task)
     random.Random(1).shuffle(assets)

@@ -16,7 +16,7 @@ from epog_cli import behaviour, versions
 from epog_cli.bench.cells import Cell, cell_from_config, cell_id, results_versions
 from epog_cli.config import load_config, to_container
 from epog_cli.methods import METHODS
-from epog_cli.plugins import PREDICTORS
+from epog_cli.llm.predictor import PREDICTORS
 
 PACKAGE = Path(behaviour.__file__).resolve().parent
 

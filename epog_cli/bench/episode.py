@@ -121,7 +121,8 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
     from epog_cli.methods import METHODS
     from epog_cli.methods.base import Budget, EpisodeContext
     from epog_cli.planning.belief import initial_knowledge
-    from epog_cli.plugins import check_stamps, make_predictor
+    from epog_cli.llm.predictor import make_predictor
+    from epog_cli.plugins import check_stamps
 
     from epog_cli.bench.cells import cell_from_config
 
@@ -176,7 +177,7 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
 def _reach_test(ep: Episode) -> Callable[[str], bool]:
     """Return the executor's reach test on the episode's world: whether the arm gets to a node
     from an approach pose of its place (``executor.reach_m``)."""
-    from epog_cli.executor.geometry import poses_in_reach
+    from epog_cli.scene.reach import poses_in_reach
 
     return lambda node: bool(poses_in_reach(ep.world.scene, ep.nav, node, ep.world.cfg.reach_m))
 

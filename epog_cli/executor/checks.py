@@ -13,7 +13,7 @@ reach: a Pick or Place target farther than ``reach_m`` from every approach cell 
 an error (distance to its footprint: for furniture with ``parts``, to the nearest arm).
 
 Like a mobile manipulator, a Pick or Place is tried from every *approach pose* in reach — the
-centres of its place's approach cells, nearest to the target first (``geometry.approach_poses``)
+centres of its place's approach cells, nearest to the target first (``scene.reach.approach_poses``)
 — before a ``blocked`` or ``collision`` exception is raised; the exception is the one seen from
 the nearest pose (for Place: the nearest with a spot in reach), naming its offending body. The
 other checks (inaccessible, unstable) do not depend on where the base stands.
@@ -63,12 +63,13 @@ from typing import NamedTuple
 import pybullet as p
 
 from epog_cli.executor import bodies as B
-from epog_cli.executor.geometry import (approach_point, boxes_at, face_overlap, grid_points, in_face,
-                                        nearest_point_of_face, subtree_offsets, top_face)
-from epog_cli.executor.geometry import poses_in_reach as geometry_poses_in_reach
+from epog_cli.executor.geometry import (boxes_at, face_overlap, grid_points, in_face, nearest_point_of_face,
+                                        subtree_offsets, top_face)
 from epog_cli.executor.observe import closed_enclosure
 from epog_cli.planning.primitives import Action, MotionException, out_of_reach_error
 from epog_cli.scene.navigation import place_of
+from epog_cli.scene.reach import approach_point
+from epog_cli.scene.reach import poses_in_reach as geometry_poses_in_reach
 
 RESTING_TOL = 0.01  # m: an underside this close to a top face rests on it
 
@@ -134,7 +135,7 @@ def _reach(w, a: Action) -> str | None:
 def poses_in_reach(w, node: str) -> list[tuple[float, float]]:
     """Return the approach poses (base positions) of ``node``'s place from which the arm reaches
     its footprint (an L-shaped counter: the nearest of its arms), nearest to it first
-    (:func:`~epog_cli.executor.geometry.poses_in_reach`, which feasibility shares)."""
+    (:func:`~epog_cli.scene.reach.poses_in_reach`, which feasibility shares)."""
     return geometry_poses_in_reach(w.scene, w.nav, node, w.cfg.reach_m)
 
 

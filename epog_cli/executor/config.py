@@ -7,6 +7,7 @@ from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
 from epog_cli.errors import UserError
+from epog_cli.scene.reach import ARM_REACH_M
 
 
 @dataclass(frozen=True)
@@ -22,7 +23,7 @@ class ExecutorConfig:
     ``inject_exceptions`` is read by the episode runner (whether to call ``plan_obstacles``).
     """
 
-    reach_m: float = 1.5
+    reach_m: float = ARM_REACH_M
     gui: bool = False
     inject_exceptions: bool = True
     robot_radius_m: float = 0.25

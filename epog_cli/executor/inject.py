@@ -45,13 +45,14 @@ from typing import Iterator
 import numpy as np
 
 from epog_cli.executor.config import ExecutorConfig
-from epog_cli.executor.geometry import approach_point, top_face
+from epog_cli.executor.geometry import top_face
 from epog_cli.executor.inject_screen import Occupied, overhang_centres
 from epog_cli.executor.observe import closed_enclosure
 from epog_cli.planning.primitives import Action, MotionException
 from epog_cli.scene.assets import Asset, assets_of_type
 from epog_cli.scene.model import Box, Node, Scene
 from epog_cli.scene.navigation import place_of
+from epog_cli.scene.reach import approach_point
 
 OBSTACLE_TYPES = ("Box", "Statue", "Book", "Pot", "TeddyBear", "BasketBall", "Bowl", "Vase")
 TYPES = ("collision", "blocked", "unstable", "inaccessible")

@@ -25,11 +25,12 @@ from typing import Iterator, Sequence
 
 import numpy as np
 
-from epog_cli.executor.geometry import approach_poses, footprint_gap, subtree_boxes, top_face
+from epog_cli.executor.geometry import subtree_boxes, top_face
 from epog_cli.executor.inject_screen import box_arrays
 from epog_cli.planning.primitives import Action
 from epog_cli.scene.model import Box, Scene, box_part
 from epog_cli.scene.navigation import place_of
+from epog_cli.scene.reach import approach_poses, footprint_gap
 
 GAP = 0.02  # m between a shield body and its target
 EDGE = 0.02  # m: a shield body's centre stays this far inside its receptacle's top face

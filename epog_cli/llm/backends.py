@@ -274,7 +274,7 @@ class ReplayBackend:
         raise UserError("llm=replay", "no recorded answer", "record it with llm=litellm first")
 
 
-BACKENDS: Registry = Registry("llm backend", "llm", entry_point_group="epog.llm_backends")
+BACKENDS: Registry = Registry("llm backend", "llm")
 BACKENDS.register("offline", OfflineBackend)
 BACKENDS.register("uninformed", UninformedBackend)
 BACKENDS.register("litellm", LiteLLMBackend)

@@ -21,7 +21,7 @@ def describe_model(settings: LLMSettings) -> str:
     if name == "replay":
         return (f"replay of {backend.provider}/{backend.model} from the response cache {settings.cache_path} "
                 "(no model is called; a missing answer is an error)")
-    plugin = BACKENDS.plugin(name)
+    plugin = BACKENDS.extension(name)
     if plugin is not None:
         return f"{name}: {backend.provider}/{backend.model} served by {plugin.label}"
     if not getattr(backend, "generative", False):

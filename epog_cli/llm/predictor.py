@@ -24,6 +24,7 @@ from epog_cli.llm.settings import LLMSettings, is_generative
 from epog_cli.planning.interfaces import (LocationPredictor, PlaceOption, Prediction, RepairContext,
                                           RepairPlanner, RepairProposal, Usage)
 from epog_cli.planning.primitives import MotionException
+from epog_cli.registry import Registry
 
 T = TypeVar("T")
 
@@ -266,3 +267,28 @@ def make_action_planner(settings: LLMSettings, **client_kwargs) -> LLMActionPlan
     if not is_generative(settings.backend):
         raise needs_generative_model("method llm")
     return LLMActionPlanner(LLMClient(settings, **client_kwargs))
+
+
+#: Belief predictors for ``llm.predictor=NAME`` (default: the llm backend's own — the ProcTHOR
+#: priors offline, the model's answers otherwise); installed plug-ins are offered beside them
+#: (:mod:`epog_cli.plugins`). A plug-in's factory is called as ``factory(llm, usage)``.
+PREDICTORS: Registry = Registry("predictor", "llm.predictor")
+PREDICTORS.register("priors", OfflineLocationPredictor)
+PREDICTORS.register("llm", LLMLocationPredictor)
+PREDICTORS.register("uninformed", UninformedLocationPredictor)
+
+
+def make_predictor(name: str, llm: LLMClient | None, usage: Usage) -> LocationPredictor:
+    """Return the predictor ``llm.predictor=name`` selects; ``llm`` is the LLM client (``None``
+    offline), ``usage`` the episode's counters. UserError for ``llm`` without a model."""
+    from epog_cli.errors import UserError
+
+    factory = PREDICTORS.get(name)
+    if name in ("priors", "uninformed"):
+        return factory(usage)
+    if name == "llm":
+        if llm is None:
+            raise UserError("llm.predictor=llm", "needs a generative model, and llm=offline has none",
+                            "use llm=local or llm=litellm llm.model=PROVIDER/MODEL, or llm.predictor=priors")
+        return factory(llm)
+    return factory(llm, usage)

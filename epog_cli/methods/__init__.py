@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from epog_cli.registry import Registry
 
-METHODS: Registry = Registry("method", "method", entry_point_group="epog.methods")
+METHODS: Registry = Registry("method", "method")
 METHODS.register("epog", "epog_cli.methods.epog:EpogMethod", needs_generative_model=False)
 METHODS.register("epog_dfs", "epog_cli.methods.epog:EpogMethod", needs_generative_model=False)
 METHODS.register("epog_prior", "epog_cli.methods.epog:EpogMethod", needs_generative_model=False)

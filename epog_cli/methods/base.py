@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Protocol
 
-from epog_cli.config import MethodConf
+from epog_cli.methods.config import MethodConf
 from epog_cli.planning.interfaces import Environment, GoalCheck, LocationPredictor, RepairPlanner, Usage
 from epog_cli.scene.model import Scene
 from epog_cli.scene.tasks import Task
@@ -24,7 +24,7 @@ class Budget:
     """The episode's limits (from the ``method`` config group): executor steps, local-planner
     (repair) calls, global replans, and failed actions an LLM-only planner may make. The
     environment handed to a plug-in enforces ``max_steps``; the others are the method's to keep.
-    The defaults are the schema's (:class:`epog_cli.config.MethodConf`), never restated here."""
+    The defaults are the schema's (:class:`epog_cli.methods.config.MethodConf`), never restated here."""
 
     max_steps: int = MethodConf.max_steps
     max_repairs: int = MethodConf.max_repairs

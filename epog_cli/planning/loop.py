@@ -59,7 +59,7 @@ class EpogConfig:
     """Planner settings: the ordering search (``exact``/``dfs``/``brute``), its expansion cap,
     whether to Close containers after use, the local planner's depth, and episode budgets.
 
-    No defaults here: they live in the ``method`` group's schema (``epog_cli.config.MethodConf``);
+    No defaults here: they live in the ``method`` group's schema (``epog_cli.methods.config.MethodConf``);
     ``epog_cli.methods.common.epog_config`` builds this from the composed group.
     """
 

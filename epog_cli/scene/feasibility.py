@@ -7,8 +7,8 @@ instance. *Reachable* means the node's place (:func:`~epog_cli.scene.navigation.
 receptacle, or its room) is a finite walk from the task's start room
 (:func:`~epog_cli.scene.tasks.start_room`) on the navigation map, and the arm reaches the node from
 one of that place's approach poses: the executor's own reach test
-(:func:`~epog_cli.executor.geometry.poses_in_reach`, plain geometry, with ``reach_m``, by default
-the executor's). An object in the middle of a bed against the walls is not reachable. Objects
+(:func:`~epog_cli.scene.reach.poses_in_reach`, plain geometry, with ``reach_m`` passed in; by
+default :data:`~epog_cli.scene.reach.ARM_REACH_M`, the executor's default). An object in the middle of a bed against the walls is not reachable. Objects
 inside closed containers count: a plan opens them.
 
 A goal parent must also have *room*: every goal child of its category goes onto the same instance
@@ -31,6 +31,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 from epog_cli.scene.model import Box, Node, Scene
+from epog_cli.scene.reach import ARM_REACH_M, poses_in_reach
 from epog_cli.scene.tasks import Task, passes_filter, start_room
 
 
@@ -121,7 +122,6 @@ def _reachable_from(scene: Scene, navmap, start: str, reach_m: float):
     """Return a predicate: is a node's place a finite walk from place ``start`` on ``navmap``,
     and does an arm of reach ``reach_m`` get to the node from one of the place's approach poses
     (a node without a box: the walk alone)."""
-    from epog_cli.executor.geometry import poses_in_reach
     from epog_cli.scene.navigation import place_of
 
     def ok(node: Node) -> bool:
@@ -135,20 +135,16 @@ def _reachable_from(scene: Scene, navmap, start: str, reach_m: float):
     return ok
 
 
-def task_feasibility(scene: Scene, task: Task, navmap=None, reach_m: float | None = None) -> Feasibility:
+def task_feasibility(scene: Scene, task: Task, navmap=None, reach_m: float = ARM_REACH_M) -> Feasibility:
     """Return the :class:`Feasibility` of ``task`` in ``scene``. ``navmap`` is the scene's
     :class:`~epog_cli.scene.navigation.NavMap` (built here when omitted; pass it to reuse one);
-    ``reach_m`` the arm's reach (``None``: the executor's default, ``ExecutorConfig.reach_m``)."""
+    ``reach_m`` the arm's reach (the episode's ``executor.reach_m``)."""
     start = start_room(scene, task)
     missing = set(missing_categories(scene, task))
     if navmap is None:
         from epog_cli.scene.navigation import build_navmap
 
         navmap = build_navmap(scene)
-    if reach_m is None:
-        from epog_cli.executor.config import ExecutorConfig
-
-        reach_m = ExecutorConfig.reach_m
     reachable = _reachable_from(scene, navmap, start, reach_m)
     children = set(task.movable())
     not_pick: list[str] = []
@@ -173,7 +169,7 @@ def task_feasibility(scene: Scene, task: Task, navmap=None, reach_m: float | Non
                        not_pickupable=tuple(not_pick), unreachable=tuple(unreach), no_room=tuple(no_room))
 
 
-def feasible_tasks(scene: Scene, tasks: Iterable[Task], navmap=None, reach_m: float | None = None) -> list[str]:
+def feasible_tasks(scene: Scene, tasks: Iterable[Task], navmap=None, reach_m: float = ARM_REACH_M) -> list[str]:
     """Return the names of ``tasks`` feasible in ``scene`` (input order); the navigation map is
     built once for all of them when ``navmap`` is omitted (``reach_m`` as in :func:`task_feasibility`)."""
     tasks = list(tasks)

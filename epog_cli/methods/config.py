@@ -1,0 +1,29 @@
+"""The ``method`` config group's schema: one dataclass, registered with Hydra by
+:mod:`epog_cli.config` (``method.<field>=...`` sets any of its fields). Plain data: no Hydra here."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+
+@dataclass
+class MethodConf:
+    """A planning method and its knobs (not every method reads every knob). These are the
+    production defaults; ``conf/method/<name>.yaml`` sets only what a method changes."""
+
+    name: str = "epog"
+    search: str = "exact"              # exact | dfs (the paper's Algorithm 2) | brute (tests)
+    max_expansions: Optional[int] = None  # dfs expansion cap
+    close_after: bool = False          # Close(c) after taking things out of c
+    repair_depth: int = 3              # local planner recursion limit
+    max_steps: int = 300               # executor steps per episode
+    max_repairs: int = 20              # local-planner calls per episode
+    max_replans: int = 60              # global replans per episode
+    max_invalid: int = 3               # invalid actions tolerated per episode (the next one ends it)
+    max_failed_attempts: int = 20      # LLM-only planners: failed actions allowed
+    predictor: Optional[str] = None    # fix the location predictor: offline | uninformed (None: the llm's)
+    repair: str = "auto"               # local planner: llm | search | rules | auto (llm with a model, else search)
+    repair_asks: int = 3               # repair=llm: asks per exception, each answer checked in a saved world state
+    params: dict[str, Any] = field(default_factory=dict)  # a plug-in method's own knobs
+    plugin: Optional[dict[str, str]] = None  # filled in: a plug-in method's identity (docs/plugins.md)
