@@ -4,7 +4,7 @@
 errors (an unknown group option, a bad override, a wrong type) into one-line
 :class:`~epog_cli.errors.UserError` messages. Configs never read the command line themselves.
 
-Groups: ``scene/`` ``task/`` ``method/`` ``llm/`` ``executor/`` ``ablation/``; top-level configs
+Groups: ``scene/`` ``task/`` ``method/`` ``llm/`` ``executor/`` ``metrics/`` ``ablation/``; top-level configs
 ``run.yaml`` (one episode) and ``ablate.yaml`` (a sweep).
 """
 
@@ -51,12 +51,21 @@ class TaskConf:
 
 
 @dataclass
+class MetricsConf:
+    """How an episode's record measures what the robot did (docs/protocol-variants.md). Part of a
+    cell's identity: it changes the numbers."""
+
+    explored: str = "observed"         # EN: observed (nodes seen) | room (every node of each room stood in)
+
+
+@dataclass
 class RunConf:
     scene: SceneConf = field(default_factory=SceneConf)
     task: TaskConf = field(default_factory=TaskConf)
     method: MethodConf = field(default_factory=MethodConf)
     llm: LLMConf = field(default_factory=LLMConf)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+    metrics: MetricsConf = field(default_factory=MetricsConf)
     seed: int = 0
     out: str = "results/runs"
 
@@ -147,7 +156,7 @@ def load_config(name: str = RUN_CONFIG, overrides: list[str] | tuple[str, ...] =
     return cfg
 
 
-GROUPS = ("scene", "task", "method", "llm", "executor", "ablation")
+GROUPS = ("scene", "task", "method", "llm", "executor", "metrics", "ablation")
 
 
 def _check_group_choice(override: str) -> None:

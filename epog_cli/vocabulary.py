@@ -30,6 +30,18 @@ PREDICTOR_BOUNDS = MappingProxyType({"epog_prior": "offline", "epog_uninformed":
 PAPER_METHODS: tuple[str, ...] = ("llm", "explore_llm", "explore_pog", "epog", "epog_prior", "epog_uninformed",
                                   "oracle")
 
+#: How explored nodes (EN) are counted (``metrics.explored``; docs/protocol-variants.md): the
+#: nodes the robot observed, or, as the authors' release counts them, every node of each room it
+#: stood in, the contents of closed containers included.
+ExploredCount = Literal["observed", "room"]
+EXPLORED_COUNTS: tuple[str, ...] = get_args(ExploredCount)
+
+#: How Exp. + PoG tours the house before planning (``method.tour``): every room and container,
+#: or, as the release's exploration (EFS), until every task category is known, closing what it
+#: opened.
+Tour = Literal["full", "until_found"]
+TOURS: tuple[str, ...] = get_args(Tour)
+
 #: The category of the floor areas the executor adds for parking moved objects.
 PARKING_CATEGORY = "ParkingArea"
 

@@ -229,7 +229,7 @@ def test_scaled_house_exits_2_with_one_line_on_import_and_run(tmp_path):
             n["polygon"] = [[x * 100, y * 100] for x, y in n["polygon"]]
     scaled = tmp_path / "scaled.json"
     scaled.write_text(json.dumps(data))
-    p = subprocess.run([sys.executable, "-m", "epog_cli.cli", "run", f"scene.id={scaled}", "--out", str(tmp_path / "r")],
+    p = subprocess.run([sys.executable, "-m", "epog_cli.cli", "run", f"scene.id={scaled}", "task=breakfast", "--out", str(tmp_path / "r")],
                        capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path)
     errors = [line for line in p.stderr.splitlines() if line.startswith("epog: error:")]
     assert p.returncode == 2 and len(errors) == 1 and "beyond the 60 m limit" in errors[0]

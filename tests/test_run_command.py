@@ -55,7 +55,7 @@ def test_malformed_scene_file_names_file_and_exits_2(tmp_path):
     good = json.loads((REPO / "scenes" / "paper" / "breakfast_00.json").read_text())
     good["nodes"][3].pop("category")
     bad.write_text(json.dumps(good))
-    p = epog("run", f"scene.id={bad}", "--out", str(tmp_path / "out"), cwd=tmp_path)
+    p = epog("run", f"scene.id={bad}", "task=breakfast", "--out", str(tmp_path / "out"), cwd=tmp_path)
     assert p.returncode == 2
     assert str(bad) in p.stderr and "category" in p.stderr
     assert not (tmp_path / "out").exists()

@@ -126,7 +126,10 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
 
     from epog_cli.bench.cells import cell_from_config
 
+    from epog_cli.bench.preflight import check_variants
+
     t0 = time.perf_counter()
+    check_variants(cfg)
     cell = cell if cell is not None else cell_from_config(cfg)
     method_cls = METHODS.get(str(cfg["method"]["name"]))
     check_stamps(cfg)
@@ -221,7 +224,7 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
         scene=ep.scene.id, task=cell.task, method=cell.method, llm=cell.llm, seed=cell.seed,
         success=success, failure_reason=reason,
         missing_categories=[] if success else list(getattr(outcome, "missing_categories", ())),
-        explored_nodes=int(ep.world.explored_nodes),
+        explored_nodes=explored_count(ep.world, str(cfg["metrics"]["explored"])),
         travel_distance_m=round(float(ep.world.travel_distance_m), 6),
         actions=list(outcome.actions),
         exceptions=[dict(e) for e in outcome.exceptions],
@@ -243,6 +246,17 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
         llm_rejected=[dict(r) for r in getattr(usage, "rejected", ())],
         error=error,
     )
+
+
+def explored_count(world: Any, how: str) -> int:
+    """Return the episode's EN as ``metrics.explored`` says (docs/protocol-variants.md): the nodes
+    the robot observed (``observed``), or every node of each room it stood in, hidden contents
+    included (``room``, :func:`~epog_cli.executor.observe.room_explored`), from the true world."""
+    from epog_cli.executor.observe import room_explored
+
+    if how == "room":
+        return len(room_explored(world.scene, world.explored, world.holding))
+    return int(world.explored_nodes)  # observed (bench.preflight.check_variants refuses the rest)
 
 
 def billed_cost(usage: Any) -> float:

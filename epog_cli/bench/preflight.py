@@ -187,9 +187,22 @@ def check_dask(address: str | None) -> None:
                         "start the scheduler (`dask scheduler`), or leave dask_address unset for a local cluster") from None
 
 
+def check_variants(cfg: Mapping[str, Any]) -> None:
+    """Raise UserError when a protocol variant (docs/protocol-variants.md) names no variant:
+    ``metrics.explored`` (observed | room) or ``method.tour`` (full | until_found)."""
+    from epog_cli.vocabulary import EXPLORED_COUNTS, TOURS
+
+    for group, key, options in (("metrics", "explored", EXPLORED_COUNTS), ("method", "tour", TOURS)):
+        value = cfg[group][key]
+        if value not in options:
+            raise UserError(f"{group}.{key}={value}", "is not a variant",
+                            f"use one of: {', '.join(options)} (docs/protocol-variants.md)")
+
+
 def preflight_sweep(cfg: Mapping[str, Any], out_dir: str | Path) -> None:
     """Raise UserError for the first set-up mistake of a sweep (see the module docstring)."""
     check_writable(out_dir, "--out")
+    check_variants(cfg)
     check_llm(cfg.get("llm"))
     if str(cfg.get("launcher", "local")) == "dask":
         check_dask(cfg.get("dask_address"))
@@ -198,4 +211,5 @@ def preflight_sweep(cfg: Mapping[str, Any], out_dir: str | Path) -> None:
 def preflight_run(cfg: Mapping[str, Any], out_dir: str | Path) -> None:
     """Raise UserError for the first set-up mistake of ``epog run`` (output folder, model)."""
     check_writable(out_dir, "--out")
+    check_variants(cfg)
     check_llm(cfg.get("llm"))

@@ -11,6 +11,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
 
+from epog_cli.errors import UserError
+
 
 @contextmanager
 def stdout_to_stderr() -> Iterator[None]:
@@ -63,6 +65,10 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
     if out is not None:  # the response cache defaults beside the record (llm.cache=${out}/...)
         overrides = [*overrides, f"out={json.dumps(str(out))}"]
     cfg = to_container(load_config("run", overrides))
+    task, source, note = manifest_task(overrides, str(cfg["scene"]["id"]), str(cfg["task"]["name"]))
+    if task != cfg["task"]["name"]:
+        cfg = to_container(load_config("run", [*overrides, f"task={task}"]))
+    print(f"epog: task: {task} ({source})" + (f"; note: {note}" if note else ""), file=sys.stderr)
     out_dir = Path(out) if out is not None else Path(cfg["out"])
     cell = cell_from_config(cfg)
     preflight_run(cfg, out_dir)
@@ -75,9 +81,32 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
     if json_out:
         sys.stdout.write(json.dumps(record, sort_keys=True) + "\n")
     else:
-        print_summary(record, path)
+        print_summary(record, path, source)
     _exit_without_result(record)
     return record
+
+
+def manifest_task(overrides: list[str], scene_id: str, composed: str) -> tuple[str, str, str]:
+    """Return (the task ``epog run`` plays, where it comes from, a note or ``""``): ``task=``
+    when given (the note names the task the scene's manifest assigns, if another), else the
+    task the manifest of the scene's set, or of a scene file's folder, assigns (DESIGN.md §8;
+    ``composed``: the task the config composed). UserError when neither names one task."""
+    from epog_cli.scene.catalog import assigned_tasks, resolve_scene, task_names
+
+    file = resolve_scene(scene_id)
+    assigned = assigned_tasks(file)
+    manifest = (str(file.parent / "manifest.json") if Path(scene_id).is_file()
+                else f"the {scene_id.split('/')[0]} set's manifest")
+    if any(o.partition("=")[0].lstrip("+~") == "task" for o in overrides):
+        other = assigned and composed not in assigned
+        return composed, "given as task=", f"{manifest} assigns {scene_id} {', '.join(assigned)}" if other else ""
+    if not assigned:
+        raise UserError(f"scene.id={scene_id}", "has no task: no scene-set manifest beside it assigns one",
+                        f"add task=NAME, one of: {', '.join(task_names())}")
+    if len(assigned) > 1:
+        raise UserError(f"scene.id={scene_id}", f"is assigned several tasks by {manifest} ({', '.join(assigned)})",
+                        f"choose one, e.g. task={assigned[0]}")
+    return assigned[0], f"from {manifest}", ""
 
 
 def _exit_without_result(record: dict) -> None:
@@ -121,8 +150,9 @@ def _play(cfg: dict, cell: Any, show_progress: bool, snapshot: str | None) -> di
         return run_episode(cfg, on_step=on_step, snapshot=snapshot, cell=cell)
 
 
-def print_summary(record: dict, path: Path) -> None:
-    """Print the episode in words: plan, exceptions and repairs, outcome, EN, TD, LLM calls."""
+def print_summary(record: dict, path: Path, task_source: str = "") -> None:
+    """Print the episode in words: plan, exceptions and repairs, outcome, EN, TD, LLM calls
+    (``task_source``: where the task came from, :func:`manifest_task`)."""
     from rich.console import Console
     from rich.table import Table
 
@@ -130,7 +160,8 @@ def print_summary(record: dict, path: Path) -> None:
     ok = "[green]success[/green]" if record["success"] else f"[red]failure[/red] ({record['failure_reason']})"
     if record.get("missing_categories"):
         ok += f": the house has no usable {', '.join(record['missing_categories'])}"
-    c.print(f"[bold]{record['method']}[/bold] on [bold]{record['scene']}[/bold], task {record['task']}, "
+    task = f"{record['task']} ({task_source})" if task_source else record["task"]
+    c.print(f"[bold]{record['method']}[/bold] on [bold]{record['scene']}[/bold], task {task}, "
             f"llm {record['llm']}, seed {record['seed']}: {ok}")
     if not record["success"]:
         for line in record.get("invalid_actions", [])[:3]:  # the executor's why, naming the node

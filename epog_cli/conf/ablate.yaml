@@ -6,6 +6,7 @@ defaults:
   - method: epog
   - llm: offline
   - executor: default
+  - metrics: default
   - ablation: paper
   - _self_
 

@@ -6,6 +6,7 @@ defaults:
   - method: epog
   - llm: offline
   - executor: default
+  - metrics: default
   - _self_
 
 seed: 0

@@ -10,10 +10,11 @@ Rooms merely passed through on the way are not observed.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from epog_cli.planning.primitives import Observation, SeenNode
 from epog_cli.scene.model import Scene
 from epog_cli.vocabulary import PARKING_CATEGORY as PARKING
-
 
 
 def closed_enclosure(scene: Scene, node_id: str) -> str | None:
@@ -98,3 +99,14 @@ def counted(scene: Scene, node_id: str) -> bool:
     objects do; the executor's ParkingArea floor mats do not (they are not part of the house)."""
     n = scene.graph._node[node_id]["node"]
     return n.kind in ("room", "receptacle", "object") and n.category != PARKING
+
+
+def room_explored(scene: Scene, explored: Iterable[str], holding: str | None = None) -> frozenset[str]:
+    """Return the nodes ``metrics.explored=room`` counts (the authors' release): every counted node
+    of the true subtree of each room among ``explored`` — the robot observes a room only while it
+    stands in it — hidden contents included, and the load in the hand (hung under the house, it
+    was picked up in such a room)."""
+    roots = [i for i in explored if i in scene and scene.node(i).kind == "room"]
+    if holding is not None and holding in scene:
+        roots.append(holding)
+    return frozenset(i for r in roots for i in scene.subtree(r) if counted(scene, i))

@@ -25,5 +25,6 @@ class MethodConf:
     predictor: Optional[str] = None    # fix the location predictor: offline | uninformed (None: the llm's)
     repair: str = "auto"               # local planner: llm | search | rules | auto (llm with a model, else search)
     repair_asks: int = 3               # repair=llm: asks per exception, each answer checked in a saved world state
+    tour: str = "full"                 # explore_pog: full | until_found (stop once every task category is known)
     params: dict[str, Any] = field(default_factory=dict)  # a plug-in method's own knobs
     plugin: Optional[dict[str, str]] = None  # filled in: a plug-in method's identity (docs/plugins.md)

@@ -4,7 +4,9 @@ The robot tours every room along the shortest open tour from where it stands, an
 opens every closed container it sees (nearest first): the closed receptacles (Fridge, Cabinet...)
 and the closed object-level containers (a Box on a counter), again and again until none is left,
 so a Box revealed inside another Box (any depth) is opened too. Afterwards the whole house is
-observed.
+observed. Exp. + PoG's ``method.tour=until_found`` (docs/protocol-variants.md) is the authors'
+release's tour instead: it stops after the first room at which every task category is known, and
+closes each container it opened before it walks on.
 """
 
 from __future__ import annotations
@@ -67,33 +69,51 @@ def seen_place(obs: Observation, node: str, knowledge: Scene) -> str:
     return cur if cur in knowledge else obs.room
 
 
-def open_room(env: Environment, knowledge: Scene, dist: Dist, obs: Observation) -> list[StepResult]:
+def open_room(env: Environment, knowledge: Scene, dist: Dist, obs: Observation,
+              close: bool = False) -> list[StepResult]:
     """Open every closed container seen in the robot's room, nearest first, including those that
     opening others reveals; return the steps. A container the executor refuses to open (a motion
-    exception or an invalid action) is left closed and not tried again."""
+    exception or an invalid action) is left closed and not tried again. With ``close``, the
+    containers opened at a place are closed again (the last opened first: a Box before the
+    Cabinet it sits in) before the robot walks on, and at the end: no walk is added."""
     steps: list[StepResult] = []
     tried: set[str] = set()
+    opened: list[str] = []  # with close: opened at the robot's place and not closed yet
     while True:
         todo = [s.id for s in obs.seen if s.id not in tried and _opens_to_search(s, knowledge)]
         if not todo:
-            return steps
+            return steps + close_all(env, opened)
         here = env.robot_place
         nxt = min(todo, key=lambda c: (_d(dist, here, seen_place(obs, c, knowledge)), c))
+        if opened and seen_place(obs, nxt, knowledge) != here:
+            steps += close_all(env, opened)
+            opened = []
         tried.add(nxt)
         res = env.step(Action("Open", nxt))
         steps.append(res)
         obs = res.observation
+        if close and res.ok:
+            opened.append(nxt)
+
+
+def close_all(env: Environment, opened: Sequence[str]) -> list[StepResult]:
+    """Close the containers ``opened``, the last opened first; return the steps (one the executor
+    refuses leaves that container open)."""
+    return [env.step(Action("Close", c)) for c in reversed(opened)]
 
 
 def _d(dist: Dist, a: str, b: str) -> float:
     return 0.0 if a == b else float(dist(a, b))
 
 
-def explore_house(env: Environment, knowledge: Scene, start_room: str, dist: Dist) -> list[StepResult]:
+def explore_house(env: Environment, knowledge: Scene, start_room: str, dist: Dist, *,
+                  close: bool = False, done: Callable[[list[StepResult]], bool] | None = None) -> list[StepResult]:
     """Walk the shortest room tour, opening every closed container seen in each room (object-level
     ones and those inside them too); return the steps.
 
-    The start room is explored first (its containers opened), then the tour.
+    The start room is explored first (its containers opened), then the tour. ``close``: close
+    what was opened before walking on (:func:`open_room`); ``done(steps so far)``, asked after
+    each room, ends the tour when it says so (the release's EFS: every task category known).
     """
     steps: list[StepResult] = []
     rooms = [r.id for r in knowledge.rooms()]
@@ -103,5 +123,7 @@ def explore_house(env: Environment, knowledge: Scene, start_room: str, dist: Dis
             obs = steps[-1].observation
         else:
             obs = env.observe()
-        steps += open_room(env, knowledge, dist, obs)
+        steps += open_room(env, knowledge, dist, obs, close)
+        if done is not None and done(steps):
+            break
     return steps

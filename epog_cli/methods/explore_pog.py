@@ -1,5 +1,6 @@
 """Exploration + PoG (paper §V): explore the whole house first (shortest room tour, every container
-opened, object-level ones included), then plan on the fully observed graph by edit operations and
+opened, object-level ones included; ``method.tour=until_found``: until every task category is
+known, as the authors' release), then plan on the fully observed graph by edit operations and
 ordering search, handling exceptions by the rule set (DESIGN.md §8).
 
 An infeasible task ends as early as the robot can know: a furniture category the house lacks
@@ -24,14 +25,28 @@ from epog_cli.scene.model import Scene
 from epog_cli.scene.tasks import Task, start_room
 
 
-def explored_knowledge(ctx: EpisodeContext):
-    """Explore the house through ``ctx.env``; return (what the robot now knows, the steps taken)."""
+def explored_knowledge(ctx: EpisodeContext, tour: str = "full"):
+    """Explore the house through ``ctx.env``; return (what the robot now knows, the steps taken).
+
+    ``tour`` (``method.tour``, docs/protocol-variants.md): ``full`` tours every room;
+    ``until_found`` stops after the first room at which every task category has a usable node
+    (:func:`unfound_categories`) and closes what it opened, as the authors' release's EFS.
+    """
     b = initial_belief(ctx.knowledge, ctx.task, ctx.env.robot_place)
     b = update_belief(b, ctx.env.observe(), ctx.task).belief
-    steps = explore_house(ctx.env, ctx.knowledge, start_room(ctx.knowledge, ctx.task), ctx.dist)
-    for s in steps:
-        b = update_belief(b, s.observation, ctx.task).belief
-    return b.scene, steps
+    folded = 0
+
+    def fold(steps) -> Belief:
+        nonlocal b, folded
+        for s in steps[folded:]:
+            b = update_belief(b, s.observation, ctx.task).belief
+        folded = len(steps)
+        return b
+
+    found = (lambda steps: not unfound_categories(fold(steps).scene, ctx.task)) if tour == "until_found" else None
+    steps = explore_house(ctx.env, ctx.knowledge, start_room(ctx.knowledge, ctx.task), ctx.dist,
+                          close=tour == "until_found", done=found)
+    return fold(steps).scene, steps
 
 
 def unfound_categories(known: Scene, task: Task, unusable: Collection[str] = ()) -> tuple[str, ...]:
@@ -45,12 +60,12 @@ def unfound_categories(known: Scene, task: Task, unusable: Collection[str] = ())
                             for n in known.by_category(c)))
 
 
-def explore_checked(ctx: EpisodeContext):
-    """Explore the house (:func:`explored_knowledge`); return (what the robot now knows, the
-    steps taken, and — when the tour covered the house (every Open succeeded) and left a goal
-    category with no usable node (:func:`unfound_categories`) — the ``object_not_found`` outcome
-    naming them, with the tour's steps; else None)."""
-    knowledge, steps = explored_knowledge(ctx)
+def explore_checked(ctx: EpisodeContext, tour: str = "full"):
+    """Explore the house (:func:`explored_knowledge` with ``tour``); return (what the robot now
+    knows, the steps taken, and — when the tour covered the house (every Open succeeded) and left
+    a goal category with no usable node (:func:`unfound_categories`) — the ``object_not_found``
+    outcome naming them, with the tour's steps; else None)."""
+    knowledge, steps = explored_knowledge(ctx, tour)
     missing = unfound_categories(knowledge, ctx.task)
     if missing and tour_covered(steps):
         return knowledge, steps, with_prefix(infeasible_outcome(missing), steps)
@@ -82,7 +97,7 @@ class ExplorePogMethod:
         absent = absent_furniture(ctx.knowledge, ctx.task, furniture)
         if absent:
             return infeasible_outcome(absent)
-        knowledge, steps, infeasible = explore_checked(ctx)
+        knowledge, steps, infeasible = explore_checked(ctx, str(ctx.method_cfg["tour"]))
         if infeasible is not None:
             return infeasible
         out = run_epog(ctx.env, knowledge, ctx.task, ctx.predictor, RuleRepairer(), ctx.dist,

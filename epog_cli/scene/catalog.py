@@ -123,6 +123,14 @@ def check_scene_files(files: Iterable[str]) -> None:
         load_scene(f)
 
 
+def assigned_tasks(scene_file: str | Path) -> list[str]:
+    """Return the tasks the manifest of ``scene_file``'s folder (its set's) assigns the file, in
+    manifest order; ``[]`` when the folder has no manifest or it assigns none. UserError for an
+    unreadable manifest."""
+    f = Path(scene_file)
+    return [t for t in _tasks_by_file(f.parent).get(f.name, []) if t]
+
+
 def _tasks_by_file(folder: Path) -> dict[str, list]:
     """Return {scene file name: [its tasks in manifest order]} of a set's manifest."""
     out: dict[str, list] = {}
