@@ -1,7 +1,7 @@
 """Exploration + PoG (paper §V): explore the whole house first (shortest room tour, every container
 opened, object-level ones included; ``method.tour=until_found``: until every task category is
-known, as the authors' release), then plan on the fully observed graph by edit operations and
-ordering search, handling exceptions by the rule set (DESIGN.md §8).
+known, as the authors' release, docs/protocol-variants.md), then plan on what was observed by
+edit operations and ordering search, handling exceptions by the rule set (DESIGN.md §8).
 
 An infeasible task ends as early as the robot can know: a furniture category the house lacks
 before any step (the initial graph shows it), a small object after the tour found none it could
