@@ -48,7 +48,7 @@ def test_a_scene_file_uses_its_folders_manifest_and_a_given_task_is_noted(tmp_pa
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout)["task"] == "breakfast"
     notes = [ln for ln in p.stderr.splitlines() if "note:" in ln]
-    assert notes == ["epog: task: breakfast (given as task=); note: the paper set's manifest assigns paper/bath_00 bath"]
+    assert notes == ["epog: note: task=breakfast, though the paper set's manifest assigns paper/bath_00 bath"]
 
 
 def test_a_scene_with_no_task_and_no_task_override_exits_2_writing_nothing(tmp_path):
@@ -56,10 +56,16 @@ def test_a_scene_with_no_task_and_no_task_override_exits_2_writing_nothing(tmp_p
     shutil.copy(resolve_scene("paper/bath_00"), lone)
     p = epog("run", f"scene.id={lone}", "--out", str(tmp_path / "out"), cwd=tmp_path)
     errors = [ln for ln in p.stderr.splitlines() if ln.startswith("epog: error:")]
-    assert p.returncode == 2 and len(errors) == 1, p.stderr
+    assert p.returncode == 2 and errors == [ln for ln in p.stderr.splitlines() if ln.strip()], p.stderr
     assert str(lone) in errors[0] and "task=NAME" in errors[0] and "bath" in errors[0]
     assert not (tmp_path / "out").exists()
     p = epog("run", "--json", f"scene.id={lone}", "task=bath", "method=oracle", "--out", str(tmp_path / "out"),
              cwd=tmp_path)
     assert p.returncode == 0 and json.loads(p.stdout)["task"] == "bath", p.stderr
-    assert "epog: task: bath (given as task=)" in p.stderr.splitlines()
+    assert not [ln for ln in p.stderr.splitlines() if ln.startswith(("epog: task:", "epog: note:"))]
+    # a set whose manifest assigns the scene no task (procgen/): the message says so
+    p = epog("run", "scene.id=procgen/house_0007", "--out", str(tmp_path / "out2"), cwd=tmp_path)
+    errors = [ln for ln in p.stderr.splitlines() if ln.startswith("epog: error:")]
+    assert p.returncode == 2 and errors == [ln for ln in p.stderr.splitlines() if ln.strip()], p.stderr
+    assert "the procgen set's manifest assigns it none" in errors[0] and "task=NAME" in errors[0]
+    assert not (tmp_path / "out2").exists()

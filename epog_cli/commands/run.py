@@ -68,11 +68,12 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
     task, source, note = manifest_task(overrides, str(cfg["scene"]["id"]), str(cfg["task"]["name"]))
     if task != cfg["task"]["name"]:
         cfg = to_container(load_config("run", [*overrides, f"task={task}"]))
-    print(f"epog: task: {task} ({source})" + (f"; note: {note}" if note else ""), file=sys.stderr)
     out_dir = Path(out) if out is not None else Path(cfg["out"])
     cell = cell_from_config(cfg)
     preflight_run(cfg, out_dir)
     print_model_line(cfg.get("llm"))
+    if source or note:  # where the task comes from (the manifest), or that task= differs from it
+        print(f"epog: task: {task} ({source})" if source else f"epog: note: {note}", file=sys.stderr)
     with stdout_to_stderr():
         record = _play(cfg, cell, show_progress=not json_out and sys.stderr.isatty(),
                        snapshot=str(snapshot) if snapshot else None)
@@ -87,9 +88,9 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
 
 
 def manifest_task(overrides: list[str], scene_id: str, composed: str) -> tuple[str, str, str]:
-    """Return (the task ``epog run`` plays, where it comes from, a note or ``""``): ``task=``
-    when given (the note names the task the scene's manifest assigns, if another), else the
-    task the manifest of the scene's set, or of a scene file's folder, assigns (DESIGN.md §8;
+    """Return (the task ``epog run`` plays, the manifest it comes from or ``""``, a note or ``""``):
+    ``task=`` when given (the note names the task the scene's manifest assigns, if another), else
+    the task the manifest of the scene's set, or of a scene file's folder, assigns (DESIGN.md §8;
     ``composed``: the task the config composed). UserError when neither names one task."""
     from epog_cli.scene.catalog import assigned_tasks, resolve_scene, task_names
 
@@ -99,10 +100,11 @@ def manifest_task(overrides: list[str], scene_id: str, composed: str) -> tuple[s
                 else f"the {scene_id.split('/')[0]} set's manifest")
     if any(o.partition("=")[0].lstrip("+~") == "task" for o in overrides):
         other = assigned and composed not in assigned
-        return composed, "given as task=", f"{manifest} assigns {scene_id} {', '.join(assigned)}" if other else ""
+        return composed, "", f"task={composed}, though {manifest} assigns {scene_id} {', '.join(assigned)}" if other else ""
     if not assigned:
-        raise UserError(f"scene.id={scene_id}", "has no task: no scene-set manifest beside it assigns one",
-                        f"add task=NAME, one of: {', '.join(task_names())}")
+        why = (f"{manifest} assigns it none" if (file.parent / "manifest.json").is_file()
+               else "no scene-set manifest beside it assigns one")
+        raise UserError(f"scene.id={scene_id}", f"has no task: {why}", f"add task=NAME, one of: {', '.join(task_names())}")
     if len(assigned) > 1:
         raise UserError(f"scene.id={scene_id}", f"is assigned several tasks by {manifest} ({', '.join(assigned)})",
                         f"choose one, e.g. task={assigned[0]}")
