@@ -11,8 +11,9 @@ Groups: ``scene/`` ``task/`` ``method/`` ``llm/`` ``executor/`` ``metrics/`` ``a
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import Enum
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Mapping, Optional
 
 from epog_cli.errors import UserError
 from epog_cli.executor.config import ExecutorConfig
@@ -80,10 +81,18 @@ class AblationConf:
     seeds: list[int] = field(default_factory=lambda: [0])
 
 
+class Launcher(str, Enum):
+    """``launcher``: where a sweep's cells run (``bench.launchers.LAUNCHERS``)."""
+
+    local = "local"  # this machine: serial, or a process pool with workers=N
+    dask = "dask"    # a distributed cluster (local, or dask_address)
+    slurm = "slurm"  # submitit jobs
+
+
 @dataclass
 class AblateConf(RunConf):
     ablation: AblationConf = field(default_factory=AblationConf)
-    launcher: str = "local"            # local | dask | slurm
+    launcher: Launcher = Launcher.local
     workers: int = 1
     dask_address: Optional[str] = None
     slurm: dict[str, Any] = field(default_factory=lambda: {"partition": None, "timeout_min": 60})
@@ -190,10 +199,36 @@ def _fix_for(e: BaseException, overrides: list[str]) -> str:
 
 
 def to_container(cfg: Any) -> dict:
-    """Return the composed config as plain, resolved Python containers."""
+    """Return the composed config as plain, resolved Python containers (an Enum as its value:
+    what a cell carries and hashes)."""
     from omegaconf import OmegaConf
 
-    return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+    return OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)  # type: ignore[return-value]
+
+
+_TYPED: dict[str, RunConf] = {}  # run_conf's answers, by their canonical JSON input (a sweep's cells share a few)
+
+
+def run_conf(plain: Mapping[str, Any]) -> RunConf:
+    """Return a composed run config given as plain containers (``to_container``'s, or a cell's
+    settings) as the schema's objects (:class:`RunConf`, ``OmegaConf.to_object``): the one place
+    where a config becomes objects whose attributes code reads. Keys the schema does not have
+    (a sweep's run-time keys) are left out; a value of the wrong type is a UserError."""
+    import json
+
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    known = {k: v for k, v in plain.items() if k in RunConf.__dataclass_fields__}
+    memo = json.dumps(known, sort_keys=True, default=str)
+    if memo not in _TYPED:
+        try:
+            _TYPED[memo] = OmegaConf.to_object(OmegaConf.merge(_overridable(RunConf), known))  # type: ignore[assignment]
+        except OmegaConfBaseException as e:
+            raise UserError("config", _one_line(e), "compose it with load_config") from None
+        while len(_TYPED) > 16:
+            _TYPED.pop(next(iter(_TYPED)))
+    return _TYPED[memo]
 
 
 def group_options(group: str) -> list[str]:

@@ -280,7 +280,7 @@ def plugin_of(group: str, name: Any) -> PluginInfo | None:
 
 def selected(cfg: Mapping[str, Any]) -> list[tuple[str, str, PluginInfo]]:
     """Return (config group, identity key, plug-in) for every plug-in a composed config selects."""
-    method, llm = dict(cfg.get("method") or {}), dict(cfg.get("llm") or {})
+    method, llm = dict(cfg["method"]), dict(cfg["llm"])
     names = {"epog.methods": method.get("name"), "epog.llm_backends": llm.get("backend"),
              "epog.predictors": llm.get("predictor")}
     out = []
@@ -295,7 +295,7 @@ def check_stamps(cfg: Mapping[str, Any]) -> None:
     """Raise UserError when a plug-in's identity in ``cfg`` (written when the config was
     composed) is not the installed one's: a cell never runs with another plug-in than its id says."""
     for section, key, info in selected(cfg):
-        stamped = (cfg.get(section) or {}).get(key)
+        stamped = cfg[section].get(key)
         now = identity(info)
         if stamped and dict(stamped) != now:
             raise UserError(info.where, f"this cell was composed with {_describe(dict(stamped))}, and "

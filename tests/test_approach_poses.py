@@ -8,7 +8,6 @@ from dataclasses import replace
 
 import pytest
 
-pytest.importorskip("pybullet")
 
 from epog_cli.errors import SceneFormatError  # noqa: E402
 from epog_cli.executor import checks  # noqa: E402

@@ -10,7 +10,6 @@ import math
 import networkx as nx
 import pytest
 
-pytest.importorskip("pybullet")
 
 from epog_cli.executor import checks  # noqa: E402
 from epog_cli.executor import parking  # noqa: E402

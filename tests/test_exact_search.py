@@ -16,7 +16,7 @@ from test_planning_fixtures import random_instance
 from epog_cli.planning.belief import Belief, apply_action, location
 from epog_cli.planning.edits import GoalEdge, constraints, edit_actions, goal_holds
 from epog_cli.planning.primitives import Action
-from epog_cli.planning.search import build_problem, exact_search
+from epog_cli.planning.search import SEARCHES, build_problem, exact_search, run_search
 from epog_cli.planning.search.assignment import solve, with_each_column_free
 from epog_cli.planning.search.bounds import Bounds, _fill, _raw
 from epog_cli.planning.search.exact import metric_closure
@@ -178,3 +178,22 @@ def test_one_pending_object_leads_in_with_its_carry_as_the_general_assignment_wo
     else:
         assert lead == general == 4.0
         assert bounds.h(0, "Room|0") == 5.0
+
+
+@pytest.mark.parametrize("name", SEARCHES.names())
+def test_every_registered_search_equals_the_simulated_brute_force(name):
+    """Each search of the registry (uncapped) finds the least travel, as pyperplan's tests iterate
+    its searches: a search added to ``SEARCHES`` is checked here without a test of its own."""
+    rng = random.Random(7100)
+    compared = 0
+    for _ in range(25):
+        b, goal, dist = random_instance(rng, rng.randint(1, 3), metric=rng.random() < 0.7,
+                                        hold=rng.random() < 0.2, p_closed=0.35, p_nested=0.4)
+        close_after = rng.random() < 0.7
+        ref = simulated_optimum(b, goal, dist, close_after)
+        got = run_search(build_problem(b, goal, dist, close_after), name)
+        assert (got is None) == (ref is None)
+        if ref is not None:
+            compared += 1
+            assert math.isclose(got.cost, ref, abs_tol=1e-9)
+    assert compared >= 20

@@ -7,7 +7,6 @@ from dataclasses import replace
 
 import pytest
 
-pytest.importorskip("pybullet")
 
 import pybullet as p  # noqa: E402
 

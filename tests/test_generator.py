@@ -14,8 +14,8 @@ from pathlib import Path
 import networkx as nx
 import pytest
 
-from epog_cli.scene import gen_build, gen_plan, generator as gen
-from epog_cli.scene.assets import assets
+from epog_cli.scene import floorgrid, gen_build, gen_plan, generator as gen
+from epog_cli.scene.assets import assets, load_database
 from epog_cli.scene.catalog import load_task
 from epog_cli.scene.io import dumps_scene, loads_scene
 from epog_cli.scene.model import Door
@@ -69,9 +69,9 @@ def test_four_rooms_tiling_a_rectangle(houses):
         assert math.isclose(area, (outer[2] - outer[0]) * (outer[3] - outer[1]))
         for a in range(4):
             for b in range(a + 1, 4):
-                assert not gen.Rect(*rects[a]).overlaps(gen.Rect(*rects[b]))
+                assert not floorgrid.Rect(*rects[a]).overlaps(floorgrid.Rect(*rects[b]))
         for r, (x0, y0, x1, y1) in zip(h.rooms(), rects):
-            side = gen.MIN_SIDE[r.category]
+            side = gen_plan.MIN_SIDE[r.category]
             assert x1 - x0 >= side and y1 - y0 >= side
 
 
@@ -84,12 +84,12 @@ def test_doors_connect_all_rooms_on_shared_walls(houses):
     for h in houses:
         g = nx.Graph()
         g.add_nodes_from(r.id for r in h.rooms())
-        rects = {r.id: gen.Rect(*_bbox(r.polygon)) for r in h.rooms()}
+        rects = {r.id: floorgrid.Rect(*_bbox(r.polygon)) for r in h.rooms()}
         for d in h.doors:
             g.add_edge(d.room0, d.room1)
-            seg = gen.shared_segment(rects[d.room0], rects[d.room1])
+            seg = gen_plan.shared_segment(rects[d.room0], rects[d.room1])
             assert seg is not None
-            assert math.isclose(math.dist(d.p0, d.p1), gen.DOOR_WIDTH)
+            assert math.isclose(math.dist(d.p0, d.p1), gen_plan.DOOR_WIDTH)
             for p in (d.p0, d.p1):  # the hole lies on the shared wall
                 assert min(seg[0][0], seg[1][0]) - 1e-9 <= p[0] <= max(seg[0][0], seg[1][0]) + 1e-9
                 assert min(seg[0][1], seg[1][1]) - 1e-9 <= p[1] <= max(seg[0][1], seg[1][1]) + 1e-9
@@ -113,10 +113,10 @@ def test_furniture_inside_rooms_without_overlap(houses):
     tucked = 0
     for h in houses:
         for r in h.rooms():
-            room = gen.Rect(*_bbox(r.polygon))
+            room = floorgrid.Rect(*_bbox(r.polygon))
             recs = h.receptacles(r.id)
             floor = [n for n in recs if n.category != "Painting"]
-            fps = {n.id: gen.Rect(*n.box.footprint()) for n in recs}
+            fps = {n.id: floorgrid.Rect(*n.box.footprint()) for n in recs}
             assert all(fp.inside(room.grow(1e-5)) for fp in fps.values())
             for i, a in enumerate(floor):
                 for b in floor[i + 1:]:
@@ -128,7 +128,7 @@ def test_furniture_inside_rooms_without_overlap(houses):
                         fps[chair.id].y1 - fps[table.id].y0, fps[table.id].y1 - fps[chair.id].y0
                     assert min(ov) <= TUCK_M + 0.05 + 0.3, (chair.id, table.id)  # tucked, not stood on the table
                     tucked += 1
-            assert all(not fps[n.id].grow(-1e-5).overlaps(z) for n in floor for z in gen.keep_out_zones(room, h.doors))
+            assert all(not fps[n.id].grow(-1e-5).overlaps(z) for n in floor for z in gen_plan.keep_out_zones(room, h.doors))
             for p in (n for n in recs if n.category == "Painting"):
                 fp = fps[p.id]
                 assert min(fp.w, fp.h) < 0.06 and (abs(fp.x0 - room.x0) < 1e-6 or abs(fp.x1 - room.x1) < 1e-6
@@ -159,8 +159,8 @@ def test_l_and_u_counters_stand_open_to_the_room():
             assert len(n.parts) == len(want) == (2 if "_L_" in n.asset_id else 3)
             for q, w in zip(n.parts, want):
                 assert all(math.isclose(x, y, abs_tol=1e-5) for x, y in zip(q.center + q.size, w.center + w.size))
-            fp = gen.Rect(*n.box.footprint())
-            room = gen.Rect(*_bbox(h.node(n.room).polygon))
+            fp = floorgrid.Rect(*n.box.footprint())
+            room = floorgrid.Rect(*_bbox(h.node(n.room).polygon))
             assert any(abs(u - v) < 1e-6 for u, v in ((fp.x0, room.x0), (fp.x1, room.x1), (fp.y0, room.y0), (fp.y1, room.y1)))
             for c in h.children(n.id):
                 cx, cy = h.node(c).box.center[:2]
@@ -191,9 +191,9 @@ def test_small_objects_follow_receptacle_priors(houses):
                 continue  # every bathroom sink carries a faucet
             if o.category == "Television" and parent.category == "TVStand":
                 continue  # ProcTHOR's television group
-            assert gen.receptacle_prior(parent.category).get(o.category, 0) > 0, (o.id, parent.id)
-            assert gen.room_prior(h.node(o.room).category, o.category) > 0 or o.category not in \
-                gen.load_database("placement-annotations.json")["inKitchens"]
+            assert gen_plan.receptacle_prior(parent.category).get(o.category, 0) > 0, (o.id, parent.id)
+            assert gen_plan.room_prior(h.node(o.room).category, o.category) > 0 or o.category not in \
+                load_database("placement-annotations.json")["inKitchens"]
 
 
 def test_large_receptacles_follow_room_priors(houses):
@@ -204,7 +204,7 @@ def test_large_receptacles_follow_room_priors(houses):
                 continue
             if n.category == "TVStand" and rtype in gen_plan.TV_GROUP_ROOMS:
                 continue  # ProcTHOR's television group stands in bedrooms too
-            assert n.category in gen.ANCHORS[rtype] or gen.room_prior(rtype, n.category) > 0, n.id
+            assert n.category in gen.ANCHORS[rtype] or gen_plan.room_prior(rtype, n.category) > 0, n.id
 
 
 def test_objects_rest_on_or_inside_their_parent(houses):
@@ -232,15 +232,15 @@ def test_require_places_categories_in_rooms():
 
 
 def test_walkable_detects_a_blocked_room():
-    rooms = {"room|1": gen.Rect(0, 0, 4, 4), "room|2": gen.Rect(4, 0, 8, 4)}
+    rooms = {"room|1": floorgrid.Rect(0, 0, 4, 4), "room|2": floorgrid.Rect(4, 0, 8, 4)}
     door = (Door("door|1|2", "room|1", "room|2", (4.0, 1.5), (4.0, 2.5)),)
-    assert gen.walkable(rooms, door, [gen.Rect(0, 0, 1, 1)])
+    assert gen.walkable(rooms, door, [floorgrid.Rect(0, 0, 1, 1)])
     assert not gen.walkable(rooms, (), [])                                # no door: two regions
-    assert not gen.walkable(rooms, door, [gen.Rect(5, 0, 5.5, 4)])          # a wall of furniture
-    assert not gen.walkable(rooms, door, [gen.Rect(3.5, 1.0, 4.0, 3.0)])    # the door is blocked
-    assert not gen.walkable(rooms, door, [gen.Rect(0, 0, 1, 1), gen.Rect(0, 1.2, 1.6, 2.2),
-                                          gen.Rect(1.2, 0, 2.2, 1.6)])       # first box hemmed in
-    assert not gen.walkable(rooms, door, [gen.Rect(3.5, 3.0, 4.5, 3.5)])    # straddles two rooms
+    assert not gen.walkable(rooms, door, [floorgrid.Rect(5, 0, 5.5, 4)])          # a wall of furniture
+    assert not gen.walkable(rooms, door, [floorgrid.Rect(3.5, 1.0, 4.0, 3.0)])    # the door is blocked
+    assert not gen.walkable(rooms, door, [floorgrid.Rect(0, 0, 1, 1), floorgrid.Rect(0, 1.2, 1.6, 2.2),
+                                          floorgrid.Rect(1.2, 0, 2.2, 1.6)])       # first box hemmed in
+    assert not gen.walkable(rooms, door, [floorgrid.Rect(3.5, 3.0, 4.5, 3.5)])    # straddles two rooms
 
 
 def test_bitboard_flood_matches_brute_force():
@@ -269,7 +269,7 @@ def test_bitboard_flood_matches_brute_force():
 
 
 def test_generated_places_are_mutually_reachable(houses):
-    nav = pytest.importorskip("epog_cli.scene.navigation")
+    from epog_cli.scene import navigation as nav
     for h in houses:
         nm = nav.build_navmap(h)
         # like ProcTHOR's own houses, a painting or a piece no task needs may stand hemmed in
@@ -310,7 +310,7 @@ def test_paper_set_regenerates_byte_for_byte(tmp_path):
 
 
 def test_paper_scenes_are_fully_reachable():
-    nav = pytest.importorskip("epog_cli.scene.navigation")
+    from epog_cli.scene import navigation as nav
     from epog_cli.scene.feasibility import task_feasibility
     # one scene per task here (all 46 were checked when the set was built: generator.usable_for)
     m = {e["file"]: e["task"] for e in json.loads((PAPER / "manifest.json").read_text())["scenes"]}
@@ -327,7 +327,7 @@ def test_paper_scenes_are_fully_reachable():
 
 
 def test_objects_of_pickupable_types_are_pickupable(houses):
-    pick = gen.load_database("placement-annotations.json")["isPickupable"]
+    pick = load_database("placement-annotations.json")["isPickupable"]
     for h in houses:
         for o in h.objects():
             assert o.pickupable == bool(pick.get(o.category)) or o.category not in pick, o.id

@@ -51,6 +51,13 @@ def test_pair_fits_agrees_with_a_brute_force(face, a, b, slack):
     assert pair_fits(box(face), box(a), box(b), slack) == _brute_fits(box(face), box(a), box(b), slack)
 
 
+def test_pair_fits_at_its_boundary():
+    """An overlap of exactly ``slack`` still fits; a hair more does not (binary-exact sizes)."""
+    box = lambda w: Box((0.0, 0.0, 0.0), (w, w, 0.1))  # noqa: E731
+    assert pair_fits(box(1.0), box(1.0), box(1.5), slack=0.25)  # (1 + 1.5) / 2 - 1 == 0.25 on both axes
+    assert not pair_fits(box(1.0), box(1.0), box(1.5 + 2 ** -10), slack=0.25)
+
+
 def test_fit_slack_is_above_the_executors_penetration_tolerance():
     """A pair judged unable to share penetrates more than the executor tolerates at every spot."""
     assert FIT_SLACK_M >= ExecutorConfig().penetration_tol_m

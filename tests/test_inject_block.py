@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("pybullet")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_executor import BREAD, BREAKFAST, COUNTER, two_rooms  # noqa: E402

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("pybullet")
 
 from epog_cli.bench.scene_cache import obstacle_to_dict  # noqa: E402
 from epog_cli.executor.inject import plan_obstacles  # noqa: E402

@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("pybullet")
 
 from epog_cli.executor.config import ExecutorConfig  # noqa: E402
 from epog_cli.executor.inject import _dims, _targets, _unstable, obstacle_assets  # noqa: E402

@@ -16,7 +16,8 @@ TASK = Task("t", "T", (GoalRelation("Apple", "on", "Plate"),))
 
 
 def outcome(reason):
-    return EpisodeOutcome(reason, (), (), 0, (), 0.0, 0.0, 0, 0, 0)
+    return EpisodeOutcome(failure_reason=reason, actions=(), exceptions=(), replans=0, predictions=(),
+                          planner_time_s=0.0, travel_m=0.0, explored_nodes=0, steps=0, repairs=0)
 
 
 @dataclass
@@ -42,7 +43,6 @@ def test_the_true_world_decides_success_once(holds, stopped, verdict):
 
 
 def test_only_a_method_that_needs_it_gets_the_true_scene(monkeypatch):
-    pytest.importorskip("pybullet")
     from epog_cli import methods
     from epog_cli.bench.cells import cell_from_config, cell_id
     from epog_cli.bench.episode import run_episode

@@ -69,3 +69,11 @@ def test_the_pre_commit_hooks_run_ruff_and_the_import_contracts():
     assert hooks["import-contracts"]["entry"] == ".venv/bin/lint-imports"
     for h in hooks.values():
         assert (REPO / h["entry"].split()[0]).exists(), h["entry"]
+
+
+def test_no_test_skips_on_an_import():
+    """A pinned dependency or one of epog's own modules that does not import is an install failure:
+    it must fail the suite, never skip it (pytest.importorskip is not used)."""
+    uses = [p.name for p in (REPO / "tests").glob("*.py") if "importorskip(" in p.read_text()
+            and p.name != "test_lint.py"]
+    assert uses == []

@@ -8,7 +8,6 @@ import re
 
 import pytest
 
-pytest.importorskip("pybullet")
 
 from epog_cli.bench.episode import run_episode  # noqa: E402
 from epog_cli.config import load_config, to_container  # noqa: E402

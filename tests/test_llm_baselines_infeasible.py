@@ -11,7 +11,6 @@ import re
 
 import pytest
 
-pytest.importorskip("pybullet")
 
 import procthor10k_synth as synth  # noqa: E402
 from test_llm_baselines import answers  # noqa: E402,F401  (the fixture)

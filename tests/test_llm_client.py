@@ -143,19 +143,14 @@ def test_cache_hit_skips_backend(tmp_path):
     assert [r.cached for r in client.records] == [False, True, False]
 
 
-def _writer(path: str, start: int) -> None:
-    cache = ResponseCache(path)
-    for i in range(start, start + 40):
-        cache.put(f"k{i}", CachedAnswer(f"t{i}", 1, 1, 0.0), provider="p", model="m", purpose="room",
-                  prompt_version="v")
-
-
 def test_cache_shared_between_processes(tmp_path):
     path = str(tmp_path / "shared.sqlite")
     ResponseCache(path).put("k0", CachedAnswer("first", 1, 1, 0.0), provider="p", model="m", purpose="room",
                             prompt_version="v")
     ctx = mp.get_context("spawn")  # not fork: earlier tests leave threads (litellm) a fork could deadlock on
-    procs = [ctx.Process(target=_writer, args=(path, s)) for s in (0, 20, 40)]
+    from cache_writer import write_answers  # children import the cache only, not this module (litellm)
+
+    procs = [ctx.Process(target=write_answers, args=(path, s)) for s in (0, 20, 40)]
     for p in procs:
         p.start()
     for p in procs:

@@ -352,7 +352,7 @@ def _houses() -> list[Path]:
 
 @pytest.fixture(scope="module")
 def house_maps():
-    procthor = pytest.importorskip("epog_cli.scene.procthor")
+    from epog_cli.scene import procthor
     files = _houses()
     assert files, f"no ProcTHOR houses at {HOUSES}"
     out = []

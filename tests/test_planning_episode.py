@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("pybullet")
 
 from epog_cli.executor.inject import plan_obstacles  # noqa: E402
 from epog_cli.executor.world import World  # noqa: E402

@@ -113,6 +113,7 @@ def test_closed_container_is_opened_first_and_closed_before_walking_away():
                                    "Close(Fridge|1)"}
     cons = {(str(a), str(c)) for a, c in constraints(b, acts)}
     assert ("Open(Fridge|1)", "Pick(Apple|1, Fridge|1)") in cons
+    assert ("Pick(Apple|1, Fridge|1)", "Place(Apple|1, Table|1)") in cons  # Pick(x) < Place(x)
     # when the fridge may be closed depends on the state (see the close_after test below)
     assert ("Pick(Apple|1, Fridge|1)", "Close(Fridge|1)") not in cons
     r = plan_order(b, goal, dist)

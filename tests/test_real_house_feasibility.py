@@ -11,7 +11,6 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("pybullet")
 
 from epog_cli.bench.episode import run_episode  # noqa: E402
 from epog_cli.bench.records import validate_record  # noqa: E402

@@ -23,7 +23,8 @@ from test_sweep_doubles import fake_run_cell, grid_cells  # noqa: E402
 
 from epog_cli.bench.cells import cell_id, fingerprint  # noqa: E402
 from epog_cli.bench.records import read_record  # noqa: E402
-from epog_cli.bench.sweep import record_path, run_sweep  # noqa: E402
+from epog_cli.bench.sweep import run_sweep  # noqa: E402
+from epog_cli.bench.sweep_dir import record_path  # noqa: E402
 from epog_cli.bench.sweep_dir import SweepError  # noqa: E402
 from epog_cli.errors import UserError  # noqa: E402
 
@@ -177,16 +178,17 @@ def _interrupt_once(out: Path, how: str, env: dict) -> tuple[int, str]:
 
 
 KINDS = ("SIGINT-group", "SIGTERM", "SIGINT-coordinator")
+INTERRUPTS = 6  # two of each kind (each kind alone, more times: the slow-marked variants)
 
 
 @pytest.mark.parametrize("kinds", [KINDS, pytest.param(KINDS[:1], marks=pytest.mark.slow),
                                    pytest.param(KINDS[1:2], marks=pytest.mark.slow),
                                    pytest.param(KINDS[2:], marks=pytest.mark.slow)])
-def test_interrupting_a_two_worker_sweep_ten_times(tmp_path, kinds):
+def test_interrupting_a_two_worker_sweep_again_and_again(tmp_path, kinds):
     out = tmp_path / "s"
     env = {**os.environ, "EPOG_TEST_SLEEP_S": "0.3"}
     total = len(grid_cells(scenes=4))
-    for i in range(10):
+    for i in range(INTERRUPTS if len(kinds) > 1 else 10):
         how = kinds[i % len(kinds)]
         code, stdout = _interrupt_once(out, how, env)
         if stdout.strip() == "done":

@@ -150,7 +150,6 @@ def _two_stops(scene):
 
 
 def test_figures_bars_and_paths(tmp_path):
-    pytest.importorskip("matplotlib")
     from epog_cli.bench.figures import path_marks
     from epog_cli.scene.catalog import resolve_scene
     from epog_cli.scene.io import load_scene

@@ -27,7 +27,9 @@ from test_sweep_doubles import (  # noqa: E402
 
 from epog_cli.bench.cells import Cell, cell_id  # noqa: E402
 from epog_cli.bench.records import read_record  # noqa: E402
-from epog_cli.bench.sweep import record_path, run_sweep, slurm_parameters  # noqa: E402
+from epog_cli.bench.launchers import slurm_parameters  # noqa: E402
+from epog_cli.bench.sweep import run_sweep  # noqa: E402
+from epog_cli.bench.sweep_dir import record_path  # noqa: E402
 from epog_cli.commands.report import render_report  # noqa: E402
 from epog_cli.bench.sweep_dir import SweepError  # noqa: E402
 from epog_cli.errors import UserError  # noqa: E402
@@ -260,7 +262,7 @@ def test_sweep_killed_twenty_times_resumes_to_the_uninterrupted_table(tmp_path, 
 
 
 def test_slurm_executor_is_built_from_the_config(tmp_path, monkeypatch):
-    from epog_cli.bench.sweep import submitit_executor
+    from epog_cli.bench.launchers import submitit_executor
 
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))
     with pytest.raises(SweepError, match="SLURM is not available"):

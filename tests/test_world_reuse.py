@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import pytest
 
-pytest.importorskip("pybullet")
 
 import pybullet as p  # noqa: E402
 

@@ -209,9 +209,8 @@ def results_versions(config: Mapping[str, Any]) -> dict[str, Any]:
     """Return the results versions a cell of composed config ``config`` (plain, stripped or not)
     depends on: ``executor``, ``record`` (the schema), ``method`` and ``predictor`` (each its name
     and version, or a plug-in's identity)."""
-    method = dict(config.get("method") or {})
-    llm = dict(config.get("llm") or {})
-    predictor = predictor_name(method.get("predictor"), llm.get("predictor"), str(llm.get("backend") or "offline"))
+    method, llm = dict(config.get("method", {})), dict(config.get("llm", {}))  # {}: a sweep of no cells
+    predictor = predictor_name(method.get("predictor"), llm.get("predictor"), str(llm.get("backend", "offline")))
     return {"executor": versions.EXECUTOR_VERSION, "record": versions.RECORD_SCHEMA,
             "method": _versioned(str(method.get("name")), versions.METHOD_VERSIONS, method.get("plugin")),
             "predictor": _versioned(predictor, versions.PREDICTOR_VERSIONS,
@@ -256,11 +255,10 @@ def method_fingerprint(config: Mapping[str, Any], results: Mapping[str, Any] | N
                        "results": {k: results.get(k) for k in ("method", "predictor")}})
 
 
-def llm_label(llm_config: Mapping[str, Any] | None) -> str:
-    """Return the llm label a record carries: ``backend`` or ``backend:model``."""
-    if not llm_config:
-        return "offline"
-    backend = str(llm_config.get("backend") or "offline")
+def llm_label(llm_config: Mapping[str, Any]) -> str:
+    """Return the llm label a record carries: ``backend`` or ``backend:model`` (of a composed
+    ``llm`` group)."""
+    backend = str(llm_config["backend"])
     model = llm_config.get("model")
     if backend == "local" or (backend == "replay" and llm_config.get("model_path")):
         from epog_cli.llm.local import model_label  # noqa: PLC0415
@@ -335,5 +333,5 @@ def cell_from_config(config: Mapping[str, Any]) -> Cell:
     except (KeyError, TypeError):
         raise UserError("config", "needs scene.id, task.name and method.name", "compose it with load_config") from None
     file = resolve_scene(scene)
-    return Cell(scene=scene, task=task, method=method, llm=llm_label(config.get("llm")), seed=int(config.get("seed", 0)),
+    return Cell(scene=scene, task=task, method=method, llm=llm_label(config["llm"]), seed=int(config["seed"]),
                 scene_file=str(file), scene_sha256=file_sha256(file)).with_settings(config)

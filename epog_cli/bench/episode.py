@@ -98,7 +98,7 @@ def scene_work(cfg: Mapping[str, Any], scene, scene_sha256: str, task, ex_cfg,
         obstacles = plan_obstacles(scene, task, seed, nav=nav, config=ex_cfg) if ex_cfg.inject_exceptions else []
         return scene_cache.SceneWork(nav, tuple(obstacles))
 
-    plain = strip_config({"task": cfg["task"], "executor": cfg.get("executor") or {}})
+    plain = strip_config({"task": cfg["task"], "executor": cfg["executor"]})
     key = scene_cache.work_key(scene_sha256, scene.id, plain["task"], seed,
                                plain["executor"], EXECUTOR_VERSION)
     work = scene_cache.scene_work(key, build, folder)
@@ -125,20 +125,22 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
     from epog_cli.plugins import check_stamps
 
     from epog_cli.bench.cells import cell_from_config
+    from epog_cli.config import run_conf
 
     from epog_cli.bench.preflight import check_variants
 
     t0 = time.perf_counter()
     check_variants(cfg)
     cell = cell if cell is not None else cell_from_config(cfg)
-    method_cls = METHODS.get(str(cfg["method"]["name"]))
+    conf = run_conf(cfg)
+    method_cls = METHODS.get(conf.method.name)
     check_stamps(cfg)
-    settings = settings_from(dict(cfg["llm"]))
+    settings = settings_from(conf.llm)
     if getattr(method_cls, "needs_generative_model", False) and not is_generative(settings.backend):
-        raise UserError(f"method={cfg['method']['name']}",
+        raise UserError(f"method={conf.method.name}",
                         f"needs a generative model, and llm={settings.backend} has none",
                         "run it with llm=local (after `make install-local`) or llm=litellm llm.model=PROVIDER/MODEL")
-    fixed = cfg["method"].get("predictor")
+    fixed = conf.method.predictor
     if fixed:  # a bound row (epog_prior, epog_uninformed): that predictor, and repairs as offline
         from dataclasses import replace
 
@@ -148,14 +150,14 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
             raise UserError(f"method.predictor={fixed}", "is not a fixed predictor",
                             f"use one of: {', '.join(NON_GENERATIVE)} (or leave it null for the llm's own)")
         settings = replace(settings, backend=str(fixed))
-    repair = str(cfg["method"].get("repair") or "auto")
+    repair = conf.method.repair.value
     if repair == "auto" and not getattr(method_cls, "world_checked_repairs", False):
         # a method that cannot hand the search its belief and the world (a plug-in): the backend's own
         repair = "llm" if is_generative(settings.backend) else "rules"
-    predictor, repairer, usage = make_agents(settings, repair, int(cfg["method"].get("repair_asks") or 3))
+    predictor, repairer, usage = make_agents(settings, repair, conf.method.repair_asks)
     client = getattr(predictor, "client", None)
-    if cfg["llm"].get("predictor"):
-        predictor = make_predictor(str(cfg["llm"]["predictor"]), client, usage)
+    if conf.llm.predictor:
+        predictor = make_predictor(conf.llm.predictor, client, usage)
     ep = build_episode(cfg, scene_cache)
     situate = getattr(predictor, "situate", None)
     if callable(situate):
@@ -167,9 +169,9 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
         ctx = EpisodeContext(env=env, knowledge=initial_knowledge(ep.world.scene), true_scene=true_scene,
                              task=ep.task, dist=ep.nav.distance, predictor=predictor, repairer=repairer,
                              usage=usage, method_cfg=dict(cfg["method"]), llm_settings=settings,
-                             seed=int(cfg.get("seed", 0)), llm=client,
+                             seed=conf.seed, llm=client,
                              budget=Budget.from_method_cfg(cfg["method"]), reach=reach)
-        outcome, error = _play_method(str(cfg["method"]["name"]), method_cls, ctx, ep)
+        outcome, error = _play_method(conf.method.name, method_cls, ctx, ep)
         if snapshot:
             ep.world.snapshot_png(snapshot)
         return build_record(cell, cfg, ep, outcome, usage, time.perf_counter() - t0, error).to_dict()
@@ -197,8 +199,9 @@ def _play_method(name: str, method_cls: Any, ctx: Any, ep: Episode) -> tuple[Any
         return play(name, method_cls, ctx), None
     except LLMCallError as err:
         w = ep.world
-        return EpisodeOutcome(err.reason, (), (), 0, (), 0.0, float(w.travel_distance_m),
-                              int(w.explored_nodes), 0, 0), str(err)
+        return EpisodeOutcome(failure_reason=err.reason, actions=(), exceptions=(), replans=0, predictions=(),
+                              planner_time_s=0.0, travel_m=float(w.travel_distance_m),
+                              explored_nodes=int(w.explored_nodes), steps=0, repairs=0), str(err)
 
 
 def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, usage: Any, wall_s: float,

@@ -24,10 +24,9 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 
 from epog_cli.atomic import dumps_canonical, write_text_atomic
 from epog_cli.bench.cells import Cell
-from epog_cli.bench.launchers import (LAUNCHERS, Outcome, RunCell, dispatch, execute_cell,  # noqa: F401
-                                      slurm_parameters, submitit_executor)
-from epog_cli.bench.resume import complete_record, plan_sweep  # noqa: F401
-from epog_cli.bench.sweep_dir import (DirLock, SweepError, check_compatible, clear_error, note_error, record_path,  # noqa: F401
+from epog_cli.bench.launchers import LAUNCHERS, Outcome, RunCell, dispatch, submitit_executor
+from epog_cli.bench.resume import plan_sweep
+from epog_cli.bench.sweep_dir import (DirLock, SweepError, check_compatible, clear_error, note_error, record_path,
                                       records_dir, remove_stale_temps, sweep_manifest)
 from epog_cli.llm.breaker import CircuitBreaker
 from epog_cli.vocabulary import NOT_RESULTS
@@ -194,7 +193,7 @@ def run_sweep(cells: Sequence[Cell], run_cell: RunCell, out_dir: str | Path, lau
             with sweep_progress_for(total, len(plan.done), progress) as bar:
                 if plan.todo:
                     outcomes = dispatch(plan.todo, run_cell, str(out_dir), launcher, workers, options)
-                    _consume(outcomes, tally, out_dir, bar, CircuitBreaker(int(breaker_after or 0)))
+                    _consume(outcomes, tally, out_dir, bar, CircuitBreaker(int(breaker_after)))
         except KeyboardInterrupt:
             remove_stale_temps(out_dir)
             recorded = sum(record_path(out_dir, cid).exists() for cid, _ in plan.todo) + len(plan.done)

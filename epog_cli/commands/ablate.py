@@ -43,7 +43,7 @@ def usable_methods(methods: Sequence[str], llm: Mapping[str, Any] | None) -> tup
 
     from epog_cli.llm.settings import is_generative
 
-    backend = str((llm or {}).get("backend") or "offline")
+    backend = str((llm or {}).get("backend", "offline"))  # no llm group: the schema's default backend
     needy = [m for m in methods if METHODS.trait(m, "needs_generative_model", False)]
     if is_generative(backend) or not needy:
         return list(methods), []
@@ -78,42 +78,38 @@ def check_overrides(overrides: Sequence[str]) -> None:
                             f"narrow the sweep instead, e.g. {PER_CELL_OVERRIDES[key]}")
 
 
-def cell_settings(cells: Sequence[Cell], overrides: Sequence[str], compose: Compose, base: Any = None,
+def cell_settings(cells: Sequence[Cell], overrides: Sequence[str], compose: Compose | None = None, base: Any = None,
                   resolved: Mapping[str, Any] | None = None) -> list[Cell]:
-    """Return the cells carrying their composed configs (one per method × task: with the default
-    ``compose``, :func:`compose_pairs` derives them from the sweep's composition ``base``, whose
-    plain resolved form ``resolved``, when given, is spliced into as it is)."""
+    """Return the cells carrying their composed configs (one per method × task): each pair composed
+    by ``compose`` when given, else derived by :func:`compose_pairs` from the sweep's composition
+    ``base``, whose plain resolved form ``resolved``, when given, is spliced into as it is."""
     cache: dict[tuple[str, str], Mapping[str, Any]] = {}
-    if compose is compose_ablate and cells:
+    if compose is None and cells:
         pairs = list(dict.fromkeys((c.method, c.task) for c in cells))
         cache.update(compose_pairs(pairs, overrides, base, resolved))
     out = []
     for c in cells:
         key = (c.method, c.task)
         if key not in cache:
-            cache[key] = compose([*overrides, f"method={c.method}", f"task={c.task}"])
+            cache[key] = (compose or compose_ablate)([*overrides, f"method={c.method}", f"task={c.task}"])
         settings = dict(cache[key])  # top-level keys are replaced, never changed in place
-        settings["scene"] = {**dict(settings.get("scene") or {}), "id": c.scene}
+        settings["scene"] = {**dict(settings["scene"]), "id": c.scene}
         settings["seed"] = c.seed
         out.append(c.with_settings(settings))
     return out
 
 
-def plan_ablation(overrides: Sequence[str], compose: Compose = compose_ablate) -> tuple[dict[str, Any], list[Cell]]:
+def plan_ablation(overrides: Sequence[str]) -> tuple[dict[str, Any], list[Cell]]:
     """Return the sweep's composed config and its cells (with settings); UserError if malformed."""
+    from epog_cli.config import ABLATE_CONFIG, load_config, to_container
+
     overrides = list(overrides)
     check_overrides(overrides)
-    base = None
-    if compose is compose_ablate:  # kept: the cells' configs are derived from it
-        from epog_cli.config import ABLATE_CONFIG, load_config, to_container
-
-        base = load_config(ABLATE_CONFIG, overrides)
-        cfg = to_container(base)
-    else:
-        cfg = dict(compose(overrides))
-    spec = AblationSpec.from_mapping(cfg.get("ablation") or {})
+    base = load_config(ABLATE_CONFIG, overrides)  # kept: the cells' configs are derived from it
+    cfg = to_container(base)
+    spec = AblationSpec.from_mapping(cfg["ablation"])
     kept, dropped = usable_methods(spec.methods, cfg.get("llm"))
-    backend = str((cfg.get("llm") or {}).get("backend") or "offline")
+    backend = str(cfg["llm"]["backend"])
     if dropped:
         print(f"epog: leaving out {', '.join(dropped)}: they need a generative model and llm={backend} has none "
               "(run with llm=local or llm=litellm llm.model=... for their rows)", file=sys.stderr)
@@ -122,9 +118,9 @@ def plan_ablation(overrides: Sequence[str], compose: Compose = compose_ablate) -
         print(f"epog: leaving out {', '.join(same)}: with llm={backend} it is the epog row", file=sys.stderr)
     if dropped or same:
         spec = replace(spec, methods=tuple(m for m in kept if m not in same))
-    cells = expand(spec, llm=llm_label(cfg.get("llm")))
+    cells = expand(spec, llm=llm_label(cfg["llm"]))
     check_scene_files(c.scene_file for c in cells if c.scene_file)  # only the files the sweep runs
-    return cfg, cell_settings(cells, overrides, compose, base, cfg)
+    return cfg, cell_settings(cells, overrides, None, base, cfg)
 
 
 def effective_workers(workers: Any, launcher: str) -> int:
@@ -213,11 +209,14 @@ def import_table_modules() -> None:
     import epog_cli.commands.report  # noqa: F401
 
 
-def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose: Compose = compose_ablate,
-                   run_cell: Callable[[Cell], Mapping[str, Any]] = run_ablation_cell, progress: bool = True,
+def ablate_command(overrides: Sequence[str], out: Path | None = None, *,
+                   run_cell: Callable[[Cell], Mapping[str, Any]] | None = None, progress: bool = True,
                    show_table: bool = True, preflight: bool = True):
     """Run (or resume) the sweep into ``out`` (default: the config's ``out``), print a summary and
     the table; return the :class:`~epog_cli.bench.sweep.SweepSummary`.
+
+    ``run_cell`` plays one cell (default: the episode runner, :func:`run_ablation_cell`, sharing
+    per-scene work through a cache beside the records, its pool started while the sweep is planned).
 
     Before anything is written, the pre-flight check (:mod:`epog_cli.bench.preflight`) turns set-up
     mistakes into a UserError. Exits with status 1 when cells crashed (tracebacks in
@@ -228,13 +227,13 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
 
     if out is not None:  # the response cache defaults beside the records (llm.cache=${out}/...)
         overrides = [*overrides, f"out={json.dumps(str(out))}"]
-    if run_cell is run_ablation_cell and _asks_local_pool(overrides):
+    if run_cell is None and _asks_local_pool(overrides):
         from epog_cli.bench.launchers import start_pool_server
 
         start_pool_server(run_ablation_cell)  # imports the episode code meanwhile, on another core
-    cfg, cells = plan_ablation(overrides, compose)
-    out_dir = Path(out) if out is not None else Path(str(cfg.get("out") or "results/ablate"))
-    launcher = str(cfg.get("launcher", "local"))
+    cfg, cells = plan_ablation(overrides)
+    out_dir = Path(out) if out is not None else Path(str(cfg["out"]))
+    launcher = str(cfg["launcher"])
     if preflight:
         from epog_cli.bench.preflight import preflight_sweep
 
@@ -243,18 +242,17 @@ def ablate_command(overrides: Sequence[str], out: Path | None = None, *, compose
         from epog_cli.commands.run import print_model_line
 
         print_model_line(cfg.get("llm"))
-    workers = effective_workers(cfg.get("workers", 1), launcher)
-    if run_cell is run_ablation_cell:  # per-scene work is shared through a cache beside the records
+    workers = effective_workers(cfg["workers"], launcher)
+    if run_cell is None:  # per-scene work is shared through a cache beside the records
         run_cell = functools.partial(run_ablation_cell, scene_cache=str(out_dir / "scene-cache"))
     if launcher != "local":  # a local pool keeps the serial order: each scene group goes to one worker
         from epog_cli.bench.scene_cache import spread_by_scene
 
         cells = spread_by_scene(cells)
-    llm = cfg.get("llm") or {}
     try:
         summary = run_sweep(cells, run_cell, out_dir, launcher=launcher, workers=workers, progress=progress,
-                            sweep_config=cfg, dask_address=cfg.get("dask_address"), slurm=cfg.get("slurm") or {},
-                            breaker_after=int(llm.get("breaker_after") or 0),
+                            sweep_config=cfg, dask_address=cfg["dask_address"], slurm=cfg["slurm"],
+                            breaker_after=cfg["llm"]["breaker_after"],
                             on_tail=import_table_modules if show_table else None)
     except SweepError as e:  # the library's own terms → the command's one-line message
         raise UserError(e.what, e.problem, e.fix) from None

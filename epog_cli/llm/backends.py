@@ -253,7 +253,7 @@ class ReplayBackend:
 
     def __init__(self, settings: LLMSettings) -> None:
         self.settings = settings
-        if settings.model_path or (settings.model or "").startswith(("local/", "epog-local/")):
+        if settings.model_path or settings.model.startswith(("local/", "epog-local/")):
             from epog_cli.llm.local import PROVIDER, resolve_model  # noqa: PLC0415
 
             # a local model is known by its file's content: a moved copy replays, a changed one never

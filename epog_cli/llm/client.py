@@ -147,7 +147,7 @@ class LLMClient:
             cache = ResponseCache(settings.cache_path)
         self.cache = cache
         self.sleep = sleep
-        bound = float(settings.episode_timeout_s or 0)
+        bound = float(settings.episode_timeout_s)
         self.deadline = time.monotonic() + bound if bound > 0 else None
         self.usage = Usage()
         self._asked: dict[str, CachedAnswer] = {}  # this client's answers, parsed or not, by key

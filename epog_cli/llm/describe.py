@@ -29,5 +29,5 @@ def describe_model(settings: LLMSettings) -> str:
     where = f" at {settings.api_base}" if settings.api_base else ""
     if is_self_hosted(backend.provider, settings.api_base):
         return f"litellm {settings.model}{where} (self-hosted: no key needed, cost recorded as 0)"
-    key = settings.api_key_env or "the provider's usual environment variable"
+    key = settings.api_key_env if settings.api_key_env else "the provider's usual environment variable"
     return f"litellm {settings.model}{where} (provider {backend.provider}; key from {key})"

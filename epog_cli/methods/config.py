@@ -4,7 +4,25 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import Any, Optional
+
+
+class Search(str, Enum):
+    """``method.search``: the ordering search (``planning.search.SEARCHES``)."""
+
+    exact = "exact"  # optimal, memoised (the default)
+    dfs = "dfs"      # the paper's depth-first branch and bound (Algorithm 2)
+    brute = "brute"  # every valid order (the tests' reference)
+
+
+class Repair(str, Enum):
+    """``method.repair``: the local planner that answers a motion exception (DESIGN.md §6.6)."""
+
+    auto = "auto"      # llm with a generative model, else search
+    llm = "llm"        # the model, each answer checked in a saved state of the world
+    search = "search"  # the bounded world-checked search (no hand rules)
+    rules = "rules"    # the Exp.+PoG rule set
 
 
 @dataclass
@@ -13,7 +31,7 @@ class MethodConf:
     production defaults; ``conf/method/<name>.yaml`` sets only what a method changes."""
 
     name: str = "epog"
-    search: str = "exact"              # exact | dfs (the paper's Algorithm 2) | brute (tests)
+    search: Search = Search.exact      # exact | dfs (the paper's Algorithm 2) | brute (tests)
     max_expansions: Optional[int] = None  # dfs expansion cap
     close_after: bool = False          # Close(c) after taking things out of c
     repair_depth: int = 3              # local planner recursion limit
@@ -23,7 +41,7 @@ class MethodConf:
     max_invalid: int = 3               # invalid actions tolerated per episode (the next one ends it)
     max_failed_attempts: int = 20      # LLM-only planners: failed actions allowed
     predictor: Optional[str] = None    # fix the location predictor: offline | uninformed (None: the llm's)
-    repair: str = "auto"               # local planner: llm | search | rules | auto (llm with a model, else search)
+    repair: Repair = Repair.auto       # local planner: llm | search | rules | auto (llm with a model, else search)
     repair_asks: int = 3               # repair=llm: asks per exception, each answer checked in a saved world state
     tour: str = "full"                 # explore_pog: full | until_found (stop once every task category is known)
     params: dict[str, Any] = field(default_factory=dict)  # a plug-in method's own knobs

@@ -122,8 +122,10 @@ def _plan_with(ctx: EpisodeContext, knowledge, planner, covered: bool = False) -
             if believed_done(st.belief, ctx.task):
                 break
     reason, missing = _limit_or_not_found(st.belief, ctx.task, reason, at.out_of_reach, covered)
-    return EpisodeOutcome(reason, tuple(st.actions), tuple(st.exceptions), 0, (), at.llm_time, st.travel,
-                          len(st.belief.observed), st.steps, 0, tuple(st.errors), missing)
+    return EpisodeOutcome(failure_reason=reason, actions=tuple(st.actions), exceptions=tuple(st.exceptions),
+                          replans=0, predictions=(), planner_time_s=at.llm_time, travel_m=st.travel,
+                          explored_nodes=len(st.belief.observed), steps=st.steps, repairs=0, invalid=tuple(st.errors),
+                          missing_categories=missing)
 
 
 def _limit_or_not_found(belief: Belief, task, reason: str | None, out_of_reach: Collection[str] = (),

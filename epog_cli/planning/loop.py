@@ -17,21 +17,27 @@ category the search covered the house without finding (or found only in instance
 picked up or walked to) fails ``object_not_found`` when no place is left to look. Either way the
 outcome names them (``missing_categories``).
 
-Instance choice: when an action on a goal instance is invalid or its motion exception cannot be
-repaired, the planner gives that instance up and re-binds the category to another known instance,
-or searches on for one; only when none is left does the episode fail, with that instance's reason.
-An instance out of the arm's reach from every side of its place (the executor's
-:func:`~epog_cli.planning.primitives.out_of_reach_error`) could never serve, like one the robot
-cannot walk to: with none left its category fails ``object_not_found``, named in
-``missing_categories``, and the executor's sentence naming the node stays in ``invalid``. A goal parent instance with no room for one more goal object (a
-Place onto it collides with, or is blocked by, a goal object already standing on it in its goal
-relation) is given up at once, with every known instance of its category no bigger: moving that object away would undo the goal, and the two would
-only take turns (the repairs looping until a budget ends). With no other instance left the
-category counts as missing (``object_not_found``), as ``scene.feasibility.has_room`` says; but
-when what the robot knows shows room (the oracle knows every size; :func:`room_not_disproved`),
-the true reason is the motion exception no repair answered (``unresolved_exception``). Either way
-that exception's entry says why no repair was asked (``repair_failure`` ``no_room``,
-``repair_note`` naming the parent and the goal object on it).
+Instance choice: a goal instance that cannot serve is given up and its category re-bound to another
+known instance, or searched for on; the episode fails only when none is left:
+
+======================================================  ==========================  ==========================
+a goal instance ...                                     given up                    with none left, the reason
+======================================================  ==========================  ==========================
+has an invalid action, or an exception no repair        it                          that instance's reason
+clears
+is out of the arm's reach from every side of its        it                          ``object_not_found``
+place (``primitives.out_of_reach_error``), or cannot                                (``missing_categories``;
+be walked to                                                                        the sentence in ``invalid``)
+is a goal parent with no room for one more goal         it, and every known         ``object_not_found``, or
+object (a Place onto it collides with, or is blocked    instance of its category    ``unresolved_exception``
+by, a goal object already on it in its goal             no bigger (moving that      when what the robot knows
+relation)                                               object would undo a goal)   shows room
+                                                                                    (:func:`room_not_disproved`)
+======================================================  ==========================  ==========================
+
+A parent given up for room leaves ``repair_failure`` ``no_room`` on its exception's entry, with
+``repair_note`` naming the parent and the goal object on it (``scene.feasibility.has_room`` is the
+same judgement on the true scene).
 """
 
 from __future__ import annotations
@@ -73,7 +79,7 @@ class EpogConfig:
     max_invalid: int
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class EpisodeOutcome:
     """What a method did in one episode (the fields the episode record is built from).
 
@@ -98,7 +104,8 @@ class EpisodeOutcome:
 def infeasible_outcome(missing: tuple[str, ...], explored_nodes: int = 0) -> EpisodeOutcome:
     """Return the outcome of an episode that ends before any step: ``object_not_found`` naming
     the ``missing`` categories."""
-    return EpisodeOutcome("object_not_found", (), (), 0, (), 0.0, 0.0, explored_nodes, 0, 0,
+    return EpisodeOutcome(failure_reason="object_not_found", actions=(), exceptions=(), replans=0, predictions=(),
+                          planner_time_s=0.0, travel_m=0.0, explored_nodes=explored_nodes, steps=0, repairs=0,
                           missing_categories=tuple(missing))
 
 
@@ -308,9 +315,10 @@ def run_epog(env: Environment, knowledge: Scene, task: Task, predictor: Location
         _global_loop(st, predictor, repairer, dist)
     except Stop as s:
         reason, missing = s.reason, s.missing
-    return EpisodeOutcome(reason, tuple(st.actions), tuple(st.exceptions), st.replans,
-                          tuple(p.to_dict() for p in st.predictions), st.planner_time, st.travel,
-                          len(st.belief.observed), st.steps, st.repairs, tuple(st.errors), missing)
+    return EpisodeOutcome(failure_reason=reason, actions=tuple(st.actions), exceptions=tuple(st.exceptions),
+                          replans=st.replans, predictions=tuple(p.to_dict() for p in st.predictions),
+                          planner_time_s=st.planner_time, travel_m=st.travel, explored_nodes=len(st.belief.observed),
+                          steps=st.steps, repairs=st.repairs, invalid=tuple(st.errors), missing_categories=missing)
 
 
 def _global_loop(st: EpisodeState, predictor: LocationPredictor, repairer: RepairPlanner, dist: Dist) -> None:

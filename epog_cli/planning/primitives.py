@@ -13,7 +13,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Literal
 
-from epog_cli.vocabulary import EXCEPTION_TYPES, ExceptionType  # noqa: F401  (re-exported for the planners)
+from epog_cli.vocabulary import ExceptionType
 
 ActionKind = Literal["Walk", "Pick", "Place", "Open", "Close"]
 ACTION_KINDS: tuple[str, ...] = ("Walk", "Pick", "Place", "Open", "Close")

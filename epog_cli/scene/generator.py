@@ -47,9 +47,6 @@ from epog_cli.scene.gen_furnish import furniture_plan, place_furniture
 from epog_cli.scene.gen_groups import hang_paintings
 from epog_cli.scene.gen_small import _in_room, place_object, populate, require_object
 # re-exported: the pieces moved to gen_plan stay reachable as generator.<name>
-from epog_cli.scene.gen_plan import (DOOR_WIDTH, MIN_SIDE, keep_out_zones, receptacle_prior, room_prior, shared_segment)  # noqa: F401
-from epog_cli.scene.floorgrid import Rect  # noqa: F401
-from epog_cli.scene.assets import load_database  # noqa: F401
 
 # ------------------------------------------------------------------------------ houses
 def _rng(seed: int, index: int, tag: str, attempt: int) -> random.Random:

@@ -14,7 +14,7 @@ from typing import Any, Iterable, Mapping
 from epog_cli.errors import UserError
 from epog_cli.scene.labels import is_safe_category
 from epog_cli.scene.model import Scene
-from epog_cli.vocabulary import ROOM_TYPES  # noqa: F401  (re-exported)
+from epog_cli.vocabulary import ROOM_TYPES
 
 
 @dataclass(frozen=True)

@@ -22,12 +22,10 @@ SEARCHES.register("brute", brute_search)
 
 
 def run_search(problem: OrderingProblem, search: str = "exact", max_expansions: int | None = None) -> SearchResult | None:
-    """Return the named search's result on ``problem`` (``None``: no valid order). Unknown names
-    raise UserError."""
-    fn = SEARCHES.get(search)
-    if search == "dfs":
-        return fn(problem, max_expansions)
-    return fn(problem)
+    """Return the named search's result on ``problem`` (``None``: no valid order); every search
+    takes ``(problem, max_expansions)``, a cap only the capped ones honour. Unknown names raise
+    UserError."""
+    return SEARCHES.get(search)(problem, max_expansions)
 
 
 def plan_order(b: Belief, goal: tuple[GoalEdge, ...], dist: Dist, search: str = "exact",

@@ -24,8 +24,9 @@ def valid_orders(problem: OrderingProblem):
     yield from rec((), 0, problem.start, problem.holding, 0.0)
 
 
-def brute_search(problem: OrderingProblem) -> SearchResult | None:
-    """Return a minimum-travel plan over all valid orders, or ``None`` if there is none."""
+def brute_search(problem: OrderingProblem, max_expansions: int | None = None) -> SearchResult | None:
+    """Return a minimum-travel plan over all valid orders, or ``None`` if there is none
+    (``max_expansions``: the searches' common signature; the reference takes no cap)."""
     best, count = None, 0
     for order, cost in valid_orders(problem):
         count += 1

@@ -17,8 +17,9 @@ from epog_cli.planning.search.problem import OrderingProblem, with_walks
 from epog_cli.planning.search.result import SearchResult
 
 
-def exact_search(problem: OrderingProblem) -> SearchResult | None:
-    """Return an optimal plan (minimum travel) for ``problem``, or ``None`` if no valid order."""
+def exact_search(problem: OrderingProblem, max_expansions: int | None = None) -> SearchResult | None:
+    """Return an optimal plan (minimum travel) for ``problem``, or ``None`` if no valid order
+    (``max_expansions``: the searches' common signature; an optimal search takes no cap)."""
     n, full = len(problem.actions), problem.full
     bounds = Bounds(problem, metric_closure(problem))
     acts, preds = problem.actions, problem.preds
