@@ -1,8 +1,14 @@
 """epog: exploration and sequential manipulation planning on 3-D scene graphs (EPoG) and its baselines."""
 
-from importlib.metadata import PackageNotFoundError, version
 
-try:  # the version is written once, in pyproject.toml; the installed distribution's metadata carries it
-    __version__ = version("epog")
-except PackageNotFoundError:  # a source tree that was never installed
-    __version__ = "0+unknown"
+def __getattr__(name: str) -> str:
+    """Return ``__version__``: written once, in pyproject.toml, and read from the installed
+    distribution's metadata when first asked (``epog --help`` stays free of importlib.metadata)."""
+    if name != "__version__":
+        raise AttributeError(f"module 'epog_cli' has no attribute {name!r}")
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("epog")
+    except PackageNotFoundError:  # a source tree that was never installed
+        return "0+unknown"
