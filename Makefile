@@ -26,7 +26,7 @@ run: install
 bench: install
 	$(BIN)/python benchmarks/run_all.py
 
-lint: install  ## ruff (rules explained in pyproject.toml), mypy on the pure packages, the import contracts
+lint: install  ## ruff (rules explained in pyproject.toml), mypy (scene, planning, bench), the import contracts
 	$(BIN)/ruff check epog_cli tests benchmarks examples
 	$(BIN)/mypy
 	$(BIN)/lint-imports

@@ -18,7 +18,7 @@ from typing import Literal, get_args
 
 #: The record format (``Record.schema``); records of an older format are migrated on read.
 RecordSchema = Literal["epog-record/2"]
-RECORD_SCHEMA: str = get_args(RecordSchema)[0]
+RECORD_SCHEMA: RecordSchema = get_args(RecordSchema)[0]
 
 #: The benchmark's side of an episode: the PyBullet world, its exceptions and their injection,
 #: navigation and travel, what the robot observes, the scene model and the judge.
@@ -83,4 +83,5 @@ def component_version(component: str) -> int | str:
         return METHOD_VERSIONS[name]
     if kind == "predictor":
         return PREDICTOR_VERSIONS[name]
-    return {"executor": EXECUTOR_VERSION, "record": RECORD_SCHEMA}[component]
+    shared: dict[str, int | str] = {"executor": EXECUTOR_VERSION, "record": RECORD_SCHEMA}
+    return shared[component]

@@ -26,7 +26,8 @@ def test_ruff_is_clean():
 
 
 def test_mypy_is_clean_on_the_pure_packages():
-    """The files and settings are pyproject.toml's [tool.mypy] (scene, planning, bench/metrics)."""
+    """The files and settings are pyproject.toml's [tool.mypy] (scene, planning, bench, the
+    vocabulary and the results versions)."""
     mypy = Path(sys.executable).with_name("mypy")
     exe = str(mypy) if mypy.exists() else shutil.which("mypy")
     if exe is None:

@@ -21,7 +21,9 @@ def audit_records(directory: str | Path, records: Sequence[Any]) -> tuple[list[A
     """Return (the records a table may use, warning lines) for the records of ``directory``."""
     manifest = read_manifest(directory) or {}
     cells = manifest.get("cells") if isinstance(manifest.get("cells"), dict) else {}
-    kept, mismatched, not_results = [], [], Counter()
+    kept: list[Any] = []
+    mismatched: list[str] = []
+    not_results: Counter[str] = Counter()
     for r in records:
         ident = cells.get(r.cell_id)
         wrong = identity_mismatch(r, ident) if isinstance(ident, dict) else None

@@ -211,7 +211,8 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
     (what the method did) and the world (the scene, what was walked and seen, the judge of success:
     ``methods.base.judge``); ``error``: why an unfinished episode has no result."""
     from epog_cli.bench.cells import cell_id, identity_config, results_versions, strip_config
-    from epog_cli.bench.records import SCHEMA, Record, provenance
+    from epog_cli.bench.records import (SCHEMA, ExceptionRecord, PluginProvenance, PredictionEntry, Record,
+                                        RejectedAnswer, ResultsVersions, provenance)
     from epog_cli.methods.base import judge
     from epog_cli.plugins import provenance as plugin_provenance
     from epog_cli.vocabulary import NOT_RESULTS
@@ -230,7 +231,7 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
         explored_nodes=explored_count(ep.world, str(cfg["metrics"]["explored"])),
         travel_distance_m=round(float(ep.world.travel_distance_m), 6),
         actions=list(outcome.actions),
-        exceptions=[dict(e) for e in outcome.exceptions],
+        exceptions=[ExceptionRecord(**e) for e in outcome.exceptions],
         replans=int(outcome.replans),
         llm_calls=usage.calls, tokens_in=usage.tokens_in, tokens_out=usage.tokens_out,
         cost_usd=float(usage.cost_usd), llm_calls_cached=int(getattr(usage, "cached_calls", 0)),
@@ -238,15 +239,15 @@ def build_record(cell: Any, cfg: Mapping[str, Any], ep: Episode, outcome: Any, u
         planner_time_s=round(float(outcome.planner_time_s), 6),
         wall_time_s=round(wall_s, 6),
         config=identity_config(strip_config(cfg)),
-        results_versions=results_versions(cell.settings()),
+        results_versions=ResultsVersions(**results_versions(cell.settings())),
         versions={**prov["versions"], **{p["package"]: p["version"] for p in plugins}},
-        git_commit=prov["git_commit"], plugins=plugins,
+        git_commit=prov["git_commit"], plugins=[PluginProvenance.model_validate(p) for p in plugins],
         path=[tuple(round(c, 4) for c in p) for p in ep.world.path],
-        predictions=list(outcome.predictions),
+        predictions=[PredictionEntry(**p) for p in outcome.predictions],
         invalid_actions=list(getattr(outcome, "invalid", ())),
         injected=[o.purpose for o in ep.obstacles],
         llm_failures=list(usage.failures),
-        llm_rejected=[dict(r) for r in getattr(usage, "rejected", ())],
+        llm_rejected=[RejectedAnswer(**r) for r in getattr(usage, "rejected", ())],
         error=error,
     )
 

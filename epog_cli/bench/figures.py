@@ -129,7 +129,7 @@ def path_figure(record: Record, out: Path) -> Path:
     scene = load_scene(resolve_scene(record.scene))
     title = f"{record.scene} · {record.task} · {method_title(record.method)} · " \
             f"{'success' if record.success else record.failure_reason} · TD {record.travel_distance_m:.1f} m"
-    return plot_floorplan(scene, out, path=[tuple(p) for p in record.path] or None,
+    return plot_floorplan(scene, out, path=list(record.path) or None,
                           marks=path_marks(scene, record.actions), title=title)
 
 

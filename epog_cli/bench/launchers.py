@@ -182,7 +182,7 @@ def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_chil
                 yield from fresh(_drained(done))  # what the group's worker reported before it ended
                 group = pending.pop(fut)
                 if on_tail is not None and len(pending) < workers:
-                    on_tail, tail = None, on_tail
+                    tail, on_tail = on_tail, None
                     tail()
                 try:
                     outcomes = fut.result()

@@ -74,7 +74,7 @@ def spread_by_scene(cells: list) -> list:
     """Return ``cells`` reordered so cells sharing a scene are far apart (each scene's first cell,
     then each scene's second, ...): parallel workers then compute different scenes' work instead
     of the same scene's twice. Within a rank the given order is kept."""
-    rank: dict[tuple[str, str], int] = {}
+    rank: dict[tuple[str, str, int], int] = {}
     keyed = []
     for i, c in enumerate(cells):
         k = (c.scene, c.task, getattr(c, "seed", 0))
