@@ -125,3 +125,23 @@ def test_report_ci_prints_intervals_and_csv_columns(tmp_path, capsys):
     csv = render_report(d, "csv", ci=True).splitlines()
     assert csv[0].endswith(",sr_lo,sr_hi,en_lo,en_hi,td_lo,td_hi,p_sr,p_en,p_td")
     assert all(len(line.split(",")) == len(csv[0].split(",")) for line in csv)
+
+
+def test_the_ci_legend_and_csv_come_from_the_spreads_themselves():
+    """The legend names the level and resample count the intervals were computed with, and the CSV's
+    interval columns are the spreads' own numbers (not parsed back out of rendered text)."""
+    from epog_cli.bench.metrics import Episode, compute_spreads, compute_table
+    from epog_cli.bench.report import CI_COLUMNS, ci_legend, render_text
+
+    eps = [Episode(s, "bath", m, seed, seed % 2 == 0 or m == "epog", 10 + seed, 5.0 + seed + (m == "llm"))
+           for s in ("A", "B", "C") for m in ("epog", "llm") for seed in range(3)]
+    table = compute_table(eps)
+    spreads = compute_spreads(eps, table, level=0.9, resamples=300)
+    assert "90% bootstrap interval" in ci_legend(spreads) and "300 resamples" in ci_legend(spreads)
+    rows = render_text(table, "csv", spreads=spreads).splitlines()
+    head = rows[0].split(",")
+    assert head[-len(CI_COLUMNS):] == list(CI_COLUMNS)
+    first = dict(zip(head, rows[1].split(",")))
+    sp = spreads[(first["method"], first["column"])]
+    assert float(first["sr_lo"]) == round(sp.sr[0], 4) and float(first["sr_hi"]) == round(sp.sr[1], 4)
+    assert ci_legend(None) == ""

@@ -12,7 +12,7 @@ Pure logic: standard library only. Per task and method:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from statistics import fmean
 from typing import Iterable, Mapping, Sequence
 
@@ -178,15 +178,18 @@ def compute_table(episodes: Iterable[Episode], reference: str = REFERENCE, total
 
 
 # ------------------------------------------------------------------------ intervals and tests
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Spread:
-    """A table cell group's 95% bootstrap intervals over scenes (``(lo, hi)`` or ``None``) and, for
-    a non-reference method, the paired sign-flip p-values of its difference to the reference over
-    the same scenes (%SR: per-scene success rate difference; EN/TD: per-scene relative value ≠ 0)."""
+    """A table cell group's bootstrap intervals over scenes (``(lo, hi)`` or ``None``) at ``level``
+    from ``resamples`` resamples and, for a non-reference method, the paired sign-flip p-values of
+    its difference to the reference over the same scenes (%SR: per-scene success rate difference;
+    EN/TD: per-scene relative value ≠ 0)."""
 
     sr: tuple[float, float] | None
     en: tuple[float, float] | None
     td: tuple[float, float] | None
+    level: float
+    resamples: int
     p_sr: float | None = None
     p_en: float | None = None
     p_td: float | None = None
@@ -237,11 +240,11 @@ def cell_spread(eps: Sequence[Episode], method: str, reference: str, ref_all: Ma
         td = _clusters(((e.task, e.scene), v) for e, r in pairs
                        if (v := _relative(float(e.travel_distance_m), float(r.travel_distance_m))) is not None)
     stat = mean_of_strata if by_task_mean else pooled_mean
-    out = Spread(ci(sr), ci(en, stat), ci(td, stat))
+    out = Spread(sr=ci(sr), en=ci(en, stat), td=ci(td, stat), level=level, resamples=resamples)
     if method == reference:
         return out
-    return Spread(out.sr, out.en, out.td, sign_flip_test(_paired_sr_diffs(eps, ref_all), seed=seed),
-                  sign_flip_test(_scene_means(en), seed=seed), sign_flip_test(_scene_means(td), seed=seed))
+    return replace(out, p_sr=sign_flip_test(_paired_sr_diffs(eps, ref_all), seed=seed),
+                   p_en=sign_flip_test(_scene_means(en), seed=seed), p_td=sign_flip_test(_scene_means(td), seed=seed))
 
 
 def compute_spreads(episodes: Iterable[Episode], table: Table, level: float = 0.95, resamples: int = 2000,

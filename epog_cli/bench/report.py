@@ -262,22 +262,25 @@ def _num(v: float | None) -> str:
     return "" if v is None else f"{v:.4f}"
 
 
-def render_csv(table: Table, fp: str = "", compare_paper: bool = False, header: bool = True) -> str:
+def render_csv(table: Table, fp: str = "", compare_paper: bool = False, header: bool = True,
+               spreads: Mapping[tuple[str, str], Spread] | None = None) -> str:
     """Return the table in long CSV form, one line per (method, column); floats with 4 decimals,
-    empty where there is no value; ``paper_*`` filled only with ``compare_paper``."""
+    empty where there is no value; ``paper_*`` filled only with ``compare_paper``; with ``spreads``
+    the interval and p-value columns (:data:`CI_COLUMNS`) follow."""
     import csv
 
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     if header:
-        w.writerow(CSV_COLUMNS)
+        w.writerow(CSV_COLUMNS + (CI_COLUMNS if spreads is not None else ()))
     for m in table.methods:
         for c in table.columns:
             s = table.stats[(m, c)]
             p = paper_values(m, c) if compare_paper else None
             w.writerow([fp, m, method_title(m), c, column_title(c), _num(s.sr), _num(s.en), _num(s.td),
                         "relative" if s.relative else "absolute", s.episodes, s.successes, s.pairs,
-                        *(("", "", "") if p is None else (_num(p[0]), _num(p[1]), _num(p[2])))])
+                        *(("", "", "") if p is None else (_num(p[0]), _num(p[1]), _num(p[2]))),
+                        *(ci_values(spreads[(m, c)]) if spreads is not None else ())])
     return buf.getvalue()
 
 
@@ -312,8 +315,7 @@ def render_text(table: Table, fmt: str, compare_paper: bool = False, fp: str = "
     if fmt == "latex":
         return render_latex(table, compare_paper, spreads)
     if fmt == "csv":
-        text = render_csv(table, fp, compare_paper, header)
-        return text if spreads is None else add_ci_columns(text, table, spreads, header)
+        return render_csv(table, fp, compare_paper, header, spreads)
     raise ValueError(f"no text rendering for format {fmt!r}")
 
 
@@ -360,28 +362,23 @@ def cell_texts(table: Table, m: str, c: str, dash: str = DASH,
     return stat_texts(s, dash) if spreads is None else ci_stat_texts(s, spreads.get((m, c)), dash)
 
 
-def ci_legend(spreads: Mapping | None) -> str:
-    """Return the sentence explaining intervals and marks (empty without ``spreads``)."""
-    if spreads is None:
+def ci_legend(spreads: Mapping[tuple[str, str], Spread] | None) -> str:
+    """Return the sentence explaining intervals and marks, with the level and resample count the
+    spreads were computed with (empty without ``spreads``)."""
+    from epog_cli.bench.intervals import ALPHA
+
+    if not spreads:
         return ""
-    return (" [lo, hi]: 95% bootstrap interval over scenes (2000 resamples within tasks; a scene's seeds stay "
-            "together). *: differs from the reference by a paired sign-flip test over the same scenes, p < 0.05.")
+    sp = next(iter(spreads.values()))
+    return (f" [lo, hi]: {sp.level:.0%} bootstrap interval over scenes ({sp.resamples} resamples within tasks; a "
+            "scene's seeds stay together). *: differs from the reference by a paired sign-flip test over the same "
+            f"scenes, p < {ALPHA}.")
 
 
-def add_ci_columns(text: str, table: Table, spreads: Mapping[tuple[str, str], Spread], header: bool) -> str:
-    """Return the long CSV ``text`` of ``table`` with the interval and p-value columns appended."""
-    lines = text.splitlines()
-    rows = [(m, c) for m in table.methods for c in table.columns]
-    out = []
-    if header:
-        out.append(lines[0] + "," + ",".join(CI_COLUMNS))
-        lines = lines[1:]
-    for line, key in zip(lines, rows):
-        sp = spreads[key]
-        vals = [x for iv in (sp.sr, sp.en, sp.td) for x in (iv if iv is not None else (None, None))]
-        vals += [sp.p_sr, sp.p_en, sp.p_td]
-        out.append(line + "," + ",".join(_num(v) for v in vals))
-    return "\n".join(out) + "\n"
+def ci_values(sp: Spread) -> list[str]:
+    """Return a spread's CSV cells: the three intervals' bounds, then the three p-values."""
+    vals = [x for iv in (sp.sr, sp.en, sp.td) for x in (iv if iv is not None else (None, None))]
+    return [_num(v) for v in (*vals, sp.p_sr, sp.p_en, sp.p_td)]
 
 
 # ------------------------------------------------------------------------------ failure breakdown
