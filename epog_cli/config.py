@@ -79,6 +79,9 @@ class AblationConf:
     tasks: Optional[list[str]] = None  # None: each scene's task from its set's manifest
     scenes: Optional[list[str]] = None  # None: every scene of the set
     seeds: list[int] = field(default_factory=lambda: [0])
+    # None: one executor; else each entry a set of executor settings every (scene, task, method, seed)
+    # also runs with, e.g. [{exceptions_per_episode: 0}, {exceptions_per_episode: 2, compound: true}]
+    variants: Optional[list[dict[str, Any]]] = None
 
 
 class Launcher(str, Enum):

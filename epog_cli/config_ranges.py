@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from epog_cli.errors import UserError
+from epog_cli.executor.config import MAX_EXCEPTIONS
 
 DAY_S = 86_400.0
 SHOWN = 40  # characters of a refused value quoted in the message
@@ -104,6 +105,7 @@ RANGES: dict[str, Range] = {
     "executor.wall_m": _metres(1.0),
     "executor.parking_sizes_m": _metres(10.0),
     "executor.ray_majority": _count(1, 1000),
+    "executor.exceptions_per_episode": _count(0, MAX_EXCEPTIONS),
 }
 #: The bounds of a numeric setting :data:`RANGES` does not name.
 DEFAULT = Range(0.0, 1e9)

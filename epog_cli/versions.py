@@ -22,12 +22,12 @@ RECORD_SCHEMA: RecordSchema = get_args(RecordSchema)[0]
 
 #: The benchmark's side of an episode: the PyBullet world, its exceptions and their injection,
 #: navigation and travel, what the robot observes, the scene model and the judge.
-EXECUTOR_VERSION = 1
+EXECUTOR_VERSION = 2
 
 #: Each built-in method (``method=NAME``), by name.
 METHOD_VERSIONS = MappingProxyType({
-    "epog": 1, "epog_dfs": 1, "epog_prior": 1, "epog_uninformed": 1,
-    "explore_pog": 1, "oracle": 1, "llm": 1, "explore_llm": 1,
+    "epog": 2, "epog_dfs": 2, "epog_prior": 2, "epog_uninformed": 2, "epog_rules": 1,
+    "explore_pog": 2, "oracle": 2, "llm": 2, "explore_llm": 2,
 })
 
 #: Each built-in location predictor (``llm.predictor=NAME``, or the backend's own), by name.
@@ -47,9 +47,10 @@ _EXPLORE = ("methods/explore_pog.py", "methods/exploration.py")
 _LLM_PLANNER = ("methods/llm_planner.py", *_EXPLORE, *_PLANNING, *_LLM)
 
 TRACKED = MappingProxyType({
-    "executor": ("executor/*.py", *_SCENE, "bench/episode.py", "methods/base.py", "planning/primitives.py",
+    "executor": ("executor/*.py", *_SCENE, "bench/episode.py", "bench/fair_injection.py", "methods/base.py",
+                 "methods/common.py", "planning/**", "planning/primitives.py",
                  "planning/interfaces.py", "vocabulary.py"),
-    **{f"method:{m}": _EPOG for m in ("epog", "epog_dfs", "epog_prior", "epog_uninformed")},
+    **{f"method:{m}": _EPOG for m in ("epog", "epog_dfs", "epog_prior", "epog_uninformed", "epog_rules")},
     "method:explore_pog": (*_EXPLORE, *_PLANNING),
     "method:oracle": ("methods/oracle.py", *_PLANNING, "scene/feasibility.py"),
     "method:llm": _LLM_PLANNER,
@@ -68,7 +69,7 @@ NOT_RESULTS = ("__init__.py", "api.py", "atomic.py", "cli.py", "config.py", "*/c
                "errors.py", "plugins.py", "registry.py", "versions.py", "behaviour.py", "commands/*.py", "bench/__init__.py", "bench/audit.py",
                "bench/cells.py", "bench/compose.py", "bench/figures.py", "bench/floorplan.py", "bench/intervals.py",
                "bench/launchers.py", "bench/metrics.py", "bench/paper.py", "bench/preflight.py", "bench/progress.py",
-               "bench/report.py", "bench/report_exceptions.py", "bench/resume.py", "bench/scene_cache.py",
+               "bench/report.py", "bench/report_exceptions.py", "bench/resume.py", "bench/scene_cache.py", "bench/stress.py",
                "bench/sweep.py", "bench/sweep_dir.py", "bench/view*.py", "llm/__init__.py", "llm/breaker.py",
                "llm/cache.py", "llm/describe.py", "llm/redact.py", "methods/__init__.py", "scene/__init__.py",
                "scene/catalog.py", "scene/dataset.py", "scene/procthor.py", "scene/generator.py", "scene/gen_*.py",

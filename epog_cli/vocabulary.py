@@ -18,8 +18,8 @@ TASKS: tuple[str, ...] = ("breakfast", "bedroom_work", "movie_snack", "tea_relax
 ROOM_TYPES: tuple[str, ...] = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
 
 #: The built-in methods (DESIGN.md §8); plug-ins add more through the methods registry.
-METHODS: tuple[str, ...] = ("epog", "epog_dfs", "epog_prior", "epog_uninformed", "llm", "explore_llm",
-                             "explore_pog", "oracle")
+METHODS: tuple[str, ...] = ("epog", "epog_dfs", "epog_prior", "epog_uninformed", "epog_rules", "llm",
+                             "explore_llm", "explore_pog", "oracle")
 
 #: Bound rows: EPoG with its location predictor fixed (method → the ``llm=`` backend it uses),
 #: ProcTHOR's own statistics (upper bound) and nearest-first (lower bound).

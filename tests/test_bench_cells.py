@@ -55,7 +55,7 @@ def test_fingerprint_ignores_per_cell_keys_and_tracks_the_rest():
     assert fingerprint(BASE) != fingerprint({**BASE, "executor": {"reach_m": 2.0}})
     ours = results_versions(BASE)
     assert fingerprint(BASE) == fingerprint(BASE, ours)
-    assert fingerprint(BASE, {**ours, "executor": 2}) != fingerprint(BASE, ours)
+    assert fingerprint(BASE, {**ours, "executor": ours["executor"] + 1}) != fingerprint(BASE, ours)
     assert fingerprint(BASE, {**ours, "method": {"name": "epog", "version": 9}}) == fingerprint(BASE, ours)
 
 

@@ -24,7 +24,7 @@ def test_record_round_trip_keeps_design_field_names(tmp_path):
     path = write_record(tmp_path / "r.json", make_record())
     data = json.loads(path.read_text())
     assert set(DESIGN_FIELDS) <= set(data) and data["schema"] == "epog-record/2" and data["path"] == [[0.0, 0.0], [1.0, 2.0]]
-    assert {k: v for k, v in data["exceptions"][0].items() if v not in (None, "", [])} == {
+    assert {k: v for k, v in data["exceptions"][0].items() if v not in (None, "", [], 0)} == {
         "type": "blocked", "action": "Pick(Apple|1|0, CounterTop|1|0)", "resolved": True}
     rec = read_record(path)
     assert rec is not None and rec.to_dict() == data

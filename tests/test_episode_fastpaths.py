@@ -55,7 +55,7 @@ def test_observation_equals_the_rule_node_by_node_with_the_fridge_shut_and_open(
             for sn in obs.seen:
                 n = s.node(sn.id)
                 assert sn == SeenNode(n.id, n.category, s.parent(n.id) or "", s.relation(n.id) or "on",
-                                      n.open, n.pickupable, n.container)
+                                      n.open, n.pickupable, n.container, n.box)
             assert (APPLE_IN_FRIDGE in {n.id for n in obs.seen}) == opened
         assert seen_node(w.scene, FORK) is seen_node(w.scene, FORK)  # equal values share an instance
 

@@ -1,8 +1,8 @@
 """A goal parent too small for its goal children together (the synthetic ProcTHOR-10k houses'
 bathtub Faucet, 6 x 11 cm, for the SoapBottle and the Cloth): feasibility says ``no_room``, the
-oracle fails ``object_not_found`` naming the Faucet before any step, EPoG gives the Faucet up at
-the first Place that would have to undo a goal (instead of the two objects taking turns on it
-until a budget ends), and with a second, wide Faucet both succeed."""
+oracle fails ``object_not_found`` naming the Faucet before any step, EPoG and Exp. + PoG give the
+Faucet up once they have seen the objects' sizes (instead of the two objects taking turns on it until
+a budget ends), and with a second, wide Faucet both succeed."""
 
 from __future__ import annotations
 
@@ -118,14 +118,15 @@ def test_oracle_fails_at_once_naming_the_faucet(bath_houses):
 
 @pytest.mark.parametrize("method", ["epog", "explore_pog"])
 def test_planner_gives_the_full_faucet_up_instead_of_taking_turns(bath_houses, method):
+    """The robot sees the sizes of what it observes: once it has seen both goal objects it knows they
+    cannot share the Faucet (``scene.feasibility.has_room`` on its belief) and gives it up — EPoG after
+    putting at most the first one on it (before it saw the Cloth), Exp. + PoG before putting any."""
     rec = _run(bath_houses["tiny"][1], method)
     assert (rec["success"], rec["failure_reason"], rec["missing_categories"]) == (False, "object_not_found", ["Faucet"])
     acts = rec["actions"]
     onto = [a for a in acts if a.startswith(tuple(f"Place({c}" for c in GOAL_OBJECTS)) and ", Faucet|" in a]
-    assert len(onto) == 1 and _undoes(acts) == []  # one goal object put on it, never taken off again
-    last = rec["exceptions"][-1]
-    assert last["resolved"] is False and last["type"] in ("collision", "blocked")
-    assert last["objects"][0].split("|")[0] in GOAL_OBJECTS
+    assert len(onto) <= (1 if method == "epog" else 0) and _undoes(acts) == []  # never taken off again
+    assert all(e["resolved"] for e in rec["exceptions"])  # no turn-taking conflict left unanswered
 
 
 def test_three_tiny_faucets_are_given_up_at_the_first_conflict(tmp_path):

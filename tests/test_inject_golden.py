@@ -23,7 +23,8 @@ ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "golden" / "inject_plans.json"
 # (scene of the paper set, its task, seed): every obstacle type, shields with companions and shifts
 CASES = [("bath_05", "bath", 1), ("bedroom_work_01", "bedroom_work", 0), ("bath_02", "bath", 1),
-         ("breakfast_01", "breakfast", 2), ("tea_relax_00", "tea_relax", 1), ("movie_snack_02", "movie_snack", 0)]
+         ("breakfast_01", "breakfast", 2), ("tea_relax_00", "tea_relax", 1), ("movie_snack_02", "movie_snack", 0),
+         ("breakfast_00", "breakfast", 1)]
 
 
 def _plan(scene_name: str, task_name: str, seed: int) -> dict:

@@ -1,6 +1,7 @@
 """The obstacle search's vectorised screens (executor/inject_screen.py, the numpy parts of
 inject.py, inject_access.py and inject_block.py) against plain per-box loops that share none of
-their code: the same candidates, in the same order, the same floats."""
+their code: the same candidates, in the same order, the same floats; and the instability bridges
+(inject_unstable.py) against their geometric contract, from their boxes alone."""
 
 from __future__ import annotations
 
@@ -12,14 +13,14 @@ import pytest
 
 
 from epog_cli.executor.config import ExecutorConfig  # noqa: E402
-from epog_cli.executor.inject import _dims, _targets, _unstable, obstacle_assets  # noqa: E402
+from epog_cli.executor.inject import _targets, obstacle_assets  # noqa: E402
 from epog_cli.executor.inject_access import BOX_TYPE, access_candidates, box_assets, inner_floor  # noqa: E402
 from epog_cli.executor.inject_block import Sight, reach_poses  # noqa: E402
-from epog_cli.executor.inject_screen import TOL, Occupied, overhang_centres  # noqa: E402
+from epog_cli.executor.inject_screen import TOL, Occupied  # noqa: E402
 from epog_cli.scene.catalog import load_task  # noqa: E402
 from epog_cli.scene.io import load_scene  # noqa: E402
 from epog_cli.scene.model import Box  # noqa: E402
-from epog_cli.scene.navigation import build_navmap, place_of  # noqa: E402
+from epog_cli.scene.navigation import build_navmap  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = [("bath_05", "bath"), ("bedroom_work_01", "bedroom_work"), ("breakfast_01", "breakfast"),
@@ -68,49 +69,38 @@ def test_free_arrays_equals_a_per_box_overlap_loop(case):
     assert Occupied(scene).free_arrays(np.empty((0, 3)), np.empty((0, 3)), set()).shape == (0,)
 
 
-def _overhang_ref(tb: Box, dims, along_x: bool, ux: float, uy: float) -> tuple:
-    sign = 1.0 if (ux if along_x else uy) >= 0 else -1.0
-    dx, dy, dz = dims
-    half = dx / 2 if along_x else dy / 2
-    off = (tb.size[0] if along_x else tb.size[1]) / 2 + half / 2
-    x, y = (tb.center[0] + sign * off, tb.center[1]) if along_x else (tb.center[0], tb.center[1] + sign * off)
-    return (x, y, tb.top + dz / 2 + 0.001)
+def test_bridge_candidates_rest_on_both_supports_with_their_centre_over_the_gap(case):
+    """Every instability bridge, checked from its boxes alone: the prop stands on the child's surface,
+    free, its top within HEIGHT_TOL of the child's, GAP from the child's far side; the plank lies flat
+    on both tops, on each by at least OVERLAP, its centre of mass over the gap (on neither top face)."""
+    from epog_cli.executor.inject_unstable import GAP, HEIGHT_TOL, OVERLAP, candidates
 
-
-def test_overhang_centres_equal_the_per_asset_formula():
-    rng = random.Random(5)
-    dims = np.array([[rng.uniform(0.05, 0.6) for _ in range(3)] for _ in range(40)])
-    for _ in range(20):
-        tb = Box(tuple(rng.uniform(-3, 3) for _ in range(3)), tuple(rng.uniform(0.05, 1.0) for _ in range(3)))
-        ux, uy = rng.uniform(-1, 1), rng.uniform(-1, 1)
-        for along_x in (False, True):
-            got = overhang_centres(tb, dims, along_x, ux, uy).tolist()
-            assert got == [list(_overhang_ref(tb, tuple(d), along_x, ux, uy)) for d in dims.tolist()]
-
-
-def test_instability_candidates_equal_a_per_asset_loop(case):
     scene, task, nav = case
-    from epog_cli.scene.reach import approach_point
-
     assets = obstacle_assets(task)
-    random.Random(1).shuffle(assets)
-    want = []
-    for t in _targets(scene, task):
-        tb = scene.node(t).box
-        if scene.children(t) or min(tb.size[0], tb.size[1]) < 0.04:
-            continue
-        ax, ay = approach_point(nav, place_of(scene, t), tb.center[:2])
-        ux, uy = tb.center[0] - ax, tb.center[1] - ay
-        first = abs(ux) >= abs(uy)
-        for a in assets:
-            for along_x in (first, not first):
-                d = _dims(a, False)
-                box = Box(_overhang_ref(tb, d, along_x, ux, uy), d)
-                if _free(scene, box, {t, *scene.ancestors(t)}):
-                    want.append((t, a.asset_id, box))
-                    break
-    got = [(o.parent, o.node.asset_id, o.node.box) for o in _unstable(scene, nav, task, assets, "inj|0")]
-    assert got == want and want
+    made = [make() for make in candidates(scene, nav, task, assets, "inj|0")]
+    assert made, "a paper scene offers at least one bridge"
+    for ob in made:
+        t, r = ob.parent, ob.companion_parent
+        tb, rb = scene.node(t).box, scene.node(r).box
+        plank, prop = ob.node.box, ob.companions[0].box
+        assert scene.parent(t) == r and ob.action == f"Pick({t}, {r})" and ob.purpose == "unstable"
+        assert abs(prop.bottom - tb.bottom) < 1e-9 and abs(prop.top - tb.top) <= HEIGHT_TOL + 1e-9
+        x0, y0, x1, y1 = prop.footprint()
+        rx0, ry0, rx1, ry1 = rb.footprint()
+        assert (rx0 <= x0 and x1 <= rx1 and ry0 <= y0 and y1 <= ry1) or scene.node(r).parts
+        assert _free(scene, prop, {r, *scene.ancestors(r)})
+        assert _free(scene, plank, {t, r, *scene.ancestors(r)})
+        axis = 0 if abs(prop.center[0] - tb.center[0]) > abs(prop.center[1] - tb.center[1]) else 1
+        gap_lo = min(tb.center[axis] + tb.size[axis] / 2, prop.center[axis] + prop.size[axis] / 2)
+        gap_hi = max(tb.center[axis] - tb.size[axis] / 2, prop.center[axis] - prop.size[axis] / 2)
+        assert abs((gap_hi - gap_lo) - GAP) < 1e-9
+        assert gap_lo < plank.center[axis] < gap_hi  # the centre of mass is over the gap
+        lo, hi = plank.center[axis] - plank.size[axis] / 2, plank.center[axis] + plank.size[axis] / 2
+        on_t = min(hi, tb.center[axis] + tb.size[axis] / 2) - max(lo, tb.center[axis] - tb.size[axis] / 2)
+        on_p = min(hi, prop.center[axis] + prop.size[axis] / 2) - max(lo, prop.center[axis] - prop.size[axis] / 2)
+        assert on_t >= OVERLAP - 1e-9 and on_p >= OVERLAP - 1e-9
+        assert abs(plank.bottom - (max(tb.top, prop.top) + 0.001)) < 1e-9
+        assert plank.size[2] == min(plank.size)  # lying flat
 
 
 def test_box_candidates_equal_a_per_asset_loop(case):

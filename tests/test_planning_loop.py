@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 from dataclasses import dataclass, field, replace
 
 import pytest
@@ -158,7 +160,11 @@ def test_garbage_repair_is_a_classified_failure_within_budget():
     garbage = RepairProposal((Action("Pick", "Vase|1", "Bed|1"),))
     env, out = _run(scene, repairer=Scripted([garbage] * 50), script=_collision_on_table)
     assert not out.success and out.failure_reason == "unresolved_exception"
-    assert out.repairs == 1 and out.steps < 60
+    asks = planner_config().repair_asks  # each answer executed as given, failing, and asked again
+    assert out.repairs == asks and out.steps < 60
+    e = out.exceptions[0]
+    assert (e["asks"], e["attempts"], e["failed_attempts"]) == (asks, asks, asks) and not e["resolved"]
+    assert all("Pick(Vase|1, Bed|1)" in f and "is not possible" in f for f in e["feedback"])
 
 
 def test_llm_error_is_reported_as_such():
@@ -180,9 +186,11 @@ def test_useless_repair_loops_end_on_the_repair_budget():
 def test_nested_exception_recursion_is_depth_limited():
     scene = house(OBJECTS + [("Vase|1", "DiningTable|1")])
 
-    def always(world, action):
+    fresh = itertools.count()
+
+    def always(world, action):  # every Place meets another obstacle: a new exception each time
         if action.kind == "Place":
-            return MotionException("collision", action, ("Vase|1",))
+            return MotionException("collision", action, (f"Vase|{next(fresh)}",))
         return None
 
     class Retry:

@@ -1,11 +1,11 @@
-"""The world-checked local planners (``method.repair=search`` and the checked ``llm``): trials in a
-saved PyBullet state leave the world exactly as it was; the search returns the cheapest
-sequence the checker accepts; a checked LLM is re-asked with the checker's finding, boundedly."""
+"""The search local planner (``method.repair=search``): trials in a PyBullet world leave it exactly as
+it was; the search returns the cheapest sequence its checker (the model world) accepts and widens
+its vocabulary from what the trials meet. (The local planner's asks, execution as given and the model
+world: tests/test_local_planner.py.)"""
 
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import pybullet as p
@@ -15,9 +15,9 @@ from test_executor import APPLE, BREAD, COUNTER, FRIDGE, PLATE, add_object, two_
 
 from epog_cli.executor.world import World  # noqa: E402
 from epog_cli.planning.belief import Belief  # noqa: E402
-from epog_cli.planning.interfaces import RepairContext, RepairProposal, TrialResult  # noqa: E402
+from epog_cli.planning.interfaces import RepairContext, TrialResult  # noqa: E402
 from epog_cli.planning.primitives import Action, MotionException  # noqa: E402
-from epog_cli.planning.repair_search import CheckedRepairer, SearchRepairer, candidates  # noqa: E402
+from epog_cli.planning.repair_search import SearchRepairer, candidates  # noqa: E402
 from epog_cli.scene.navigation import build_navmap  # noqa: E402
 
 
@@ -85,41 +85,8 @@ def test_search_runs_the_cheapest_sequence_the_checker_accepts():
     got = SearchRepairer().repair(exc, _ctx(b, checker, holding=BREAD))
     assert got.failure is None and got.actions == ranked[2].actions and tried == [c.actions for c in ranked[:3]]
     never = SearchRepairer(max_checks=4).repair(exc, _ctx(b, lambda a: TrialResult(False, 0, "no"), holding=BREAD))
-    assert never.failure == "no_clearing_sequence" and "checked 4 in the world" in never.raw
+    assert never.failure == "no_clearing_sequence" and "checked 4 in the model world" in never.raw
     assert SearchRepairer().repair(exc, _ctx(b, None, holding=BREAD)).failure == "no_checker"
-
-
-@dataclass
-class Answers:
-    """A stand-in for the LLM planner: scripted answers; records the findings it was shown."""
-
-    answers: list
-    shown: list = field(default_factory=list)
-
-    def repair(self, exception, context):
-        self.shown.append(context.findings)
-        return self.answers.pop(0) if self.answers else RepairProposal((), failure="no_answer")
-
-
-def test_checked_llm_is_asked_again_with_the_checkers_finding():
-    b = _belief_with_obstacle()
-    exc = MotionException("collision", Action("Place", BREAD, PLATE), ("Statue|x|1",))
-    wrong = RepairProposal((Action("Pick", "Statue|x|1", PLATE), exc.action))
-    right = RepairProposal((Action("Place", BREAD, "ParkingArea|1"), Action("Pick", "Statue|x|1", PLATE),
-                            Action("Place", "Statue|x|1", "ParkingArea|1"), Action("Pick", BREAD, "ParkingArea|1"),
-                            exc.action))
-
-    def checker(actions):
-        return TrialResult(True) if tuple(actions) == right.actions else \
-            TrialResult(False, 0, f"{actions[0]} is not possible: hand holds {BREAD}")
-
-    llm = Answers([wrong, right])
-    got = CheckedRepairer(llm, max_asks=3).repair(exc, _ctx(b, checker, holding=BREAD))
-    assert got is right and llm.shown[0] == ()
-    assert len(llm.shown[1]) == 1 and "hand holds Bread|1|4" in llm.shown[1][0] and "Pick(Statue|x|1" in llm.shown[1][0]
-    stubborn = Answers([wrong] * 5)
-    out = CheckedRepairer(stubborn, max_asks=2).repair(exc, _ctx(b, checker, holding=BREAD))
-    assert out.failure == "rejected_by_checker" and len(stubborn.shown) == 2 and len(stubborn.answers) == 3
 
 
 def test_acting_on_the_container_in_the_hand_happens_where_the_robot_is():

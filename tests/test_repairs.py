@@ -14,6 +14,7 @@ from schema_defaults import planner_config
 
 from epog_cli.planning.loop import EpisodeState
 from epog_cli.planning.primitives import Action
+from epog_cli.executor.model import ModelWorlds
 from epog_cli.executor.world import World
 from epog_cli.scene.navigation import build_navmap
 
@@ -48,14 +49,15 @@ def test_local_planner_repairs_each_exception_type(kind, repair):
     with World(scene, nav, start_room="room|1") as w:
         b = initial_belief(initial_knowledge(w.scene), BREAKFAST, w.robot_place)
         st = EpisodeState(w, BREAKFAST, planner_config(), update_belief(b, w.observe(), BREAKFAST).belief,
-                          dist=nav.distance)
+                          dist=nav.distance, model=ModelWorlds(nav, w.cfg).checker)
         for a in before:
             assert st.execute(a).ok
         res = st.execute(failing)
         assert res.exception is not None and res.exception.type == kind
         assert local.resolve(st, res.exception, repairer, max_depth=3) is None
         assert st.exceptions == [{**res.exception.to_dict(), "resolved": True, "planner": repair,
-                                  "repaired_by": repair}]
+                                  "repaired_by": repair, "asks": 1, "attempts": 1, "failed_attempts": 0,
+                                  "model_rejections": 0, "feedback": [], "during": None}]
         assert str(failing) in st.actions  # the failed action was retried and ran
         if failing.kind == "Pick":
             assert w.holding == failing.obj
@@ -77,7 +79,7 @@ def test_local_planner_repairs_an_injected_blocking_shield(repair):
     with World(scene, nav, start_room="room|1", obstacles=[ob]) as w:
         b = initial_belief(initial_knowledge(w.scene), BREAKFAST, w.robot_place)
         st = EpisodeState(w, BREAKFAST, planner_config(), update_belief(b, w.observe(), BREAKFAST).belief,
-                          dist=nav.distance)
+                          dist=nav.distance, model=ModelWorlds(nav, w.cfg).checker)
         pick = Action("Pick", BREAD, COUNTER)
         res = st.execute(pick)
         assert res.exception is not None and res.exception.type == "blocked"

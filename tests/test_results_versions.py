@@ -121,17 +121,17 @@ def test_editing_comments_and_docstrings_everywhere_keeps_every_cell_id(tmp_path
 
 def test_bumping_a_version_changes_the_cells_of_its_component_only(monkeypatch, configs):
     before = _ids(configs)
-    monkeypatch.setattr(versions, "METHOD_VERSIONS", {**versions.METHOD_VERSIONS, "epog": 2})
+    monkeypatch.setattr(versions, "METHOD_VERSIONS", {**versions.METHOD_VERSIONS, "epog": versions.METHOD_VERSIONS["epog"] + 1})
     after = _ids(configs)
     assert [m for m in configs if after[m] != before[m]] == ["epog"]
     monkeypatch.undo()
     # the offline ProcTHOR priors serve epog, epog_dfs, epog_prior... but not the uninformed bound row
-    monkeypatch.setattr(versions, "PREDICTOR_VERSIONS", {**versions.PREDICTOR_VERSIONS, "priors": 2})
+    monkeypatch.setattr(versions, "PREDICTOR_VERSIONS", {**versions.PREDICTOR_VERSIONS, "priors": versions.PREDICTOR_VERSIONS["priors"] + 1})
     moved = {m for m, i in _ids(configs).items() if i != before[m]}
     assert "epog" in moved and "epog_prior" in moved and "epog_uninformed" not in moved
     assert moved == {m for m, cfg in configs.items() if results_versions(cfg)["predictor"]["name"] == "priors"}
     monkeypatch.undo()
-    monkeypatch.setattr(versions, "EXECUTOR_VERSION", 2)
+    monkeypatch.setattr(versions, "EXECUTOR_VERSION", versions.EXECUTOR_VERSION + 1)
     assert all(i != before[m] for m, i in _ids(configs).items())
     monkeypatch.undo()
     assert _ids(configs) == before

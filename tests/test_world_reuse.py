@@ -37,7 +37,7 @@ def state(w) -> dict:
     return {"bodies": {n: (B.pose(cid, b), p.getDynamicsInfo(b, -1, physicsClientId=cid)[0])
                        for n, b in w.bodies.items()},
             "lids": {c: B.pose(cid, b) for c, b in w.lids.items()},
-            "parked": {c: B.pose(cid, b) for c, b in w._parked_lids.items()},
+            "parked": {c: B.pose(cid, b) for c, b in w.state.parked_lids.items()},
             "robot": B.pose(cid, w.robot), "floor": B.pose(cid, w.floor), "count": B.body_count(cid)}
 
 

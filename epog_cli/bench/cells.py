@@ -31,6 +31,10 @@ RUNTIME_KEYS = frozenset({"ablation", "launcher", "workers", "dask_address", "ou
 #: Config keys that vary from cell to cell of one sweep (left out of the sweep's fingerprint).
 PER_CELL_KEYS = frozenset({"scene", "task", "seed", "method"})
 
+#: Executor settings an ablation's variants vary (``ablation=stress``): per-cell too; a report
+#: shows them as rows of their own (``bench.report``), never mixed into one cell.
+VARIANT_KEYS = frozenset({"exceptions_per_episode", "compound"})
+
 #: Transport settings: how a model is reached, never what it answers (DESIGN.md §10). They stay
 #: in a record's config but not in a cell's identity or a sweep's fingerprint, so raising a
 #: timeout or moving the cache resumes the same sweep.
@@ -60,6 +64,7 @@ class Cell:
     scene_sha256: str | None = None
     overrides: tuple[str, ...] = ()
     settings_json: str = "{}"
+    executor: tuple[tuple[str, Any], ...] = ()  # the ablation variant's executor settings (none: the sweep's)
 
     def settings(self) -> dict[str, Any]:
         """Return the cell's composed config as a plain dict."""
@@ -75,7 +80,8 @@ class AblationSpec:
     """An ablation (``conf/ablation/NAME.yaml``): methods × scenes of a set (× tasks) × seeds.
 
     ``tasks=None`` runs each scene with the task its manifest assigns; ``scenes=None`` takes every
-    scene of ``scene_set``.
+    scene of ``scene_set``. ``variants`` (``None``: one) are sets of executor settings each cell also
+    runs with (``ablation=stress``: exceptions per episode × compound), as sorted (key, value) pairs.
     """
 
     name: str
@@ -84,22 +90,49 @@ class AblationSpec:
     tasks: tuple[str, ...] | None = None
     seeds: tuple[int, ...] = (0,)
     scenes: tuple[str, ...] | None = None
+    variants: tuple[tuple[tuple[str, Any], ...], ...] | None = None
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], where: str = "ablation") -> "AblationSpec":
         """Return the spec described by a mapping (the composed ``ablation`` group); UserError if malformed."""
         if not isinstance(data, Mapping):
             raise UserError(where, "is not a mapping", "see conf/ablation/paper.yaml")
-        unknown = set(data) - {"name", "methods", "scene_set", "tasks", "seeds", "scenes"}
+        unknown = set(data) - {"name", "methods", "scene_set", "tasks", "seeds", "scenes", "variants"}
         if unknown:
             raise UserError(f"{where}.{sorted(unknown)[0]}", "is not an ablation key",
-                            "keys are name, methods, scene_set, tasks, seeds, scenes")
+                            "keys are name, methods, scene_set, tasks, seeds, scenes, variants")
         return cls(name=_word(data.get("name"), f"{where}.name"),
                    methods=_words(data.get("methods"), f"{where}.methods"),
                    scene_set=_word(data.get("scene_set"), f"{where}.scene_set"),
                    tasks=_words(data["tasks"], f"{where}.tasks") if data.get("tasks") is not None else None,
                    seeds=_ints(data.get("seeds", [0]), f"{where}.seeds"),
-                   scenes=_words(data["scenes"], f"{where}.scenes") if data.get("scenes") is not None else None)
+                   scenes=_words(data["scenes"], f"{where}.scenes") if data.get("scenes") is not None else None,
+                   variants=_variants(data["variants"], f"{where}.variants")
+                   if data.get("variants") is not None else None)
+
+
+def _variants(v: Any, where: str) -> tuple[tuple[tuple[str, Any], ...], ...]:
+    """Return the ablation's executor variants as sorted (key, value) pairs, each checked by the
+    executor's own schema (UserError naming the variant and the key)."""
+    from epog_cli.executor.config import ExecutorConfig
+
+    if isinstance(v, (str, bytes)) or not isinstance(v, Sequence) or not v:
+        raise UserError(where, f"must be a non-empty list of executor settings, got {v!r}",
+                        f"e.g. {where}=[{{exceptions_per_episode:0}},{{exceptions_per_episode:2}}]")
+    out = []
+    for i, item in enumerate(v):
+        if not isinstance(item, Mapping):
+            raise UserError(f"{where}[{i}]", f"must map executor settings to values, got {item!r}")
+        ExecutorConfig.from_mapping(dict(item), f"{where}[{i}]")
+        out.append(tuple(sorted((str(k), item[k]) for k in item)))
+    if len(set(out)) != len(out):
+        raise UserError(where, "lists a variant twice")
+    return tuple(out)
+
+
+def _override_value(v: Any) -> str:
+    """Return ``v`` as a Hydra override value (``true``/``false``, numbers, plain strings)."""
+    return ("true" if v else "false") if isinstance(v, bool) else str(v)
 
 
 def _word(v: Any, where: str) -> str:
@@ -240,10 +273,13 @@ def cell_id(cell: Cell, code_config: Mapping[str, Any] | None = None) -> str:
 def fingerprint(config: Mapping[str, Any], results: Mapping[str, Any] | None = None) -> str:
     """Return the compatibility fingerprint of a sweep: the results versions its cells share
     (``results``: a record's ``results_versions``; default: this code's for ``config``; see
-    :data:`SWEEP_VERSIONS`) and the config without per-cell keys (scene, task, seed, method) and
-    run-time keys. Records with different fingerprints must not be mixed in one table."""
+    :data:`SWEEP_VERSIONS`) and the config without per-cell keys (scene, task, seed, method, the
+    executor settings an ablation varies: :data:`VARIANT_KEYS`) and run-time keys. Records with
+    different fingerprints must not be mixed in one table."""
     results = results_versions(config) if results is None else results
     base = {k: v for k, v in identity_config(strip_config(config)).items() if k not in PER_CELL_KEYS}
+    if isinstance(base.get("executor"), Mapping):
+        base["executor"] = {k: v for k, v in base["executor"].items() if k not in VARIANT_KEYS}
     return short_hash({"results": {k: results[k] for k in SWEEP_VERSIONS if k in results}, "config": base})
 
 
@@ -308,11 +344,13 @@ def expand(spec: AblationSpec, llm: str = "offline",
         digest = file_sha256(file) if file and Path(file).is_file() else None
         for task in _scene_tasks(e, spec.tasks):
             for method in spec.methods:
-                for seed in spec.seeds:
-                    cells.append(Cell(scene=str(e["id"]), task=task, method=method, llm=llm, seed=seed,
-                                      scene_file=file, scene_sha256=digest,
-                                      overrides=(f"scene.id={e['id']}", f"task={task}", f"method={method}",
-                                                 f"seed={seed}")))
+                for variant in spec.variants or ((),):
+                    for seed in spec.seeds:
+                        cells.append(Cell(scene=str(e["id"]), task=task, method=method, llm=llm, seed=seed,
+                                          scene_file=file, scene_sha256=digest, executor=variant,
+                                          overrides=(f"scene.id={e['id']}", f"task={task}", f"method={method}",
+                                                     f"seed={seed}",
+                                                     *(f"executor.{k}={_override_value(v)}" for k, v in variant))))
     if not cells:
         raise UserError(f"ablation={spec.name}", f"selects no cells from scene set {spec.scene_set!r}",
                         "check ablation.tasks / ablation.scenes against `epog scenes list`")

@@ -87,6 +87,7 @@ def scene_work(cfg: Mapping[str, Any], scene, scene_sha256: str, task, ex_cfg,
     (:mod:`epog_cli.bench.scene_cache`)."""
     from epog_cli.bench import scene_cache
     from epog_cli.bench.cells import strip_config
+    from epog_cli.bench.fair_injection import fairness_test
     from epog_cli.executor.inject import plan_obstacles
     from epog_cli.scene.navigation import build_navmap
     from epog_cli.versions import EXECUTOR_VERSION
@@ -95,7 +96,8 @@ def scene_work(cfg: Mapping[str, Any], scene, scene_sha256: str, task, ex_cfg,
 
     def build() -> scene_cache.SceneWork:
         nav = build_navmap(scene)
-        obstacles = plan_obstacles(scene, task, seed, nav=nav, config=ex_cfg) if ex_cfg.inject_exceptions else []
+        obstacles = plan_obstacles(scene, task, seed, nav=nav, config=ex_cfg,
+                                   accept=fairness_test(scene, nav, task, ex_cfg)) if ex_cfg.inject_exceptions else []
         return scene_cache.SceneWork(nav, tuple(obstacles))
 
     plain = strip_config({"task": cfg["task"], "executor": cfg["executor"]})
@@ -116,6 +118,7 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
     per-scene work cache (None: in memory only).
     Raises UserError for bad input (unknown scene, a method the backend cannot serve, ...).
     """
+    from epog_cli.executor.model import ModelWorlds
     from epog_cli.llm.predictor import make_agents
     from epog_cli.llm.settings import is_generative, settings_from
     from epog_cli.methods import METHODS
@@ -151,10 +154,10 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
                             f"use one of: {', '.join(NON_GENERATIVE)} (or leave it null for the llm's own)")
         settings = replace(settings, backend=str(fixed))
     repair = conf.method.repair.value
-    if repair == "auto" and not getattr(method_cls, "world_checked_repairs", False):
-        # a method that cannot hand the search its belief and the world (a plug-in): the backend's own
+    if repair == "auto" and not getattr(method_cls, "model_checked_repairs", False):
+        # a method that cannot hand the search its belief and a model world (a plug-in): the backend's own
         repair = "llm" if is_generative(settings.backend) else "rules"
-    predictor, repairer, usage = make_agents(settings, repair, conf.method.repair_asks)
+    predictor, repairer, usage = make_agents(settings, repair)
     client = getattr(predictor, "client", None)
     if conf.llm.predictor:
         predictor = make_predictor(conf.llm.predictor, client, usage)
@@ -162,6 +165,7 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
     situate = getattr(predictor, "situate", None)
     if callable(situate):
         situate(lambda: ep.world.robot_place, ep.nav.distance)
+    models = ModelWorlds(ep.nav, ep.world.cfg)
     try:
         env = _Observed(ep.world, on_step) if on_step else ep.world
         true_scene = ep.world.scene if getattr(method_cls, "needs_true_scene", False) else None
@@ -170,12 +174,13 @@ def run_episode(cfg: Mapping[str, Any], on_step: Callable[[Any], None] | None = 
                              task=ep.task, dist=ep.nav.distance, predictor=predictor, repairer=repairer,
                              usage=usage, method_cfg=dict(cfg["method"]), llm_settings=settings,
                              seed=conf.seed, llm=client,
-                             budget=Budget.from_method_cfg(cfg["method"]), reach=reach)
+                             budget=Budget.from_method_cfg(cfg["method"]), reach=reach, model=models.checker)
         outcome, error = _play_method(conf.method.name, method_cls, ctx, ep)
         if snapshot:
             ep.world.snapshot_png(snapshot)
         return build_record(cell, cfg, ep, outcome, usage, time.perf_counter() - t0, error).to_dict()
     finally:
+        models.close()
         ep.world.close()
 
 

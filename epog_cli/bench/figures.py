@@ -146,6 +146,10 @@ def write_figures(records: Sequence[Record], out_dir: str | Path, episodes: Sequ
     if unknown:
         raise UserError(f"--episodes {unknown[0]}", "is not a cell id of these records",
                         "use ids from the records/ folder (file names without .json)")
+    from epog_cli.bench.stress import has_variants, stress_figures, stress_rows
+
+    if has_variants(records):  # a stress sweep: SR and TD against K, no Table II bars of mixed settings
+        return stress_figures(stress_rows(records), out_dir)
     files = [bar_figure(records, t, out_dir / f"bars_{t}.png") for t in sorted({r.task for r in records}, key=task_rank)]
     files.append(bar_figure(records, None, out_dir / "bars_total.png"))
     for cid in chosen:

@@ -27,7 +27,7 @@ TASK_TITLES = {"breakfast": "Breakfast Prep.", "bedroom_work": "Bedroom Work",
 METHOD_ORDER = PAPER_METHODS
 METHOD_TITLES = {"llm": "LLM", "explore_llm": "Exp. + LLM", "explore_pog": "Exp. + PoG",
                  "epog": "EPoG (ours)", "epog_prior": "EPoG, ProcTHOR prior", "epog_uninformed": "EPoG, uninformed",
-                 "oracle": "Oracle"}
+                 "epog_rules": "EPoG, rule repairs", "oracle": "Oracle"}
 
 
 @dataclass(frozen=True)

@@ -70,6 +70,18 @@ class ExceptionRecord(BaseModel):
     ``no_clearing_sequence``, ``no_room``...), ``None`` when it answered."""
     repair_note: str | None = None
     """The planner's unusable answer or the finding behind ``repair_failure`` (500 characters at most)."""
+    asks: int = Field(0, ge=0)
+    """How many times the local planner was asked about it (each counts against ``method.max_repairs``)."""
+    attempts: int = Field(0, ge=0)
+    """How many answers were executed in the true world (``method.repair=llm``: every usable answer)."""
+    failed_attempts: int = Field(0, ge=0)
+    """Of ``attempts``, those that did not clear it (an invalid action, or the same exception again)."""
+    model_rejections: int = Field(0, ge=0)
+    """Answers the robot's model world rejected before execution (``method.repair=llm_checked``)."""
+    feedback: list[str] = Field(default_factory=list)
+    """What became of each failed or rejected answer, as the next ask was told it."""
+    during: int | None = Field(None, ge=0)
+    """The index (in ``exceptions``) of the exception whose repair raised this one (``None``: the plan's)."""
 
 
 class PredictionEntry(BaseModel):

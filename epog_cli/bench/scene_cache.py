@@ -29,7 +29,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-FORMAT = "epog-scene-work/2"  # 2: obstacles carry companions and shifts (blocking shields)
+FORMAT = "epog-scene-work/3"  # 2: obstacles carry companions and shifts (blocking shields); 3: companion_parent (bridges)
 _MEMORY: "OrderedDict[str, SceneWork]" = OrderedDict()
 _MEMORY_SIZE = 4
 
@@ -146,14 +146,16 @@ def obstacle_to_dict(ob) -> dict[str, Any]:
     return {"node": _node_to_dict(ob.node), "parent": ob.parent, "relation": ob.relation, "purpose": ob.purpose,
             "action": ob.action, "moves": [{"id": m, "box": _box_to_dict(b)} for m, b in ob.moves],
             "companions": [_node_to_dict(c) for c in ob.companions],
-            "shifts": [{"id": m, "box": _box_to_dict(b)} for m, b in ob.shifts]}
+            "shifts": [{"id": m, "box": _box_to_dict(b)} for m, b in ob.shifts],
+            "companion_parent": ob.companion_parent}
 
 
 def obstacle_from_dict(d: Mapping[str, Any]):
     """Return the obstacle :func:`obstacle_to_dict` described."""
-    from epog_cli.executor.inject import Obstacle
+    from epog_cli.executor.obstacle import Obstacle
 
     return Obstacle(_node_from_dict(d["node"]), d["parent"], d["relation"], d["purpose"], d["action"],
                     tuple((m["id"], _box_from_dict(m["box"])) for m in d.get("moves", ())),
                     tuple(_node_from_dict(c) for c in d.get("companions", ())),
-                    tuple((m["id"], _box_from_dict(m["box"])) for m in d.get("shifts", ())))
+                    tuple((m["id"], _box_from_dict(m["box"])) for m in d.get("shifts", ())),
+                    d.get("companion_parent"))

@@ -95,6 +95,8 @@ def cell_settings(cells: Sequence[Cell], overrides: Sequence[str], compose: Comp
         settings = dict(cache[key])  # top-level keys are replaced, never changed in place
         settings["scene"] = {**dict(settings["scene"]), "id": c.scene}
         settings["seed"] = c.seed
+        if c.executor:
+            settings["executor"] = {**dict(settings.get("executor") or {}), **dict(c.executor)}
         out.append(c.with_settings(settings))
     return out
 

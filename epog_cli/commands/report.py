@@ -57,8 +57,13 @@ def render_groups(groups: Sequence, fmt: str, compare_paper: bool = False, total
     with bootstrap intervals and paired-test marks), each followed by its failure breakdown."""
     from epog_cli.bench.report import breakdown_text, group_heading, render_text, spreads_of, table_of
 
+    from epog_cli.bench.stress import has_variants, render_stress, stress_rows
+
     parts = []
     for i, g in enumerate(groups):
+        if has_variants(g.records):  # a stress sweep: one row per method and exception setting
+            parts.append(render_stress(stress_rows(g.records), fmt))
+            continue
         table = table_of(g.records, total)
         spreads = spreads_of(g.records, table) if ci else None
         text = render_text(table, fmt, compare_paper, fp=g.fingerprint, header=i == 0, spreads=spreads)
@@ -103,8 +108,18 @@ def print_rich(groups: Sequence, compare_paper: bool = False, total: str = "scen
     from epog_cli.bench.report import (failure_breakdown, group_heading, rich_breakdown, rich_table, spreads_of,
                                        table_of)
 
+    from epog_cli.bench.stress import HEAD, has_variants, row_texts, stress_rows
+
     console = Console()
     for g in groups:
+        if has_variants(g.records):  # a stress sweep: one row per method and exception setting
+            from rich.table import Table as RichTable
+
+            t = RichTable(*HEAD, title="Stress ablation (95% intervals over scenes)")
+            for row in stress_rows(g.records):
+                t.add_row(*row_texts(row))
+            console.print(t)
+            continue
         title = "Ablation study" if len(groups) == 1 else f"Ablation study — {group_heading(g)}"
         table = table_of(g.records, total)
         spreads = spreads_of(g.records, table) if ci else None

@@ -16,9 +16,10 @@ import math
 
 import pybullet as p
 
+from epog_cli.executor.geometry import half_extents, wall_of
+
 OBJECT, RECEPTACLE, ROBOT, FLOOR, LID, HELD, HIDDEN = 1, 2, 4, 8, 16, 32, 64
 ALL = 127
-MIN_HALF = 0.002  # m: ProcTHOR has zero-thickness boxes (a CD); bodies are at least 4 mm thick
 Q_IDENTITY = (0.0, 0.0, 0.0, 1.0)
 Q_YAW90 = (0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4))
 
@@ -93,11 +94,6 @@ def renew(cid: int, body: int, center, group: int, dynamic: bool) -> None:
     p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_WAKE_UP, physicsClientId=cid)
 
 
-def half_extents(size) -> list[float]:
-    """Return the half extents of a box of full ``size``, never thinner than ``MIN_HALF``."""
-    return [max(s / 2, MIN_HALF) for s in size]
-
-
 def _group(cid: int, body: int, group: int) -> None:
     p.setCollisionFilterGroupMask(body, -1, group, ALL, physicsClientId=cid)
 
@@ -150,7 +146,7 @@ def open_box(cid: int, center, size, wall: float, mass: float, group: int) -> in
     """Return the id of an open-top container body: a bottom plate and four side walls of
     thickness ``wall`` (at most a fifth of each extent), centred at ``center``."""
     hx, hy, hz = half_extents(size)
-    t = min(wall, hx / 5, hy / 5, hz / 5)
+    t = wall_of(size, wall)
     parts = [  # (half extents, offset)
         ((hx, hy, t / 2), (0, 0, -hz + t / 2)),
         ((t / 2, hy, hz), (-hx + t / 2, 0, 0)), ((t / 2, hy, hz), (hx - t / 2, 0, 0)),
@@ -165,9 +161,8 @@ def open_box(cid: int, center, size, wall: float, mass: float, group: int) -> in
 
 
 def wall_thickness(size, wall: float) -> float:
-    """Return the wall thickness :func:`open_box` uses for a box of ``size``."""
-    hx, hy, hz = half_extents(size)
-    return min(wall, hx / 5, hy / 5, hz / 5)
+    """Return the wall thickness :func:`open_box` uses for a box of ``size`` (``geometry.wall_of``)."""
+    return wall_of(size, wall)
 
 
 def lid(cid: int, center, size, wall: float) -> int:
@@ -219,3 +214,39 @@ def tilt_deg(quat) -> float:
     """Return the angle in degrees between the body's up axis and the world's."""
     m = p.getMatrixFromQuaternion(quat)
     return math.degrees(math.acos(max(-1.0, min(1.0, m[8]))))
+
+
+def ignore_initial_overlaps(cid: int, supports: dict[int, set[int]], tol: float = 0.004) -> set[tuple[int, int]]:
+    """Turn off contact between each dynamic body of ``supports`` and every body it interpenetrates by
+    more than ``tol`` as built, but those it rests in or on (``supports[body]``); return
+    the pairs turned off. Boxes are coarser than the things they stand for: a chair tucked under a table
+    has a box whose back rises through the table's edge, and what stands there does not touch the real
+    chair; two things a house puts side by side may overlap by their boxes. Left on, PyBullet would push
+    them apart the first time the world is stepped (DESIGN.md §7 "At rest"). The pair is turned on again
+    when either body is lifted (:func:`restore_pairs`)."""
+    p.performCollisionDetection(physicsClientId=cid)
+    out: set[tuple[int, int]] = set()
+    for b, ok in supports.items():  # all contacts first: changing a pair's filter drops the others' manifolds
+        for c in p.getContactPoints(bodyA=b, physicsClientId=cid) or ():
+            other = c[2] if c[1] == b else c[1]
+            if c[8] < -tol and other not in ok and other != b:
+                out.add((min(b, other), max(b, other)))
+    ignore_pairs(cid, sorted(out))
+    return out
+
+
+def ignore_pairs(cid: int, pairs) -> None:
+    """Turn contact off between the bodies of each pair (again: after a trial turned some on)."""
+    for a, b in pairs:
+        p.setCollisionFilterPair(a, b, -1, -1, 0, physicsClientId=cid)
+
+
+def ignore_pair(cid: int, a: int, b: int) -> None:
+    """Turn off contact between bodies ``a`` and ``b`` for good (a box and its own lid)."""
+    p.setCollisionFilterPair(a, b, -1, -1, 0, physicsClientId=cid)
+
+
+def restore_pairs(cid: int, pairs) -> None:
+    """Turn contact on again between the bodies of each pair (:func:`ignore_initial_overlaps`)."""
+    for a, b in pairs:
+        p.setCollisionFilterPair(a, b, -1, -1, 1, physicsClientId=cid)

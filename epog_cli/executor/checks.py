@@ -317,14 +317,14 @@ def _nearest_inside(part, p, inset: float) -> tuple[float, float]:
 def colliding(w, boxes: dict, ignore: set[int], mine: set[int] | None = None,
               lid_owner: dict[int, str] | None = None) -> set[str]:
     """Return the node ids of bodies that the bodies of ``boxes`` (already posed there) penetrate,
-    bodies in ``ignore`` aside. ``mine`` (the bodies of ``boxes``) and ``lid_owner`` ({lid body:
-    its container}) are derived from the world when not given."""
+    bodies in ``ignore`` aside. ``mine`` (the bodies of ``boxes``) and ``lid_owner`` ({lid or shelf
+    body: its container}, :func:`part_owner`) are derived from the world when not given."""
     out: set[str] = set()
     bodies, node_at, cid = w.bodies, w.node_at, w.cid
     if mine is None:
         mine = {bodies[i] for i in boxes if i in bodies}
     if lid_owner is None:
-        lid_owner = {b: c for c, b in w.lids.items()}
+        lid_owner = part_owner(w)
     tol = -w.cfg.penetration_tol_m
     for nid, box in boxes.items():
         if nid not in bodies:
@@ -345,14 +345,22 @@ def colliding(w, boxes: dict, ignore: set[int], mine: set[int] | None = None,
     return out
 
 
+def part_owner(w) -> dict[int, str]:
+    """Return {body: its container} for the bodies that are parts of a container but not its own
+    body: the lids of closed ones and the shelves (``geometry.shelves``)."""
+    return {**w.shelf_owner, **{b: c for c, b in w.lids.items()}}
+
+
 def _place_ignore(w, y: str) -> set[int]:
-    """Return the bodies a thing put on ``y`` may touch: ``y``, its ancestors (and their lids),
-    furniture overlapping them in the source house (a chair tucked under the table), robot, floor."""
+    """Return the bodies a thing put on ``y`` may touch: ``y``, its ancestors (their lids and shelf
+    plates: a plate is under a thing still there, which a pose meets first), furniture overlapping them
+    in the source house (a chair tucked under the table), robot, floor."""
     s = w.scene
     chain = [y, *s.ancestors(y)]
     near = {o for i in chain for o in w.overlapping.get(i, ())}
     ignore = {w.bodies[i] for i in [*chain, *near] if i in w.bodies} | {w.robot, w.floor}
-    return ignore | {w.lids[i] for i in chain if i in w.lids}
+    plates = {b for b, owner in w.shelf_owner.items() if owner in chain}  # under things that are there
+    return ignore | {w.lids[i] for i in chain if i in w.lids} | plates
 
 
 def place_pose(w, a: Action) -> tuple[dict | None, MotionException | None]:
@@ -389,7 +397,7 @@ class _Search(NamedTuple):
     offsets: tuple  # the placed subtree's :func:`~epog_cli.executor.geometry.subtree_offsets`
     goal: set[str]  # the placed subtree's node ids (a ray hitting one arrived)
     mine: set[int]  # the placed subtree's bodies
-    lid_owner: dict[int, str]  # {lid body: its container}
+    lid_owner: dict[int, str]  # {lid or shelf body: its container} (part_owner)
     hits_at: dict  # (yaw90, x, y) -> the bodies the placed subtree penetrates there, as poses fill it
 
 
@@ -402,7 +410,7 @@ def _search(w, a: Action) -> _Search:
     goal = {o[0] for o in offsets}
     return _Search(cz=z0 + s.node(x).box.size[2] / 2 + 0.001, ignore=_place_ignore(w, y), spots=_spots(w, x, y),
                    offsets=offsets, goal=goal, mine={w.bodies[i] for i in goal if i in w.bodies},
-                   lid_owner={b: c for c, b in w.lids.items()}, hits_at={})
+                   lid_owner=part_owner(w), hits_at={})
 
 
 def _subtree_bodies(w, x: str) -> list[int]:

@@ -20,12 +20,17 @@ class ExecutorConfig:
     ``fall_threshold_m`` / ``fall_tilt_deg``: in the lift test, a resting body that moves this far
     relative to the lifted object, or tilts this much, has fallen.
     ``arm_rise_m``: the gripper comes down on its target from this far above it (ray origin).
-    ``inject_exceptions`` is read by the episode runner (whether to call ``plan_obstacles``).
+    ``inject_exceptions``, ``exceptions_per_episode`` and ``compound`` are read by the episode runner:
+    whether to inject obstacles (``plan_obstacles``), how many exceptions to aim for (at most
+    :data:`MAX_EXCEPTIONS`; a scene offering fewer gets fewer), and whether they come in pairs on one
+    action (the paper's compound exceptions: a second exception when the first is repaired).
     """
 
     reach_m: float = ARM_REACH_M
     gui: bool = False
     inject_exceptions: bool = True
+    exceptions_per_episode: int = 2
+    compound: bool = False
     robot_radius_m: float = 0.25
     robot_height_m: float = 1.4
     carry_height_m: float = 0.9
@@ -81,7 +86,13 @@ class ExecutorConfig:
                             f"give a {type(getattr(cls, key)).__name__}") from None
         values: dict[str, Any] = OmegaConf.to_container(node)  # type: ignore[assignment]
         values["parking_sizes_m"] = tuple(values["parking_sizes_m"])
+        k = values["exceptions_per_episode"]
+        if not 0 <= k <= MAX_EXCEPTIONS:
+            raise UserError(f"{where}.exceptions_per_episode={k}", f"must be between 0 and {MAX_EXCEPTIONS}",
+                            "give the number of motion exceptions to inject per episode (0: none)")
         return cls(**values)
 
+
+MAX_EXCEPTIONS = 8  # the injection draws at most this many exceptions per episode
 
 _CHECKED: dict[str, ExecutorConfig] = {}  # from_mapping's answers, by their canonical JSON input

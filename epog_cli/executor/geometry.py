@@ -100,3 +100,70 @@ def boxes_at(offsets: tuple, center, yaw90: bool = False) -> dict:
             yaw = (yaw + 90.0) % 360.0
         out[nid] = Box((cx + ox, cy + oy, cz + oz), size, yaw)
     return out
+
+
+MIN_HALF = 0.002  # m: ProcTHOR has zero-thickness boxes (a CD); bodies are at least 4 mm thick
+
+
+def half_extents(size) -> list[float]:
+    """Return the half extents of a box of full ``size``, never thinner than ``MIN_HALF``."""
+    return [max(s / 2, MIN_HALF) for s in size]
+
+
+def wall_of(size, wall_m: float) -> float:
+    """Return the wall (and floor plate) thickness of an open-top container body of full ``size``:
+    ``wall_m``, at most a fifth of each half extent."""
+    hx, hy, hz = half_extents(size)
+    return min(wall_m, hx / 5, hy / 5, hz / 5)
+
+
+SHELF_GAP = 0.005  # m: a thing whose underside is this far from the surface under it needs a shelf
+
+
+def support_height(box: Box, container: bool, wall_m: float) -> float:
+    """Return the height a furniture box offers what stands in or on it: an open-top container's
+    floor plate, else its top."""
+    return box.bottom + wall_of(box.size, wall_m) if container else box.top
+
+
+def shelves(scene: Scene, furniture: str, wall_m: float) -> tuple[tuple[str, Part], ...]:
+    """Return the shelf plates a piece of furniture needs so that what ProcTHOR puts on or in it rests
+    (DESIGN.md §7 "At rest"). ProcTHOR gives each thing the height of the surface it stands on; a box
+    model has only its top (or, for an open container, its floor plate): a fridge's or a TV stand's
+    shelves, a sink's basin, a bed's mattress below its headboard's top, a counter whose box is lower
+    than its real top are not there. So: one plate under each thing on or in ``furniture`` whose
+    underside is more than :data:`SHELF_GAP` from that surface and does not rest on another thing of
+    ``furniture``: its footprint (within the furniture's), up to ``wall_m`` thick (less where
+    something below would meet it, or the gap down to the top for a thing above it), its top at the
+    thing's underside. Returns (the thing's id, its plate) pairs, sorted by id."""
+    f = scene.node(furniture)
+    if f.box is None:
+        return ()
+    c = f.box
+    t = wall_of(c.size, wall_m) if f.container else 0.0
+    surface = support_height(c, bool(f.container), wall_m)
+    x0, y0, x1, y1 = c.footprint()
+    inner = (x0 + t, y0 + t, x1 - t, y1 - t)
+    kids = [k for k in (scene.node(i) for i in scene.children(furniture)) if k.box is not None and k.kind == "object"]
+    out = []
+    for k in kids:
+        b = k.box
+        if abs(b.bottom - surface) <= SHELF_GAP:
+            continue
+        below = [o.box for o in kids if o is not k and face_overlap(top_face(o.box), top_face(b)) > 0
+                 and o.box.top <= b.bottom + SHELF_GAP]
+        if any(b.bottom - o.top <= SHELF_GAP for o in below):
+            continue  # it rests on another thing of the furniture
+        fx0, fy0 = max(b.footprint()[0], inner[0]), max(b.footprint()[1], inner[1])
+        fx1, fy1 = min(b.footprint()[2], inner[2]), min(b.footprint()[3], inner[3])
+        if fx1 - fx0 <= 0.004 or fy1 - fy0 <= 0.004:
+            continue
+        room = [b.bottom - o.top - 0.001 for o in below]
+        if b.bottom > surface:
+            room.append(b.bottom - surface)
+        thick = min([wall_m, *room])
+        if thick < 0.002:
+            continue
+        out.append((k.id, Part(((fx0 + fx1) / 2, (fy0 + fy1) / 2, b.bottom - thick / 2),
+                               (fx1 - fx0, fy1 - fy0, thick))))
+    return tuple(sorted(out))

@@ -16,19 +16,21 @@ the true scene (``Box|inj|0``...) and can be moved to a parking place by a repai
   is ``Obstacle.node`` (the one the exception names; moving it away repairs it), the others
   ``Obstacle.companions``; a child too near the edge for a body in front is first pushed back on
   its receptacle (``Obstacle.shifts``) (``Pick(child, its parent)``).
-* ``unstable`` — on top of a goal child, overhanging its far edge (centre of mass outside its top
-  face, half of the obstacle still on it): lifting the child drops it (``Pick(child, its parent)``).
+* ``unstable`` — a bridge (:mod:`~epog_cli.executor.inject_unstable`): a plank lying across a gap
+  between a goal child's far side and a prop of the child's height; it rests on both, and tips into the
+  gap when the child is lifted (``Pick(child, its parent)``).
 * ``inaccessible`` — around a goal child on a receptacle: a Box holding it (``Pick(child, Box)``).
 
-Every candidate is verified in a probe :class:`~epog_cli.executor.world.World`: it must raise its
-exception type naming itself and (but an inaccessible box) be picked up itself without an exception,
+Every candidate is verified in a probe :class:`~epog_cli.executor.world.World`: it must rest (the rest
+test, :mod:`~epog_cli.executor.rest`), raise its exception type naming itself and (but an inaccessible
+box) be picked up itself without an exception,
 and once both are placed each must still do so (re-checked when the newer one is within reach of
 what the older one's checks look at); finally the choice
 is checked again in a fresh world built exactly as an episode builds it (a candidate failing there
 is banned and the search rerun). Candidates (for ``blocked`` the goal children, whose shields are
-computed lazily) are tried in an order shuffled by a generator seeded from sha256(scene id, task
-name, seed), so the
-same seed gives the same obstacles. When a type has no feasible candidate, the next type is used,
+computed lazily) are tried in an order shuffled by a generator seeded from sha256(the scene's
+content digest, task name, seed) (:func:`injection_seed`), so the same house, task and seed give the
+same obstacles whatever the house's id or set folder. When a type has no feasible candidate, the next type is used,
 then a type already used on another action; a scene offering fewer feasible exceptions gets fewer
 obstacles (``Obstacle.purpose`` says which).
 """
@@ -39,51 +41,28 @@ import functools
 import hashlib
 import itertools
 import random
-from dataclasses import dataclass
-from typing import Iterator
+from typing import Callable, Iterator
 
-import numpy as np
 
 from epog_cli.executor.config import ExecutorConfig
 from epog_cli.executor.geometry import top_face
-from epog_cli.executor.inject_screen import Occupied, overhang_centres
+from epog_cli.executor.inject_screen import Occupied
+from epog_cli.executor.inject_unstable import candidates as bridge_candidates
+from epog_cli.executor.obstacle import Obstacle, dims as _dims, goal_children as _targets, obstacle_node as _node
 from epog_cli.executor.observe import closed_enclosure
 from epog_cli.planning.primitives import Action, MotionException
 from epog_cli.scene.assets import Asset, assets_of_type
-from epog_cli.scene.model import Box, Node, Scene
-from epog_cli.scene.navigation import place_of
-from epog_cli.scene.reach import approach_point
+from epog_cli.scene.model import Box, Scene
 
 OBSTACLE_TYPES = ("Box", "Statue", "Book", "Pot", "TeddyBear", "BasketBall", "Bowl", "Vase")
 TYPES = ("collision", "blocked", "unstable", "inaccessible")
 MIN_TOP = 0.04  # m: an instability obstacle needs a top face at least this wide to rest on
 
 
-@dataclass(frozen=True)
-class Obstacle:
-    """An injected object: its node, where it hangs in the graph, and what it is for.
-
-    ``purpose`` is the exception type it is meant to raise and ``action`` the action (as text)
-    that raises it in the untouched scene.
-    """
-
-    node: Node
-    parent: str
-    relation: str = "on"
-    purpose: str = "collision"
-    action: str = ""
-    moves: tuple = ()  # ((node id, its new Box), ...): nodes put inside this one (inaccessible)
-    companions: tuple = ()  # more nodes of this obstacle on the same parent (a blocking shield's other sides)
-    shifts: tuple = ()  # ((node id, its new Box), ...): nodes moved on their own parent (pushed back, blocked)
-
-    def nodes(self) -> tuple[Node, ...]:
-        """Return every node the obstacle adds: its own, then its companions."""
-        return (self.node, *self.companions)
-
-
-def injection_seed(scene_id: str, task_name: str, seed: int) -> int:
-    """Return the integer that seeds the obstacle choice for (scene, task, seed)."""
-    h = hashlib.sha256(f"{scene_id}\x1f{task_name}\x1f{seed}".encode()).hexdigest()
+def injection_seed(content: str, task_name: str, seed: int) -> int:
+    """Return the integer that seeds the obstacle choice for (the scene's content digest,
+    ``scene.io.content_digest``; the task; the seed) — never the scene's id or its set's folder."""
+    h = hashlib.sha256(f"{content}\x1f{task_name}\x1f{seed}".encode()).hexdigest()
     return int(h[:16], 16)
 
 
@@ -98,17 +77,6 @@ def _obstacle_assets(types: tuple[str, ...]) -> tuple[Asset, ...]:
     """Return the assets of ``types`` marked pickupable, sorted by asset id (asked once per set of types)."""
     out = [a for t in types for a in assets_of_type(t) if a.marked_pickup]
     return tuple(sorted(out, key=lambda a: a.asset_id))
-
-
-def _dims(a: Asset, yaw90: bool) -> tuple[float, float, float]:
-    x, up, z = a.size_xyz  # ProcTHOR (x, y-up, z) → ours (x, y, z-up)
-    return (z, x, up) if yaw90 else (x, z, up)
-
-
-def _node(a: Asset, nid: str, parent: Node, scene: Scene, box: Box, room: str | None = None) -> Node:
-    """Return the node of an obstacle of asset ``a`` at ``box`` on ``parent`` (``room``: its room, if known)."""
-    return Node(id=nid, category=a.object_type, kind="object", level=parent.level + 1,
-                room=room or scene.room_of(parent.id), box=box, pickupable=True, asset_id=a.asset_id)
 
 
 #: the scene's boxes as arrays, one vectorised overlap test for many candidates (the same float
@@ -127,15 +95,6 @@ def _goal_pairs(scene: Scene, task) -> list[tuple[str, str]]:
                 if scene.parent(c) != y.id and closed_enclosure(scene, c) is None:
                     out.append((c, y.id))
                     break
-    return out
-
-
-def _targets(scene: Scene, task) -> list[str]:
-    out = []
-    for cat in task.movable():
-        for n in scene.by_category(cat):
-            if n.pickupable and n.box is not None and scene.enclosing_container(n.id) is None:
-                out.append(n.id)
     return out
 
 
@@ -180,56 +139,7 @@ def _blocked(world, nav, task, assets, nid, targets=None) -> Iterator[Obstacle]:
                            shifts=shifts)
 
 
-def _unstable(scene, nav, task, assets, nid) -> Iterator[Obstacle]:
-    """Yield instability obstacles (module doc) on goal children, per target the assets in order."""
-    for make in _unstable_deferred(scene, nav, task, assets, nid):
-        yield make()
-
-
-def _unstable_deferred(scene, nav, task, assets, nid) -> list:
-    """Return :func:`_unstable`'s candidates, in its order, each as a function of no argument
-    that returns the obstacle (built only for the few candidates the search tries)."""
-    occupied = Occupied(scene)
-    dims = np.array([_dims(a, False) for a in assets], dtype=float).reshape(-1, 3)
-    sizes = np.repeat(dims, 2, axis=0)
-    out: list = []
-    for t in _targets(scene, task):
-        tn = scene.node(t)
-        tb = tn.box
-        if scene.children(t) or min(tb.size[0], tb.size[1]) < MIN_TOP or not assets:
-            continue
-        ax, ay = approach_point(nav, place_of(scene, t), tb.center[:2])
-        ux, uy = tb.center[0] - ax, tb.center[1] - ay  # away from the robot
-        first = abs(ux) >= abs(uy)
-        centres = np.stack([overhang_centres(tb, dims, first, ux, uy),
-                            overhang_centres(tb, dims, not first, ux, uy)], axis=1).reshape(-1, 3)
-        free = occupied.free_arrays(centres, sizes, {t, *scene.ancestors(t)}).reshape(-1, 2)
-        room, action = scene.room_of(t), str(Action("Pick", t, scene.parent(t)))
-        for k in np.flatnonzero(free.any(axis=1)).tolist():  # the first orientation that is free
-            along_x = first if free[k, 0] else not first
-            out.append(functools.partial(_unstable_obstacle, assets[k], nid, tn, scene, along_x, ux, uy, room, action))
-    return out
-
-
-def _unstable_obstacle(a: Asset, nid: str, tn: Node, scene: Scene, along_x: bool, ux: float, uy: float,
-                       room: str, action: str) -> Obstacle:
-    """Return the instability obstacle of asset ``a`` on target node ``tn`` (:func:`_overhang`)."""
-    box = _overhang(tn.box, _dims(a, False), along_x, ux, uy)
-    return Obstacle(_node(a, nid, tn, scene, box, room), tn.id, "on", "unstable", action)
-
-
-def _overhang(tb: Box, dims, along_x: bool, ux: float, uy: float) -> Box:
-    """Return an obstacle of extents ``dims`` on ``tb``, overhanging its far edge along x or y
-    (away from the robot: ``(ux, uy)``) by half its own length there."""
-    sign = 1.0 if (ux if along_x else uy) >= 0 else -1.0
-    dx, dy, dz = dims
-    half = dx / 2 if along_x else dy / 2
-    off = (tb.size[0] if along_x else tb.size[1]) / 2 + half / 2
-    c = (tb.center[0] + sign * off, tb.center[1]) if along_x else (tb.center[0], tb.center[1] + sign * off)
-    return Box((c[0], c[1], tb.top + dz / 2 + 0.001), dims)
-
-
-_MAKERS = {"collision": _collision, "unstable": _unstable_deferred}
+_MAKERS = {"collision": _collision, "unstable": bridge_candidates}
 
 
 def raised(world, ob: Obstacle) -> MotionException | None:
@@ -257,17 +167,25 @@ def raised(world, ob: Obstacle) -> MotionException | None:
 def _works(world, ob: Obstacle) -> bool:
     """Return whether ``ob`` (in ``world``) raises its exception naming itself, and — but for an
     inaccessible box, which holds its target — can itself be picked up without one (a repair
-    that moves it away meets no second exception)."""
+    that moves it away meets no second exception); and whether it rests (:func:`rests`)."""
     if ob.purpose == "inaccessible":
         from epog_cli.executor.inject_access import works
-        return works(world, ob)
+        return works(world, ob) and rests(world, ob)
     if ob.purpose == "blocked":
         from epog_cli.executor.inject_block import works as shield_works
         ok = shield_works(world, ob)
     else:
         exc = raised(world, ob)
         ok = exc is not None and exc.type == ob.purpose and exc.objects[:1] == (ob.node.id,)
-    return ok and _removable(world, ob)
+    return ok and _removable(world, ob) and rests(world, ob)
+
+
+def rests(world, ob: Obstacle) -> bool:
+    """Return whether the bodies ``ob`` adds (and those it moves) stay put in the rest test: 2 s of
+    gravity with no action (:func:`~epog_cli.executor.rest.settle`), the rest of the world held."""
+    from epog_cli.executor.rest import settle
+    ids = {n.id for n in ob.nodes()} | {m for m, _ in (*ob.moves, *ob.shifts)}
+    return not settle(world, nodes=ids)
 
 
 def _removable(world, ob: Obstacle) -> bool:
@@ -278,20 +196,46 @@ def _removable(world, ob: Obstacle) -> bool:
 
 
 def plan_obstacles(scene: Scene, task, seed: int, *, nav=None, config: ExecutorConfig = ExecutorConfig(),
-                   count: int = 2, max_trials: int = 40) -> list[Obstacle]:
-    """Return up to ``count`` verified obstacles for (scene, task, seed) (see the module doc)."""
+                   count: int | None = None, max_trials: int = 40,
+                   accept: Callable[[list[Obstacle]], bool] | None = None) -> list[Obstacle]:
+    """Return up to ``count`` (default: ``config.exceptions_per_episode``) verified obstacles for
+    (scene, task, seed) (see the module doc); with ``config.compound`` they come in pairs on one action.
+
+    ``accept`` is the benchmark's fairness test (``bench.fair_injection``): a choice it refuses — the
+    task, feasible without it, cannot be done with it — is not returned; the obstacles it blames are
+    banned and the search is run again (at most :data:`ROUNDS` times), then the largest prefix it
+    accepts is kept."""
     from epog_cli.executor.world import World
+    from epog_cli.scene.io import content_digest
     from epog_cli.scene.navigation import build_navmap
+
     nav = nav or build_navmap(scene)
+    count = config.exceptions_per_episode if count is None else count
+    if count <= 0:
+        return []
+    draws = injection_seed(content_digest(scene), task.name, seed)
     banned: set[tuple[str, str, str]] = set()
-    for _ in range(4):
-        chosen = _search(scene, nav, task, seed, config, count, max_trials, banned)
+    chosen: list[Obstacle] = []
+    for _ in range(ROUNDS):
+        chosen = _search(scene, nav, task, draws, config, count, max_trials, banned)
         with World(scene, nav, start_room=nav.rooms[0], obstacles=chosen, config=config) as fresh:
-            failed = [o for o in chosen if not _works(fresh, o)]
-        if not failed:
+            failed = [o for o in chosen if not _works_among(fresh, o, chosen)]
+        if failed:
+            banned |= {_key(o) for o in failed}
+            chosen = [o for o in chosen if o not in failed]
+            continue
+        if accept is None or accept(chosen):
             return chosen
-        banned |= {_key(o) for o in failed}
-    return [o for o in chosen if o not in failed]
+        blamed = [o for o in chosen if not accept([o])] or chosen[-1:]
+        banned |= {_key(o) for o in blamed}
+    keep: list[Obstacle] = []
+    for o in chosen:
+        if accept is None or accept(keep + [o]):
+            keep.append(o)
+    return keep
+
+
+ROUNDS = 4  # searches of one plan_obstacles, each banning what the last one's checks refused
 
 
 def _key(ob: Obstacle) -> tuple[str, str, str]:
@@ -299,15 +243,21 @@ def _key(ob: Obstacle) -> tuple[str, str, str]:
 
 
 def _search(scene, nav, task, seed, config, count, max_trials, banned) -> list[Obstacle]:
-    """Return the obstacles chosen by one seeded search in a probe world."""
+    """Return the obstacles chosen by one search in a probe world, its draws from ``seed``
+    (:func:`injection_seed`): distinct types on distinct actions first, then types again on other
+    actions; with ``config.compound`` every second obstacle is its predecessor's partner — another
+    type on the same action (blocked and unstable on one Pick) — when one works there."""
     from epog_cli.executor.world import World
-    rng = random.Random(injection_seed(scene.id, task.name, seed))
+    rng = random.Random(seed)
     types = list(TYPES)
     rng.shuffle(types)
     assets = obstacle_assets(task)
     chosen: list[Obstacle] = []
     with World(scene, nav, start_room=nav.rooms[0], config=config) as world:
-        for second in (False, True):  # distinct types first; then repeat types on other actions
+        if config.compound:
+            _pairs(world, nav, task, assets, [k for k in types if k in PAIRABLE], chosen, rng, max_trials,
+                   banned, count)
+        for second in (False, True):
             for kind in types:
                 if len(chosen) >= count or (not second and any(o.purpose == kind for o in chosen)):
                     continue
@@ -317,7 +267,38 @@ def _search(scene, nav, task, seed, config, count, max_trials, banned) -> list[O
     return chosen
 
 
-def _first_working(world, nav, task, assets, kind, chosen, rng, max_trials, banned) -> Obstacle | None:
+PAIRABLE = ("blocked", "unstable")  # the types that can fire on one action (a Pick): a compound pair
+PAIR_TRIES = 6  # first obstacles of a pair tried, per type, before the pair is given up
+
+
+def _pairs(world, nav, task, assets, kinds, chosen, rng, max_trials, banned, count) -> None:
+    """Add compound pairs to ``chosen`` (in ``world``) while two more fit in ``count``: an obstacle of
+    one of ``kinds``, then one of the other kind on the same action; a first obstacle with no partner
+    is taken away again and another tried (at most :data:`PAIR_TRIES` per kind)."""
+    skip = set(banned)
+    for kind in kinds:
+        tries = 0
+        while len(chosen) + 2 <= count and tries < PAIR_TRIES:
+            tries += 1
+            first = _first_working(world, nav, task, assets, kind, chosen, rng, max_trials, skip)
+            if first is None:
+                break
+            chosen.append(first)
+            mate = next((m for k in kinds if k != kind for m in
+                         [_first_working(world, nav, task, assets, k, chosen, rng, max_trials, banned,
+                                         on=first.action)] if m is not None), None)
+            if mate is not None:
+                chosen.append(mate)
+                continue
+            chosen.pop()
+            world.remove_obstacle(first)
+            skip.add(_key(first))
+
+
+def _first_working(world, nav, task, assets, kind, chosen, rng, max_trials, banned, on: str | None = None
+                   ) -> Obstacle | None:
+    """Return the first candidate of ``kind`` (seeded order) that works in ``world`` beside
+    ``chosen`` and is added to it, else None; ``on``: only on that action (a compound partner)."""
     k = len(chosen)
     used = {o.action for o in chosen}
     shuffled = list(assets)
@@ -330,21 +311,47 @@ def _first_working(world, nav, task, assets, kind, chosen, rng, max_trials, bann
     elif kind == "blocked":  # shields are costly to compute: the targets in a seeded order, lazily
         targets = _targets(world.scene, task)
         rng.shuffle(targets)
+        if on is not None:
+            targets = [t for t in targets if on.startswith(f"Pick({t}, ")]
         cands = _blocked(world, nav, task, shuffled, f"inj|{k}", targets)
     else:
         cands = list(_MAKERS[kind](world.scene, nav, task, shuffled, f"inj|{k}"))
     if isinstance(cands, list):
         rng.shuffle(cands)
+    if on is not None:
+        cands = (ob for ob in (c() if callable(c) else c for c in cands) if ob.action == on)
     for ob in itertools.islice(cands, max_trials):
         ob = ob() if callable(ob) else ob
         ob = _renamed(ob, f"{ob.node.category}|inj|{k}")
-        if any(n.id in world.scene for n in ob.nodes()) or ob.action in used or _key(ob) in banned:
+        if any(n.id in world.scene for n in ob.nodes()) or _key(ob) in banned \
+                or (ob.action != on if on is not None else ob.action in used):
             continue
         world.add_obstacle(ob)
-        if _works(world, ob) and all(_works(world, o) for o in chosen if _near(world, ob, o)):
+        placed = chosen + [ob]
+        if _works_among(world, ob, placed) and all(_works_among(world, o, placed) for o in chosen
+                                                   if o.action == ob.action or _near(world, ob, o)):
             return ob
         world.remove_obstacle(ob)
     return None
+
+
+def _works_among(world, ob: Obstacle, chosen: list[Obstacle]) -> bool:
+    """Return whether ``ob`` works (:func:`_works`) in ``world`` with the ``chosen`` obstacles, its
+    compound partners (the others on its action) taken away while it is checked — the action raises
+    the first of them; ``ob`` is met once that one is repaired — and, with partners, whether the
+    action then raises an exception naming one of them."""
+    mates = [o for o in chosen if o is not ob and o.action == ob.action]
+    if not mates:
+        return _works(world, ob)
+    first = raised(world, ob)
+    ours = {n.id for o in (ob, *mates) for n in o.nodes()}
+    for m in mates:  # its bodies go; what it moved (a child a shield pushed back) stays where it was put
+        world.remove_obstacle(m, moves=False)
+    try:
+        return first is not None and first.objects[:1] != () and first.objects[0] in ours and _works(world, ob)
+    finally:
+        for m in mates:
+            world.add_obstacle(m, moves=False)
 
 
 def _zone(world, ob: Obstacle) -> list[Box]:

@@ -19,7 +19,7 @@ from typing import Iterator
 
 import numpy as np
 
-from epog_cli.executor.geometry import top_face
+from epog_cli.executor.geometry import top_face, wall_of
 from epog_cli.planning.primitives import Action
 from epog_cli.scene.assets import assets_of_type
 from epog_cli.scene.model import Box, Node, Scene
@@ -42,8 +42,7 @@ def _dims(a, yaw90: bool) -> tuple[float, float, float]:
 
 def inner_floor(box: Box, wall: float) -> float:
     """Return the height of a box body's inner floor (its bottom plate, as bodies.open_box builds it)."""
-    t = min(wall, box.size[0] / 10, box.size[1] / 10, box.size[2] / 10)
-    return box.bottom + t
+    return box.bottom + wall_of(box.size, wall)
 
 
 def _targets(scene: Scene, task) -> list[str]:

@@ -64,22 +64,3 @@ class Occupied:
     def free(self, box: Box, allowed: Iterable[str]) -> bool:
         """Return whether ``box`` overlaps no node box outside ``allowed``."""
         return bool(self.free_arrays(*box_arrays([box]), allowed)[0])
-
-
-def overhang_centres(tb: Box, dims: np.ndarray, along_x: bool, ux: float, uy: float) -> np.ndarray:
-    """Return the centres (shape (A, 3)) of obstacles of extents ``dims`` (A, 3) on ``tb``,
-    overhanging its far edge along x or y (away from the robot: ``(ux, uy)``) by half their own
-    length there — :func:`~epog_cli.executor.inject._overhang` for many extents at once."""
-    sign = 1.0 if (ux if along_x else uy) >= 0 else -1.0
-    half = dims[:, 0] / 2 if along_x else dims[:, 1] / 2
-    off = (tb.size[0] if along_x else tb.size[1]) / 2 + half / 2
-    out = np.empty((len(dims), 3))
-    if along_x:
-        out[:, 0], out[:, 1] = tb.center[0] + sign * off, tb.center[1]
-    else:
-        out[:, 0], out[:, 1] = tb.center[0], tb.center[1] + sign * off
-    out[:, 2] = tb.top + dims[:, 2] / 2 + 0.001
-    return out
-
-
-__all__ = ["Occupied", "box_arrays", "overhang_centres", "TOL"]

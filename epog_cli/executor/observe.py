@@ -55,7 +55,7 @@ def seen_node(scene: Scene, node_id: str, link: tuple[str, str] | None = None) -
     n = scene.graph._node[node_id]["node"]
     if link is None:
         link = (scene.parent(node_id) or "", scene.relation(node_id) or "on")
-    key = (n.id, n.category, link[0], link[1], n.open, n.pickupable, n.container)
+    key = (n.id, n.category, link[0], link[1], n.open, n.pickupable, n.container, n.box)
     seen = _SEEN.get(key)
     if seen is None:
         if len(_SEEN) > 200_000:  # a bound for sweeps over many houses

@@ -31,12 +31,13 @@ ParkingArea mats excluded): everything visible in each room it stood in, from th
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Sequence
 
 from epog_cli.executor import bodies as B
 from epog_cli.executor import checks
 from epog_cli.executor.config import ExecutorConfig
-from epog_cli.executor.geometry import boxes_overlap, parts_overlap, subtree_boxes
+from epog_cli.executor.geometry import boxes_overlap, parts_overlap, shelves, subtree_boxes
 from epog_cli.executor.observe import counted, observation
 from epog_cli.executor.parking import add_parking
 from epog_cli.planning.primitives import Action, MotionException, Observation, StepResult
@@ -47,12 +48,37 @@ from epog_cli.scene.navigation import place_of
 PARKED_LID_Z = -50.0  # m: where an open container's lid waits (far below the floor, out of every test)
 
 
+@dataclass
+class WorldState:
+    """Everything an action changes in a :class:`World` but the bodies' poses (which PyBullet holds):
+    copied and restored as one value by :meth:`World.trial`, so a new piece of mutable state is added
+    here once and is part of every trial."""
+
+    scene: Scene  # the world's scene graph
+    place: str  # where the robot stands (a room or receptacle id)
+    holding: str | None = None  # the object in the hand
+    travel: float = 0.0  # metres walked
+    path: list[tuple[float, float]] = field(default_factory=list)  # the points walked through
+    explored: set[str] = field(default_factory=set)  # the nodes seen (explored nodes)
+    lids: dict[str, int] = field(default_factory=dict)  # closed container -> its lid body, on
+    parked_lids: dict[str, int] = field(default_factory=dict)  # open container -> its lid body, parked
+    closing: set[str] = field(default_factory=set)  # injected boxes that shut when acted in (once)
+    ignored: set[tuple[int, int]] = field(default_factory=set)  # contact pairs off (bodies.ignore_initial_overlaps)
+    last_obs: Observation | None = None  # the last observation
+
+    def copy(self) -> "WorldState":
+        """Return a copy whose scene and containers are new (the values in them are immutable)."""
+        return WorldState(self.scene.copy(), self.place, self.holding, self.travel, list(self.path),
+                          set(self.explored), dict(self.lids), dict(self.parked_lids), set(self.closing),
+                          set(self.ignored), self.last_obs)
+
+
 class World:
     """The executor's true world (see the module doc). Call :meth:`close` when done (or use it
     as a context manager).
 
     ``nav`` is the :class:`~epog_cli.scene.navigation.NavMap` of ``scene``; ``obstacles`` are
-    :class:`~epog_cli.executor.inject.Obstacle` values added to the true scene; ``seed`` is kept
+    :class:`~epog_cli.executor.obstacle.Obstacle` values added to the true scene; ``seed`` is kept
     for the record (the world itself draws no random numbers: same inputs, same episode).
     """
 
@@ -63,42 +89,56 @@ class World:
         self.cfg = config
         self.nav = nav
         self.seed = seed
-        self.scene = scene.copy()
+        # containers that shut when the robot comes to act on their inside (inaccessibility, once)
+        closing = {ob.node.id for ob in obstacles if ob.purpose == "inaccessible"}
+        self.state = WorldState(scene.copy(), start_room, path=[nav.point(start_room)], closing=closing)
         self._moved_from: dict[str, tuple[str, str, Box]] = {}
         for ob in obstacles:
-            for node in ob.nodes():
-                self.scene.add(node, parent=ob.parent, relation=ob.relation)
+            for node, parent, relation in ob.placements():
+                self.scene.add(node, parent=parent, relation=relation)
             self._apply_moves(ob)
-        # containers that shut when the robot comes to act on their inside (inaccessibility, once)
-        self._closing: set[str] = {ob.node.id for ob in obstacles if ob.purpose == "inaccessible"}
         self.parking = add_parking(self.scene, nav, config)
         self.cid, self._stock = B.connect(config.gui)
+        # the bodies (fixed once built: an open container's lid is parked, not removed)
         self._spec_at: dict[int, tuple] = {}  # body -> what it was made as (see _node_specs)
         self.bodies: dict[str, int] = {}
         self.node_at: dict[int, str] = {}
         self.masses: dict[int, float] = {}
-        self.lids: dict[str, int] = {}
-        self._parked_lids: dict[str, int] = {}
         self._created: dict[str, tuple[float, float]] = {}
         self.lift_memo: dict = {}  # the lift simulations of this world by their starting state (checks)
-        self._place = start_room
-        self._holding: str | None = None
-        self._travel = 0.0
-        self._path: list[tuple[float, float]] = [nav.point(start_room)]
-        self._explored: set[str] = set()
         built = [n for n in self.scene.nodes() if n.box is not None and n.kind in ("receptacle", "object")]
         robot_spec = ("robot", config.robot_radius_m, config.robot_height_m)
         specs = {n.id: self._node_specs(n) for n in built}
-        self._take_stock([("floor",), robot_spec, *(s for n in built for s in specs[n.id])])
+        shelf_specs = [("shelf", n.id, k, plate) for n in built if n.kind == "receptacle"
+                       for k, plate in shelves(self.scene, n.id, config.wall_m)]
+        self._take_stock([("floor",), robot_spec, *(s for n in built for s in specs[n.id]), *shelf_specs])
         self.floor = self._make(("floor",), (0.0, 0.0, 0.0), B.FLOOR, lambda: B.floor(self.cid))
         self.overlapping = overlapping_furniture(self.scene)
         for n in built:
             self._add_body(n.id, specs[n.id])
+        # the shelf plates (geometry.shelves): one body a plate, so a contact turned off is one plate's
+        self.shelf_owner: dict[int, str] = {}  # {plate body: its furniture}
+        self.shelf_under: dict[str, int] = {}  # {the thing a plate holds: the plate body}
+        for spec in shelf_specs:
+            plate = spec[3]
+            body = self._make(spec, plate.center, B.RECEPTACLE,
+                              lambda: B.solid_box(self.cid, plate.center, plate.size, 0.0, B.RECEPTACLE))
+            self.shelf_owner[body] = spec[1]
+            self.shelf_under[spec[2]] = body
         x, y = nav.point(start_room)
         self.robot = self._make(robot_spec, (x, y, config.robot_height_m / 2), B.ROBOT,
                                 lambda: B.robot(self.cid, (x, y), config.robot_radius_m, config.robot_height_m))
         self._stock = {}
-        self._last_obs = self._perceive()
+        self.state.ignored = B.ignore_initial_overlaps(self.cid, self._supports())
+        self.state.last_obs = self._perceive()
+
+    def _supports(self) -> dict[int, set[int]]:
+        """Return {object body: the bodies whose contact with it stays on however deep, as built}: the
+        floor. Anything else it interpenetrates as built — its parent's coarse box when it stands
+        inside it (on a TV stand's shelf, in a sink's basin), a chair's box through a table's edge, a
+        shelf plate under another thing — is turned off (``bodies.ignore_initial_overlaps``); resting
+        on a top or a shelf is a contact within the tolerance, and stays."""
+        return {b: {self.floor} for b in self.bodies.values() if self.masses.get(b, 0.0) > 0}
 
     # ---- bodies -------------------------------------------------------------------------
     def _node_specs(self, n) -> list[tuple]:
@@ -167,27 +207,30 @@ class World:
         if len(specs) > 1:
             lid = self._make(specs[1], B.lid_center(box.center, box.size, self.cfg.wall_m), B.LID,
                              lambda: _build(cid, specs[1], box.center))
+            if mass > 0:  # a box's lid rests in its walls' tops: they never push each other
+                B.ignore_pair(cid, body, lid)
             if n.open is False:
-                self.lids[nid] = lid
+                self.state.lids[nid] = lid
             else:
                 self._park_lid(nid, lid)
 
     def _park_lid(self, nid: str, lid: int) -> None:
         box = self.scene.node(nid).box
         B.set_pose(self.cid, lid, (box.center[0], box.center[1], PARKED_LID_Z))
-        self._parked_lids[nid] = lid
+        self.state.parked_lids[nid] = lid
 
     def remove_node(self, nid: str) -> None:
         """Remove ``nid`` and its subtree from the graph and the simulation (for injection trials)."""
         import pybullet as p
         for i in self.scene.subtree(nid):
-            for lids in (self.lids, self._parked_lids):
+            for lids in (self.state.lids, self.state.parked_lids):
                 if i in lids:
                     lid = lids.pop(i)
                     self._spec_at.pop(lid, None)
                     p.removeBody(lid, physicsClientId=self.cid)
             if i in self.bodies:
                 b = self.bodies.pop(i)
+                self.state.ignored = {pr for pr in self.state.ignored if b not in pr}
                 self.node_at.pop(b, None)
                 self.masses.pop(b, None)
                 self._spec_at.pop(b, None)
@@ -211,26 +254,44 @@ class World:
             moved.append(m)
         return moved
 
-    def add_obstacle(self, ob) -> None:
-        """Add one obstacle (an :class:`~epog_cli.executor.inject.Obstacle`) to graph and simulation."""
-        for node in ob.nodes():
-            self.scene.add(node, parent=ob.parent, relation=ob.relation)
+    def add_obstacle(self, ob, moves: bool = True) -> None:
+        """Add one obstacle (an :class:`~epog_cli.executor.obstacle.Obstacle`) to graph and simulation
+        (``moves=False``: its nodes only, the nodes it moves left where they are)."""
+        for node, parent, relation in ob.placements():
+            self.scene.add(node, parent=parent, relation=relation)
             self._add_body(node.id)
-        moved = self._apply_moves(ob)
-        self.pose_bodies({m: self.scene.node(m).box for m in moved})
+        if moves:
+            moved = self._apply_moves(ob)
+            self.pose_bodies({m: self.scene.node(m).box for m in moved})
         if ob.purpose == "inaccessible":
-            self._closing.add(ob.node.id)
+            self.state.closing.add(ob.node.id)
 
-    def remove_obstacle(self, ob) -> None:
-        """Undo :meth:`add_obstacle`: the moved nodes go back where they were, the node goes."""
-        for m, _ in (*ob.moves, *ob.shifts):
+    def remove_obstacle(self, ob, moves: bool = True) -> None:
+        """Undo :meth:`add_obstacle`: the moved nodes go back where they were (``moves=False``: they
+        stay), the obstacle's nodes go."""
+        for m, _ in (*ob.moves, *ob.shifts) if moves else ():
             parent, rel, box = self._moved_from.pop(m)
             self.scene.replace_node(_with_box(self.scene.node(m), box))
             self.scene.move(m, parent, rel)
             self.pose_bodies({m: box})
-        self._closing.discard(ob.node.id)
+        self.state.closing.discard(ob.node.id)
         for node in ob.nodes():
             self.remove_node(node.id)
+
+    def start_at(self, place: str, holding: str | None = None) -> None:
+        """Put the robot at ``place`` with ``holding`` in the hand, as a model world of a belief starts
+        (``executor.model``): no walk is counted, nothing is checked; then observe."""
+        self.state.place = place
+        self.state.path = [self.nav.point(place)]
+        x, y = self.nav.point(place)
+        B.set_pose(self.cid, self.robot, (x, y, self.cfg.robot_height_m / 2))
+        if holding is not None:
+            self._lifted(holding)
+            self.scene.move(holding, self.scene.house, "in")
+            self.state.holding = holding
+            self._set_group(holding, B.HELD)
+            self._carry()
+        self.state.last_obs = self._perceive()
 
     def shut(self, c: str) -> None:
         """Close container ``c`` in graph and simulation (an event of the world, not an action)."""
@@ -242,12 +303,12 @@ class World:
 
     def _spring(self, action: Action) -> None:
         """Shut an injected open container when the robot comes to act on its inside (once)."""
-        if not self._closing or action.kind not in ("Pick", "Place"):
+        if not self.state.closing or action.kind not in ("Pick", "Place"):
             return
         node = action.obj if action.kind == "Pick" else action.target
         for c in [node, *self.scene.ancestors(node)]:
-            if c in self._closing and self.scene.node(c).open is True and (c != node or action.kind == "Place"):
-                self._closing.discard(c)
+            if c in self.state.closing and self.scene.node(c).open is True and (c != node or action.kind == "Place"):
+                self.state.closing.discard(c)
                 self.shut(c)
 
     def quat(self, nid: str, box: Box):
@@ -262,9 +323,9 @@ class World:
         for nid, box in boxes.items():
             if nid in self.bodies:
                 B.set_pose(self.cid, self.bodies[nid], box.center, self.quat(nid, box))
-            if nid in self.lids:
+            if nid in self.state.lids:
                 t = B.wall_thickness(box.size, self.cfg.wall_m)
-                B.set_pose(self.cid, self.lids[nid], (box.center[0], box.center[1], box.top - t / 2),
+                B.set_pose(self.cid, self.state.lids[nid], (box.center[0], box.center[1], box.top - t / 2),
                            self.quat(nid, box))
 
     def _move_subtree(self, root: str, center, yaw90: bool = False) -> None:
@@ -279,42 +340,52 @@ class World:
                 B.set_group(self.cid, self.bodies[nid], group)
 
     def _carry(self) -> None:
-        if self._holding is None:
+        if self.state.holding is None:
             return
-        x, y = self.nav.point(self._place)
-        box = self.scene.node(self._holding).box
-        self._move_subtree(self._holding, (x, y, self.cfg.carry_height_m + box.size[2] / 2))
+        x, y = self.nav.point(self.state.place)
+        box = self.scene.node(self.state.holding).box
+        self._move_subtree(self.state.holding, (x, y, self.cfg.carry_height_m + box.size[2] / 2))
 
     # ---- public state ---------------------------------------------------------------------
     @property
+    def scene(self) -> Scene:
+        """Return the world's scene graph (the truth of this world; part of :attr:`state`)."""
+        return self.state.scene
+
+    @property
+    def lids(self) -> dict[str, int]:
+        """Return {closed container: its lid body} (part of :attr:`state`)."""
+        return self.state.lids
+
+    @property
     def robot_place(self) -> str:
         """Return the robot's current place (a room or receptacle id)."""
-        return self._place
+        return self.state.place
 
     @property
     def holding(self) -> str | None:
         """Return the id of the object in the hand, or None."""
-        return self._holding
+        return self.state.holding
 
     @property
     def travel_distance_m(self) -> float:
         """Return the metres walked so far."""
-        return self._travel
+        return self.state.travel
 
     @property
     def explored_nodes(self) -> int:
         """Return the number of distinct rooms, receptacles and objects observed so far."""
-        return len(self._explored)
+        return len(self.state.explored)
 
     @property
     def explored(self) -> frozenset[str]:
         """Return the ids counted by :attr:`explored_nodes`."""
-        return frozenset(self._explored)
+        return frozenset(self.state.explored)
 
     @property
     def path(self) -> list[tuple[float, float]]:
         """Return the (x, y) points the robot walked through, from its start."""
-        return list(self._path)
+        return list(self.state.path)
 
     def parking_place(self, room: str) -> str:
         """Return the ParkingArea node id of ``room``."""
@@ -325,7 +396,7 @@ class World:
 
     def room(self) -> str:
         """Return the room the robot is in."""
-        return self.scene.room_of(self._place)
+        return self.scene.room_of(self.state.place)
 
     def goal_reached(self, task) -> bool:
         """Return whether ``task``'s goal relations hold in the true scene."""
@@ -337,9 +408,9 @@ class World:
         return self._perceive()
 
     def _perceive(self) -> Observation:
-        obs = observation(self.scene, self._place, self.room(), self._holding)
-        self._explored.update(s.id for s in obs.seen if counted(self.scene, s.id))
-        self._last_obs = obs
+        obs = observation(self.scene, self.state.place, self.room(), self.state.holding)
+        self.state.explored.update(s.id for s in obs.seen if counted(self.scene, s.id))
+        self.state.last_obs = obs
         return obs
 
     # ---- actions --------------------------------------------------------------------------
@@ -349,17 +420,17 @@ class World:
         if action.kind == "Walk":
             return place_of(self.scene, action.obj)
         node = action.target if action.kind == "Place" else action.obj
-        if self._holding is not None and node in self.scene and node in self.scene.subtree(self._holding):
-            return self._place  # acting on (something in) the load in the hand: where the robot is
+        if self.state.holding is not None and node in self.scene and node in self.scene.subtree(self.state.holding):
+            return self.state.place  # acting on (something in) the load in the hand: where the robot is
         return place_of(self.scene, node)
 
     def _walk(self, place: str) -> float:
-        if place == self._place:
+        if place == self.state.place:
             return 0.0
-        d = self.nav.distance(self._place, place)
-        self._path.extend(self.nav.path(self._place, place)[1:])
-        self._travel += d
-        self._place = place
+        d = self.nav.distance(self.state.place, place)
+        self.state.path.extend(self.nav.path(self.state.place, place)[1:])
+        self.state.travel += d
+        self.state.place = place
         x, y = self.nav.point(place)
         B.set_pose(self.cid, self.robot, (x, y, self.cfg.robot_height_m / 2))
         self._carry()
@@ -380,7 +451,7 @@ class World:
         """Check ``action`` against geometry; run it if feasible; return the outcome."""
         err = checks.invalid(self, action)
         if err:
-            return StepResult(action, None, self._last_obs, 0.0, error=err)
+            return StepResult(action, None, self.state.last_obs, 0.0, error=err)
         travel = self._walk(self.action_place(action))
         if action.kind == "Walk":
             return StepResult(action, None, self._perceive(), travel)
@@ -392,46 +463,59 @@ class World:
         return StepResult(action, None, self._perceive(), travel, info=dict(plan or {}))
 
     def _do_pick(self, action: Action, plan) -> None:
+        self._lifted(action.obj)
         self.scene.move(action.obj, self.scene.house, "in")
-        self._holding = action.obj
+        self.state.holding = action.obj
         self._set_group(action.obj, B.HELD)
         self._carry()
+
+    def _lifted(self, root: str) -> None:
+        """Turn contact on again between the bodies of ``root``'s subtree and those they overlapped as
+        built (``bodies.ignore_initial_overlaps``): once lifted, a thing is put down where it fits;
+        the shelf plate that held ``root`` as built is parked (it held that thing only: what is put
+        down goes onto the furniture's box)."""
+        plate = self.shelf_under.get(root)
+        if plate is not None and B.pose(self.cid, plate)[0][2] > PARKED_LID_Z / 2:
+            x, y, _ = B.pose(self.cid, plate)[0]
+            B.set_pose(self.cid, plate, (x, y, PARKED_LID_Z))
+        mine = {self.bodies[i] for i in self.scene.subtree(root) if i in self.bodies}
+        back = {pr for pr in self.state.ignored if pr[0] in mine or pr[1] in mine}
+        if back:
+            B.restore_pairs(self.cid, back)
+            self.state.ignored = self.state.ignored - back
 
     def _do_place(self, action: Action, plan) -> None:
         y = self.scene.node(action.target)
         self._move_subtree(action.obj, plan["center"], plan["yaw90"])
         self.scene.move(action.obj, action.target, "in" if y.container else "on")
         self._set_group(action.obj, B.OBJECT)
-        self._holding = None
+        self.state.holding = None
 
     def _do_open(self, action: Action, plan) -> None:
         c = action.obj
         self.scene.replace_node(_with_open(self.scene.node(c), True))
-        if c in self.lids:
-            self._park_lid(c, self.lids.pop(c))
+        if c in self.state.lids:
+            self._park_lid(c, self.state.lids.pop(c))
 
     def _do_close(self, action: Action, plan) -> None:
         c = action.obj
         n = _with_open(self.scene.node(c), False)
         self.scene.replace_node(n)
-        if c in self._parked_lids and n.box is not None:  # every openable container has its lid (_add_body)
-            self.lids[c] = self._parked_lids.pop(c)
+        if c in self.state.parked_lids and n.box is not None:  # every openable container has its lid (_add_body)
+            self.state.lids[c] = self.state.parked_lids.pop(c)
             self.pose_bodies({c: n.box})
 
     # ---- trials in a saved state -------------------------------------------------------------
     def trial(self, actions: Sequence[Action]):
         """Return what running ``actions`` in turn would do (a
         :class:`~epog_cli.planning.interfaces.TrialResult`), then restore the world exactly: every
-        body's pose (at rest, as all bodies are between actions), the scene graph, hand, place,
-        lids, travel, path and explored set. Stops at the first action that is invalid or raises."""
+        body's pose (at rest, as all bodies are between actions) and the :class:`WorldState` (scene
+        graph, hand, place, lids, travel, path, explored set, contacts). Stops at the first action that
+        is invalid or raises."""
         from epog_cli.planning.interfaces import TrialResult
 
-        saved = (self.scene, self.lids, self._parked_lids, self._place, self._holding, self._travel, self._path,
-                 self._explored, self._last_obs, self._closing)
-        # the trial acts on copies; the originals (and their identity) come back untouched
-        self.scene, self.lids, self._parked_lids = self.scene.copy(), dict(self.lids), dict(self._parked_lids)
-        self._closing = set(self._closing)
-        self._path, self._explored = list(self._path), set(self._explored)
+        saved = self.state
+        self.state = saved.copy()  # the trial acts on a copy; the original (and its identity) comes back
         poses = B.all_poses(self.cid)
         travel = 0.0
         try:
@@ -445,8 +529,8 @@ class World:
             return TrialResult(True, None, "", travel)
         finally:
             self._put_back(poses)
-            (self.scene, self.lids, self._parked_lids, self._place, self._holding, self._travel, self._path,
-             self._explored, self._last_obs, self._closing) = saved
+            B.ignore_pairs(self.cid, saved.ignored - self.state.ignored)  # a Pick in the trial turned them on
+            self.state = saved
             self._reset_groups()
 
     def _put_back(self, poses: dict[int, tuple]) -> None:
@@ -457,7 +541,7 @@ class World:
 
     def _reset_groups(self) -> None:
         """Put every object body back in its collision group (held subtree: HELD)."""
-        held = set(self.scene.subtree(self._holding)) if self._holding is not None else set()
+        held = set(self.scene.subtree(self.state.holding)) if self.state.holding is not None else set()
         for nid, body in self.bodies.items():
             if self.scene.node(nid).kind == "object":
                 B.set_group(self.cid, body, B.HELD if nid in held else B.OBJECT)
@@ -473,6 +557,7 @@ class World:
         the next world keeps those it would make and removes the others); idempotent."""
         if self.cid is not None and self.cid >= 0:
             try:
+                B.restore_pairs(self.cid, self.state.ignored)  # the next world's bodies start as new ones
                 B.release(self.cid, self.cfg.gui, self._kept())
             finally:
                 self.cid = -1

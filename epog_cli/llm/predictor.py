@@ -107,14 +107,20 @@ class LLMRepairPlanner:
     """The local planner's model (paper Fig. 5): exception → corrective actions over known ids.
 
     ``structured`` (default: :func:`wants_structured`) asks for JSON constrained to the grammar.
+    ``check_first`` (``method.repair=llm_checked``): the local planner tries each answer in the
+    robot's model world before executing it (``planning.local``); without it (``method.repair=llm``)
+    answers are executed as given, as the paper's LLMPlanner does. Either way a failure is the next
+    ask's feedback (``takes_feedback``).
     """
 
-    name = "llm"
+    takes_feedback = True
 
-    def __init__(self, client: LLMClient, structured: bool | None = None) -> None:
+    def __init__(self, client: LLMClient, structured: bool | None = None, check_first: bool = False) -> None:
         self.client = client
         self.usage = client.usage
         self.structured = wants_structured(client) if structured is None else structured
+        self.check_first = check_first
+        self.name = "llm_checked" if check_first else "llm"
 
     def repair(self, exception: MotionException, context: RepairContext) -> RepairProposal:
         """Return the model's corrective actions, or no actions with a classified failure."""
@@ -223,28 +229,30 @@ class RuleRepairPlanner:
         return rule_repair(exception, context)
 
 
-REPAIRS = ("auto", "llm", "search", "rules")
+REPAIRS = ("auto", "llm", "llm_checked", "search", "rules")
 
 
-def make_agents(settings: LLMSettings, repair: str = "auto", repair_asks: int = 3,
+def make_agents(settings: LLMSettings, repair: str = "auto",
                 **client_kwargs) -> tuple[LocationPredictor, RepairPlanner, Usage]:
     """Return (location predictor, repair planner, shared usage counters) for ``settings``.
 
-    ``repair`` picks the local planner (``method.repair``): ``llm`` — the model, each answer
-    checked in a saved state of the world and re-asked with the finding, ``repair_asks`` asks at
-    most; ``search`` — the world-checked search (:mod:`epog_cli.planning.repair_search`);
-    ``rules`` — the Exp.+PoG rule set; ``auto`` — ``llm`` with a generative model, else ``search``.
+    ``repair`` picks the local planner (``method.repair``): ``llm`` — the model, its answers executed
+    as given (the paper's LLMPlanner); ``llm_checked`` — the model, each answer tried in the robot's
+    model world first; ``search`` — the bounded search checked in the model world
+    (:mod:`epog_cli.planning.repair_search`); ``rules`` — the Exp.+PoG rule set; ``auto`` — ``llm``
+    with a generative model, else ``search``. How often each is asked per exception is the local
+    planner's (``method.repair_asks``, :mod:`epog_cli.planning.local`).
     ``client_kwargs`` go to :class:`LLMClient` (``backend``, ``cache``, ``sleep``, ``check``).
-    UserError for an unknown ``repair`` or ``repair=llm`` without a model.
+    UserError for an unknown ``repair`` or ``repair=llm``/``llm_checked`` without a model.
     """
     from epog_cli.errors import UserError
-    from epog_cli.planning.repair_search import CheckedRepairer, SearchRepairer
+    from epog_cli.planning.repair_search import SearchRepairer
 
     if repair not in REPAIRS:
         raise UserError(f"method.repair={repair}", "is not a local planner", f"use one of: {', '.join(REPAIRS)}")
     generative = is_generative(settings.backend) or "backend" in client_kwargs
-    if repair == "llm" and not generative:
-        raise UserError("method.repair=llm", f"needs a generative model, and llm={settings.backend} has none",
+    if repair in ("llm", "llm_checked") and not generative:
+        raise UserError(f"method.repair={repair}", f"needs a generative model, and llm={settings.backend} has none",
                         "use method.repair=search (or llm=litellm llm.model=PROVIDER/MODEL)")
     if not generative:
         usage = Usage()
@@ -259,7 +267,7 @@ def make_agents(settings: LLMSettings, repair: str = "auto", repair_asks: int = 
         return predictor, RuleRepairPlanner(usage), usage
     if repair == "search" or client is None:
         return predictor, SearchRepairer(usage=usage), usage
-    return predictor, CheckedRepairer(LLMRepairPlanner(client), max_asks=repair_asks), usage
+    return predictor, LLMRepairPlanner(client, check_first=repair == "llm_checked"), usage
 
 
 def make_action_planner(settings: LLMSettings, **client_kwargs) -> LLMActionPlanner:

@@ -181,8 +181,8 @@ def render_repair_prompt(exception: MotionException, context: RepairContext, *,
     msgs = _messages(
         t, known=_known_lines(context.known), robot_place=_id(context.robot_place), hand=_hand(context.holding),
         history_line=("The last actions executed, oldest first: " + " | ".join(history)) if history else _OMIT,
-        findings_line=("Answers already tried in a saved copy of the world, which did not clear the exception: "
-                       + " | ".join(findings)) if findings else _OMIT,
+        findings_line=("Your earlier answers to this exception did not clear it: " + " | ".join(findings))
+        if findings else _OMIT,
         failure_action=str(exception.action), exception=exception.sentence(), parking=_id(context.parking))
     schema = None if structured_ids is None else action_list_schema(structured_ids, ("Pick", "Place", "Open", "Close"))
     return Prompt(msgs, t.name, schema)

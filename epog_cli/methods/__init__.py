@@ -15,6 +15,7 @@ METHODS.register("epog", "epog_cli.methods.epog:EpogMethod", needs_generative_mo
 METHODS.register("epog_dfs", "epog_cli.methods.epog:EpogMethod", needs_generative_model=False)
 METHODS.register("epog_prior", "epog_cli.methods.epog:EpogMethod", needs_generative_model=False)
 METHODS.register("epog_uninformed", "epog_cli.methods.epog:EpogMethod", needs_generative_model=False)
+METHODS.register("epog_rules", "epog_cli.methods.epog:EpogMethod", needs_generative_model=False)
 METHODS.register("explore_pog", "epog_cli.methods.explore_pog:ExplorePogMethod", needs_generative_model=False)
 METHODS.register("oracle", "epog_cli.methods.oracle:OracleMethod", needs_generative_model=False)
 METHODS.register("llm", "epog_cli.methods.llm_planner:LLMPlannerMethod", needs_generative_model=True)

@@ -51,7 +51,9 @@ class EpisodeContext:
     make their next-action client; all count into ``usage``. ``method_cfg`` is the composed
     ``method`` group (a plug-in's own knobs are under ``method_cfg["params"]``), ``budget`` its
     limits. ``reach(node_id)``, handed along with ``true_scene`` only, is the executor's reach
-    test: whether the arm gets to the node from an approach pose of its place.
+    test: whether the arm gets to the node from an approach pose of its place. ``model(belief)``
+    builds the robot's model world of a belief (``executor.model``) and returns its trial function:
+    the only world a planner may try actions in.
     """
 
     env: Environment
@@ -68,6 +70,7 @@ class EpisodeContext:
     llm: Any = None
     budget: Budget = Budget()
     reach: Callable[[str], bool] | None = None
+    model: Callable[[Any], Callable] | None = None
 
 
 @dataclass(frozen=True)

@@ -19,10 +19,11 @@ class Search(str, Enum):
 class Repair(str, Enum):
     """``method.repair``: the local planner that answers a motion exception (DESIGN.md §6.6)."""
 
-    auto = "auto"      # llm with a generative model, else search
-    llm = "llm"        # the model, each answer checked in a saved state of the world
-    search = "search"  # the bounded world-checked search (no hand rules)
-    rules = "rules"    # the Exp.+PoG rule set
+    auto = "auto"                # llm with a generative model, else search
+    llm = "llm"                  # the model, its answers executed as given (the paper's LLMPlanner)
+    llm_checked = "llm_checked"  # the model, each answer tried in the robot's model world first
+    search = "search"            # the bounded search, checked in the robot's model world (no hand rules)
+    rules = "rules"              # the Exp.+PoG rule set
 
 
 @dataclass
@@ -41,8 +42,8 @@ class MethodConf:
     max_invalid: int = 3               # invalid actions tolerated per episode (the next one ends it)
     max_failed_attempts: int = 20      # LLM-only planners: failed actions allowed
     predictor: Optional[str] = None    # fix the location predictor: offline | uninformed (None: the llm's)
-    repair: Repair = Repair.auto       # local planner: llm | search | rules | auto (llm with a model, else search)
-    repair_asks: int = 3               # repair=llm: asks per exception, each answer checked in a saved world state
+    repair: Repair = Repair.auto       # local planner: llm | llm_checked | search | rules | auto (llm with a model, else search)
+    repair_asks: int = 3               # asks of the local planner per exception (each counts against max_repairs)
     tour: str = "full"                 # explore_pog: full | until_found (stop once every task category is known)
     params: dict[str, Any] = field(default_factory=dict)  # a plug-in method's own knobs
     plugin: Optional[dict[str, str]] = None  # filled in: a plug-in method's identity (docs/plugins.md)

@@ -15,10 +15,10 @@ class EpogMethod:
     """``method=epog`` (``search=exact``) and ``method=epog_dfs`` (the paper's DFS branch and bound)."""
 
     needs_generative_model = False
-    world_checked_repairs = True  # the planning loop gives the local planner its belief and World.trial
+    model_checked_repairs = True  # the planning loop gives the local planner its belief and a model world
     needs_true_scene = False
 
     def run(self, ctx: EpisodeContext) -> EpisodeOutcome:
         """Return the outcome of one EPoG episode."""
         return run_epog(ctx.env, ctx.knowledge, ctx.task, ctx.predictor, ctx.repairer, ctx.dist,
-                        epog_config(ctx.method_cfg), furniture=furniture_types())
+                        epog_config(ctx.method_cfg), furniture=furniture_types(), model=ctx.model)

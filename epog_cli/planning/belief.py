@@ -449,19 +449,22 @@ def _may_change(scene: Scene, seen: Sequence[SeenNode]) -> bool:
     return False
 
 
-_ADD, _REOPEN, _REHANG = 1, 2, 4  # what merging a seen node changes (:func:`_change`)
+_ADD, _REOPEN, _REHANG, _REBOX = 1, 2, 4, 8  # what merging a seen node changes (:func:`_change`)
 
 
 def _change(nodes: dict, pred: dict, s: SeenNode) -> int:
     """Return what merging ``s`` changes in the scene graph whose node and predecessor dicts are
     ``nodes`` and ``pred``: ``_ADD`` (a node it lacks), else the bits ``_REOPEN`` (another open
-    state) and ``_REHANG`` (an object under another parent); 0 for nothing."""
+    state), ``_REHANG`` (an object under another parent) and ``_REBOX`` (an object seen at another
+    pose); 0 for nothing."""
     d = nodes.get(s.id)
     if d is None:
         return _ADD
     node = d["node"]
+    obj = node.kind == "object"
     return ((_REOPEN if s.open is not None and node.open != s.open else 0)
-            | (_REHANG if node.kind == "object" and next(iter(pred[s.id]), None) != s.parent else 0))
+            | (_REHANG if obj and next(iter(pred[s.id]), None) != s.parent else 0)
+            | (_REBOX if obj and s.box is not None and node.box != s.box else 0))
 
 
 def _merge_seen(scene: Scene, seen: Sequence[SeenNode]) -> list[str]:
@@ -481,11 +484,13 @@ def _merge_seen(scene: Scene, seen: Sequence[SeenNode]) -> list[str]:
                 kind: Kind = "receptacle" if pn.kind in ("house", "room") else "object"
                 pick = kind == "object" if s.pickupable is None else bool(s.pickupable)
                 scene.add(Node(id=s.id, category=s.category, kind=kind, level=pn.level + 1,
-                               room=scene.room_of(s.parent), pickupable=pick, supports=True,
+                               room=scene.room_of(s.parent), box=s.box, pickupable=pick, supports=True,
                                container=bool(s.container), open=s.open), s.parent, s.relation)
                 continue
-            if change & _REOPEN:
-                scene.replace_node(replace(scene.node(s.id), open=s.open))
+            if change & (_REOPEN | _REBOX):
+                node = scene.node(s.id)
+                scene.replace_node(replace(node, open=s.open if change & _REOPEN else node.open,
+                                           box=s.box if change & _REBOX else node.box))
             if change & _REHANG and s.parent not in scene.subtree(s.id):
                 scene.move(s.id, s.parent, s.relation)
                 moved.append(s.id)

@@ -47,7 +47,7 @@ class KnownNode:
 
 @dataclass(frozen=True)
 class TrialResult:
-    """What running a sequence in a saved state of the world showed (the world is then restored):
+    """What running a sequence in a world showed (the world is then restored):
     ``ok`` when every action ran and the last one succeeded; else the index of the first action
     that did not run and the finding (the exception's sentence or why it was invalid)."""
 
@@ -62,11 +62,13 @@ class TrialResult:
 class RepairContext:
     """What a repair planner is told besides the exception: the hand, the parking place (a node
     id one can Place on), the robot's place, the nodes it knows (for grounding ids), the last
-    executed actions (``history``) and earlier answers the checker rejected (``findings``).
+    executed actions (``history``) and what became of its earlier answers about this exception
+    (``findings``: executed and failed, or rejected by the model world).
 
     ``belief``, ``dist`` and ``checker`` are for planners that search: the current belief, the
-    travel distance between places, and a function running an action sequence in a saved state
-    of the world (``None`` when the environment cannot)."""
+    travel distance between places, and a function running an action sequence in the robot's
+    model world of that belief (``executor.model``; ``None`` when the episode has none) — never
+    the true world."""
 
     holding: str | None
     parking: str
@@ -88,6 +90,13 @@ class RepairProposal:
     actions: tuple[Action, ...]
     raw: str = ""
     failure: str | None = None
+
+
+Checker = Callable[[Sequence[Action]], TrialResult]
+
+#: builds the robot's model world of a belief and returns its trial function (``executor.model``):
+#: the only world a planner may try actions in
+ModelWorld = Callable[[Any], Checker]
 
 
 class LocationPredictor(Protocol):

@@ -52,7 +52,7 @@ from epog_cli.planning.belief import (Belief, PredictionRecord, absent_furniture
                                       estimate_belief, evolve, exclude, goal_parent_category, initial_belief,
                                       is_placeholder, location, mark_unusable, needs_estimate, update_belief)
 from epog_cli.planning.edits import UnboundGoal, bind_goal
-from epog_cli.planning.interfaces import Environment, LocationPredictor, RepairPlanner
+from epog_cli.planning.interfaces import Environment, LocationPredictor, ModelWorld, RepairPlanner
 from epog_cli.planning.primitives import Action, MotionException, StepResult, is_out_of_reach
 from epog_cli.planning.search import Dist, SearchResult, plan_order
 from epog_cli.scene.feasibility import has_room
@@ -63,7 +63,8 @@ from epog_cli.scene.tasks import Task
 @dataclass(frozen=True)
 class EpogConfig:
     """Planner settings: the ordering search (``exact``/``dfs``/``brute``), its expansion cap,
-    whether to Close containers after use, the local planner's depth, and episode budgets.
+    whether to Close containers after use, the local planner's depth and asks per exception, and
+    episode budgets.
 
     No defaults here: they live in the ``method`` group's schema (``epog_cli.methods.config.MethodConf``);
     ``epog_cli.methods.common.epog_config`` builds this from the composed group.
@@ -73,6 +74,7 @@ class EpogConfig:
     max_expansions: int | None
     close_after: bool
     repair_depth: int
+    repair_asks: int
     max_steps: int
     max_repairs: int
     max_replans: int
@@ -195,6 +197,7 @@ class EpisodeState:
     pending: tuple[str, ...] = ()
     failed: dict[str, str] = field(default_factory=dict)
     dist: Dist | None = None
+    model: ModelWorld | None = None
 
     def execute(self, action: Action) -> StepResult:
         """Step the environment; on success apply the action to the belief; always fold in the
@@ -220,9 +223,12 @@ class EpisodeState:
         room = self.belief.scene.room_of(self.belief.robot_place) or self.belief.robot_place
         return self.env.parking_place(room)
 
-    def record_exception(self, exc: MotionException) -> int:
-        """Record ``exc`` as unresolved; return its index."""
-        self.exceptions.append({**exc.to_dict(), "resolved": False})
+    def record_exception(self, exc: MotionException, during: int | None = None) -> int:
+        """Record ``exc`` as unresolved, no planner asked yet (``during``: the exception whose repair
+        raised it); return its index."""
+        self.exceptions.append({**exc.to_dict(), "resolved": False, "repaired_by": None, "planner": None,
+                                "asks": 0, "attempts": 0, "failed_attempts": 0, "model_rejections": 0,
+                                "feedback": [], "during": during})
         return len(self.exceptions) - 1
 
     def mark_resolved(self, index: int, repaired_by: str | None = None) -> None:
@@ -231,26 +237,39 @@ class EpisodeState:
         self.exceptions[index]["repaired_by"] = repaired_by
 
     def note_repair(self, index: int, planner: str, proposal) -> None:
-        """Record which planner was asked about exception ``index`` and, when it had no usable
-        answer, why (``repair_failure``, ``repair_note``); ``repaired_by`` stays null until resolved."""
-        self.exceptions[index].setdefault("repaired_by", None)
-        self.exceptions[index]["planner"] = planner
+        """Count one ask of ``planner`` about exception ``index`` and, when it had no usable answer,
+        note why (``repair_failure``, ``repair_note``); ``repaired_by`` stays null until resolved."""
+        e = self.exceptions[index]
+        e["planner"] = planner
+        e["asks"] += 1
         if proposal.failure is not None or not proposal.actions:
             self._note_failure(index, proposal.failure or "no_actions", proposal.raw or "")
+
+    def note_attempt(self, index: int, failed: str | None = None, rejected: bool = False) -> None:
+        """Count an answer about exception ``index``: rejected by the model world before execution
+        (``rejected``), else executed in the true world — failed when ``failed`` says why; the
+        sentence joins the exception's ``feedback`` (what the next ask is told)."""
+        e = self.exceptions[index]
+        if rejected:
+            e["model_rejections"] += 1
+        else:
+            e["attempts"] += 1
+            e["failed_attempts"] += failed is not None
+        if failed is not None:
+            e["feedback"].append(failed)
+
+    def model_checker(self):
+        """Return a function trying an action sequence in the model world of the current belief
+        (``ModelWorld``: the robot's own PyBullet world of what it has seen, never the true world),
+        or None when the episode has none."""
+        return self.model(self.belief) if self.model is not None else None
 
     def _note_failure(self, index: int, failure: str, note: str) -> None:
         """Note on exception ``index`` why it found no repair (``repair_failure``, ``repair_note``
         cut to 500 characters); ``repaired_by`` stays null."""
         e = self.exceptions[index]
-        e.setdefault("repaired_by", None)
         e["repair_failure"] = failure
         e["repair_note"] = note[:500]
-
-    def trial(self, actions):
-        """Return what ``actions`` would do in a saved state of the world (``None`` if the
-        environment cannot run trials); nothing changes."""
-        run = getattr(self.env, "trial", None)
-        return run(actions) if callable(run) else None
 
     def give_up(self, node: str, why: str | None) -> None:
         """Give instance ``node`` up (re-bind its category); ``why`` is the failure reason it
@@ -297,17 +316,19 @@ class EpisodeState:
 
 def run_epog(env: Environment, knowledge: Scene, task: Task, predictor: LocationPredictor,
              repairer: RepairPlanner, dist: Dist, config: EpogConfig,
-             binding: Mapping[str, str] | None = None, furniture: frozenset[str] = frozenset()) -> EpisodeOutcome:
+             binding: Mapping[str, str] | None = None, furniture: frozenset[str] = frozenset(),
+             model: ModelWorld | None = None) -> EpisodeOutcome:
     """Run one EPoG episode in ``env`` from ``knowledge`` (what the robot knows at the start);
     return its outcome. ``dist(a, b)`` is the travel distance between two places; ``binding``
     optionally fixes which known node serves each goal category ({category: node id});
     ``furniture`` names the categories that are furniture (a house lacking one shows it in
-    ``knowledge``: the episode then fails at once, walking nothing)."""
+    ``knowledge``: the episode then fails at once, walking nothing); ``model`` builds the robot's
+    model world of a belief, where the local planner may try repairs (None: it tries none)."""
     obs = env.observe()
     absent = absent_furniture(knowledge, task, furniture)
     if absent:
         return infeasible_outcome(absent, len({s.id for s in obs.seen}))
-    st = EpisodeState(env, task, config, initial_belief(knowledge, task, obs.place, binding), dist=dist)
+    st = EpisodeState(env, task, config, initial_belief(knowledge, task, obs.place, binding), dist=dist, model=model)
     st.belief = update_belief(st.belief, obs, task).belief
     reason: str | None = None
     missing: tuple[str, ...] = ()
@@ -354,7 +375,7 @@ def _plan(st: EpisodeState, predictor: LocationPredictor, dist: Dist) -> SearchR
         st.belief, recs = estimate_belief(st.belief, st.task, predictor)
         st.predictions += recs
         if needs_estimate(st.belief):
-            raise _not_found(st, needs_estimate(st.belief))
+            raise _not_found(st, _search_rest(st, predictor))
         if not _exclude_unreachable(st, dist):
             break
     t0 = time.perf_counter()
@@ -368,6 +389,36 @@ def _plan(st: EpisodeState, predictor: LocationPredictor, dist: Dist) -> SearchR
     if result is None:
         raise Stop("no_plan")
     return result if result.plan else None
+
+
+def _search_rest(st: EpisodeState, predictor: LocationPredictor) -> tuple[str, ...]:
+    """Return every goal category with no place left to look for it, once a first one has none: the
+    task has failed, and the record should name all that are missing (DESIGN.md §5), so the robot
+    goes on looking — only looking: it walks to the place predicted for each category still bound
+    to a placeholder and opens a closed container there, never picks or places — until each is found
+    or has no place left. Looking ends early (naming what it proved) when a step is refused, the step
+    budget runs out, or a place it looked at is predicted again."""
+    looked: set[tuple[str, str]] = set()
+    while True:
+        gone = needs_estimate(st.belief)
+        b = st.belief
+        looking = [(c, n) for c, n in b.bound if c not in gone and is_placeholder(n)]
+        if not looking:
+            return gone
+        cat, node = looking[0]
+        parent = b.scene.parent(node)
+        if (cat, parent) in looked:
+            return gone
+        looked.add((cat, parent))
+        p = b.scene.node(parent)
+        act = Action("Open", parent) if p.openable and p.open is False else Action("Walk", location(b, node))
+        try:
+            if not st.execute(act).ok:
+                return gone
+        except Stop:
+            return gone
+        st.belief, recs = estimate_belief(st.belief, st.task, predictor)
+        st.predictions += recs
 
 
 def _not_found(st: EpisodeState, cats: tuple[str, ...]) -> Stop:
@@ -395,7 +446,7 @@ def _follow(st: EpisodeState, plan: SearchResult, repairer: RepairPlanner) -> No
         if st.pending:
             return
         if res.exception is not None:
-            why = local.resolve(st, res.exception, repairer, st.config.repair_depth)
+            why = local.resolve(st, res.exception, repairer, st.config.repair_depth, asks=st.config.repair_asks)
             if why is None:
                 if st.pending or not _rest_replays(st.belief, steps[k + 1:]):
                     return

@@ -13,6 +13,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Literal
 
+from epog_cli.scene.model import Box
 from epog_cli.vocabulary import ExceptionType
 
 ActionKind = Literal["Walk", "Pick", "Place", "Open", "Close"]
@@ -85,7 +86,8 @@ class MotionException:
 @dataclass(frozen=True)
 class SeenNode:
     """What the robot saw of one node: its parent, the relation and (for containers) open state;
-    ``pickupable`` and ``container`` say what the object is (``None``: not reported)."""
+    ``pickupable`` and ``container`` say what the object is (``None``: not reported); ``box`` its
+    pose and size as seen (``None``: not reported) — what the robot's model world is built from."""
 
     id: str
     category: str
@@ -94,6 +96,7 @@ class SeenNode:
     open: bool | None = None
     pickupable: bool | None = None
     container: bool | None = None
+    box: "Box | None" = None
 
 
 @dataclass(frozen=True)

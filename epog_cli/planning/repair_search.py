@@ -7,25 +7,23 @@ own, so a Walk is implied) — that end with the failed action. Every sequence i
 symbolically (one hand, true parents, open/closed states, nothing placed into itself, nothing
 taken out of or put into a closed container); the valid ones are ranked by estimated travel
 (``dist`` between the actions' places, from the robot's place), then length, then text; then, in
-that order, each is run in a saved state of the true world (``RepairContext.checker``, the
-executor's :meth:`~epog_cli.executor.world.World.trial`) until one clears the exception: every
-action runs and the failed action succeeds. That sequence is returned and executed. Bounded:
-at most ``max_len`` actions, ``max_nodes`` symbolic expansions, ``max_checks`` world checks.
+that order, each is run in the robot's *model world* (``RepairContext.checker``: a PyBullet world
+built from the belief — what the robot has seen, where it saw it — ``executor.model``) until one
+clears the exception there: every action runs and the failed action succeeds. That sequence is
+returned and executed in the true world; when it fails there (something the robot had not seen was
+in the way), the local planner gets the new exception (``planning.local``). Bounded: at most
+``max_len`` actions, ``max_nodes`` symbolic expansions, ``max_checks`` model checks.
 
-:class:`CheckedRepairer` gives another planner (the LLM) the same checker: its answer is run in a
-saved state first and, when it does not clear the exception, the planner is asked again with the
-checker's finding, at most ``max_asks`` times.
-
-Pure planning logic: the world is reached only through the ``checker`` callable.
+Pure planning logic: the model world is reached only through the ``checker`` callable.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Callable, Sequence
+from typing import Sequence
 
 from epog_cli.planning.belief import Belief, is_place
-from epog_cli.planning.interfaces import RepairContext, RepairPlanner, RepairProposal, TrialResult, Usage
+from epog_cli.planning.interfaces import Checker, RepairContext, RepairProposal, TrialResult, Usage
 from epog_cli.planning.primitives import Action, MotionException
 from epog_cli.vocabulary import PARKING_CATEGORY
 
@@ -219,13 +217,13 @@ def _summary(n: int, checked: list[tuple[Candidate, TrialResult]]) -> str:
     if not checked:
         return f"searched {n} sequences: none is valid from this state"
     c, t = checked[0]
-    return (f"searched {n} sequences, checked {len(checked)} in the world, none clears it; "
-            f"e.g. [{', '.join(map(str, c.actions))}]: {t.finding}")
+    return (f"searched {n} sequences, checked {len(checked)} in the model world, none clears it; "
+            f"e.g. [{', '.join(map(str, c.actions))}]: {t.finding}")  # (checked in the model world)
 
 
 @dataclass
 class SearchRepairer:
-    """``method.repair=search``: the bounded, world-checked search of the module doc."""
+    """``method.repair=search``: the bounded search of the module doc, checked in the model world."""
 
     max_len: int = 6
     max_nodes: int = 20000
@@ -235,8 +233,8 @@ class SearchRepairer:
     name: str = "search"
 
     def repair(self, exception: MotionException, context: RepairContext) -> RepairProposal:
-        """Return the cheapest sequence that clears ``exception`` in a saved state of the world,
-        or no actions with failure ``no_clearing_sequence`` (``no_checker`` without a world).
+        """Return the cheapest sequence that clears ``exception`` in the model world, or no actions
+        with failure ``no_clearing_sequence`` (``no_checker`` without a model world).
 
         A round checks up to ``max_checks`` candidates; when their trials meet further motion
         exceptions (an obstacle resting on the one to move, a closed box and then something on
@@ -265,42 +263,4 @@ class SearchRepairer:
             extra += sorted(set(found))
         return RepairProposal((), raw=_summary(total, checked), failure="no_clearing_sequence")
 
-
-def finding_line(actions: Sequence[Action], trial: TrialResult) -> str:
-    """Return the sentence telling a planner why its answer was rejected by the checker."""
-    return f"[{', '.join(map(str, actions))}] was tried in a saved copy of the world: {trial.finding}"
-
-
-@dataclass
-class CheckedRepairer:
-    """Wraps a planner (the LLM): each answer is run in a saved state first; an answer that does
-    not clear the exception is sent back with the checker's finding, at most ``max_asks`` asks."""
-
-    inner: RepairPlanner
-    max_asks: int = 3
-    name: str = "llm"
-    usage: Usage = field(init=False)
-
-    def __post_init__(self) -> None:
-        self.usage = getattr(self.inner, "usage", Usage())
-
-    def repair(self, exception: MotionException, context: RepairContext) -> RepairProposal:
-        """Return the first answer that clears ``exception`` in the checker (unchecked without
-        one), else the last answer's failure (``rejected_by_checker`` when it parsed)."""
-        findings: list[str] = list(context.findings)
-        last = RepairProposal((), raw="", failure="no_answer")
-        for _ in range(max(1, self.max_asks)):
-            last = self.inner.repair(exception, replace(context, findings=tuple(findings)))
-            if last.failure is not None or not last.actions or context.checker is None:
-                return last
-            t = context.checker(last.actions)
-            if t.ok:
-                return last
-            findings.append(finding_line(last.actions, t))
-        return RepairProposal((), raw=last.raw + "\n" + "\n".join(findings), failure="rejected_by_checker")
-
-
-Checker = Callable[[Sequence[Action]], TrialResult]
-
-__all__ = ["SearchRepairer", "CheckedRepairer", "Candidate", "candidates", "primitives", "finding_line",
-           "Checker"]
+__all__ = ["SearchRepairer", "Candidate", "candidates", "primitives", "Checker"]

@@ -78,6 +78,16 @@ def dumps_scene(scene: Scene) -> str:
     return dumps_canonical(scene_to_dict(scene))
 
 
+def content_digest(scene: Scene) -> str:
+    """Return the sha256 of ``scene``'s content: its canonical JSON without the id and the source
+    (which name the set folder and the file it came from), so one house imported under two set names
+    has one digest. What an episode draws at random (the injected obstacles) is seeded from it."""
+    import hashlib
+
+    body = {k: v for k, v in scene_to_dict(scene).items() if k not in ("id", "source")}
+    return hashlib.sha256(dumps_canonical(body).encode()).hexdigest()
+
+
 def save_scene(scene: Scene, path: str | Path) -> Path:
     """Write ``scene`` atomically to ``path``; return the path."""
     return write_text_atomic(path, dumps_scene(scene))
