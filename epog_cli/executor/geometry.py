@@ -7,7 +7,7 @@ Boxes are axis-aligned :class:`~epog_cli.scene.model.Box` values; faces are (xmi
 from __future__ import annotations
 
 
-from epog_cli.scene.model import Box, Part
+from epog_cli.scene.model import Box, Part, Scene
 
 Face = tuple[float, float, float, float]
 XY = tuple[float, float]
