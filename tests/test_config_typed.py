@@ -48,7 +48,7 @@ def test_a_composed_config_becomes_typed_objects_once():
 
 
 @pytest.mark.parametrize("override, names", [("method.search=astar", "exact, dfs, brute"),
-                                             ("method.repair=magic", "auto, llm, search, rules"),
+                                             ("method.repair=magic", "auto, llm, llm_checked, search, rules"),
                                              ("launcher=ray", "local, dask, slurm")])
 def test_an_unknown_choice_is_refused_at_composition_naming_the_choices(override, names):
     with pytest.raises(UserError, match=re.escape(names)):

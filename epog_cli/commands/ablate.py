@@ -96,7 +96,7 @@ def cell_settings(cells: Sequence[Cell], overrides: Sequence[str], compose: Comp
         settings["scene"] = {**dict(settings["scene"]), "id": c.scene}
         settings["seed"] = c.seed
         if c.executor:
-            settings["executor"] = {**dict(settings.get("executor") or {}), **dict(c.executor)}
+            settings["executor"] = {**dict(settings["executor"]), **dict(c.executor)}
         out.append(c.with_settings(settings))
     return out
 
