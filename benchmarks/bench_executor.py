@@ -16,6 +16,8 @@ from collections import Counter
 from pathlib import Path
 
 from epog_cli.executor import checks
+
+from epog_cli.executor import check_place
 from epog_cli.executor.inject import plan_obstacles
 from epog_cli.executor.world import World
 from epog_cli.planning.primitives import Action
@@ -58,7 +60,7 @@ def bench_house(path: Path, repeats: int) -> dict:
                     continue
                 b = Action("Place", n.id, r.id)
                 t = time.perf_counter()
-                exc = checks.place_pose(w, b)[1] if checks._reach(w, b) is None else None
+                exc = check_place.place_pose(w, b)[1] if checks._reach(w, b) is None else None
                 places.append(time.perf_counter() - t)
                 kinds[f"place:{exc.type if exc else 'ok'}"] += 1
     t = time.perf_counter()

@@ -19,6 +19,10 @@ from collections import Counter
 from pathlib import Path
 
 from epog_cli.executor import checks
+
+from epog_cli.executor import check_rays
+
+from epog_cli.executor import check_place
 from epog_cli.executor.observe import closed_enclosure
 from epog_cli.executor.world import World
 from epog_cli.planning.primitives import Action
@@ -50,11 +54,11 @@ def _false_surfaces(w: World) -> int:
     for y in w.scene.receptacles():
         if not y.supports or y.container or y.category == "ParkingArea" or y.box is None:
             continue
-        ignore = checks._place_ignore(w, y.id) if hasattr(checks, "_place_ignore") else {w.bodies[y.id], w.robot, w.floor}
+        ignore = check_place._place_ignore(w, y.id) if hasattr(checks, "_place_ignore") else {w.bodies[y.id], w.robot, w.floor}
         for x, yy in grid_points(top_face(y.box, 0.03), 9):
             box = Box((x, yy, y.box.top + 0.031), (0.06, 0.06, 0.06))
             w.pose_bodies({probe.id: box})
-            if checks.colliding(w, {probe.id: box}, ignore) & furniture:
+            if check_place.colliding(w, {probe.id: box}, ignore) & furniture:
                 bad += 1
                 break
     w.remove_node(probe.id)
@@ -84,7 +88,7 @@ def audit_house(path: Path) -> dict:
             if why:
                 kinds["no_reach" if "reach" in why else "invalid"] += 1
                 continue
-            near = checks.blocked(w, a, n.box, set(w.scene.subtree(n.id)), n.id)  # the nearest pose only
+            near = check_rays.blocked(w, a, n.box, set(w.scene.subtree(n.id)), n.id)  # the nearest pose only
             kinds["blk_nearest"] += near is not None
             exc = w.check(a)
             kinds[exc.type if exc else "ok"] += 1

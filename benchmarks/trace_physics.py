@@ -2,8 +2,8 @@
 
 Runs the sweep's cells serially in this process (cold scene cache, as ``bench_episode_profile``)
 and records, in call order, what every motion check returned (``checks.motion``: the exception and
-the chosen Place pose; ``checks.place_pose``), what every simulated lift measured
-(``checks._simulate_lift``: per free body, by node id, the distance it fell behind — exact floats)
+the chosen Place pose; ``check_place.place_pose``), what every simulated lift measured
+(``check_lift._simulate_lift``: per free body, by node id, the distance it fell behind — exact floats)
 and each record without timings. Two trees' traces are then compared line by line:
 
     PYTHONPATH=TREE_A python benchmarks/trace_physics.py --out a.jsonl [OVERRIDES]
@@ -31,11 +31,13 @@ def _exc(e) -> dict | None:
 def trace(out: str, overrides: list[str]) -> None:
     """Run the sweep with the checks wrapped; write one JSON line per check and per record."""
     import epog_cli.bench.episode as episode
+    import epog_cli.executor.check_lift as check_lift
+    import epog_cli.executor.check_place as check_place
     import epog_cli.executor.checks as checks
     from epog_cli.commands.ablate import plan_ablation
 
     lines: list[str] = []
-    motion, place_pose, lift = checks.motion, checks.place_pose, checks._simulate_lift
+    motion, place_pose, lift = checks.motion, check_place.place_pose, check_lift._simulate_lift
 
     def t_motion(w, a):
         exc, plan = motion(w, a)
@@ -52,7 +54,7 @@ def trace(out: str, overrides: list[str]) -> None:
         lines.append(json.dumps({"lift": sorted((w.node_at[b], repr(d)) for b, d in moved.items())}))
         return moved
 
-    checks.motion, checks.place_pose, checks._simulate_lift = t_motion, t_place, t_lift
+    checks.motion, check_place.place_pose, check_lift._simulate_lift = t_motion, t_place, t_lift
     _, cells = plan_ablation(["llm=offline", "ablation.seeds=[0]", "ablation.methods=[explore_pog,epog,oracle]",
                               *overrides])
     cache = tempfile.mkdtemp(prefix="epog-trace-")

@@ -11,6 +11,8 @@ import pytest
 
 from epog_cli.errors import SceneFormatError  # noqa: E402
 from epog_cli.executor import checks  # noqa: E402
+from epog_cli.executor import check_rays
+from epog_cli.executor import check_place
 from epog_cli.executor.config import ExecutorConfig  # noqa: E402
 from epog_cli.scene.reach import approach_point, approach_poses, dist_xy, footprint_gap  # noqa: E402
 from epog_cli.executor.world import World  # noqa: E402
@@ -39,7 +41,7 @@ def test_another_pose_sees_past_a_narrow_obstacle():
     nav = build_navmap(scene)
     with World(scene, nav, start_room="room|1") as w:
         pick = Action("Pick", BREAD, COUNTER)
-        near = checks.blocked(w, pick, w.scene.node(BREAD).box, {BREAD}, BREAD)  # the nearest pose alone
+        near = check_rays.blocked(w, pick, w.scene.node(BREAD).box, {BREAD}, BREAD)  # the nearest pose alone
         assert near is not None and near.objects == ("Statue|x|1",)
         assert w.check(pick) is None  # a pose further along the counter sees the bread
         assert w.check(Action("Pick", FORK, COUNTER)) is None
@@ -57,7 +59,7 @@ def test_place_uses_a_free_spot_reached_from_another_pose():
         place = Action("Place", FORK, COUNTER)
         # from the pose nearest the counter's centre alone nothing fits: it sees the box
         ap = approach_point(nav, COUNTER, w.scene.node(COUNTER).box.center[:2])
-        plan, exc = checks._place_from(w, place, ap, checks._search(w, place))
+        plan, exc = check_place._place_from(w, place, ap, check_place._search(w, place))
         assert plan is None and exc.objects == ("Box|x|1",)
         r = w.step(place)
         assert r.ok, r.exception

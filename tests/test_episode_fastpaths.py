@@ -11,7 +11,12 @@ import networkx as nx
 import pytest
 
 
-from epog_cli.executor import checks  # noqa: E402
+
+from epog_cli.executor import worldview
+
+from epog_cli.executor import check_place
+
+from epog_cli.executor import check_lift
 from epog_cli.executor import parking  # noqa: E402
 from epog_cli.executor.config import ExecutorConfig  # noqa: E402
 from epog_cli.executor.geometry import boxes_at, subtree_boxes, subtree_offsets  # noqa: E402
@@ -142,8 +147,8 @@ def test_place_candidates_match_the_doc_and_the_boxes_match_subtree_boxes():
     scene = two_rooms()
     nav = build_navmap(scene)
     with World(scene, nav, start_room="room|1") as w:
-        for ap in checks.poses_in_reach(w, COUNTER)[:3]:
-            assert list(checks._candidates(w, ap, checks._spots(w, PLATE, COUNTER))) == _brute_candidates(w, PLATE, COUNTER, ap)
+        for ap in worldview.poses_in_reach(w, COUNTER)[:3]:
+            assert list(check_place._candidates(w, ap, check_place._spots(w, PLATE, COUNTER))) == _brute_candidates(w, PLATE, COUNTER, ap)
         add_object(w.scene, "Apple|x|9", PLATE, (*w.scene.node(PLATE).box.center[:2], 1.0), (0.08, 0.08, 0.08))
         for yaw90 in (False, True):
             ref = subtree_boxes(w.scene, PLATE, (1.25, 3.5, 0.95), yaw90)
@@ -269,7 +274,7 @@ def test_room_walk_yields_exactly_the_nodes_of_the_room_parents_first_and_both_c
         for par, c, _ in walked:  # every parent comes before its children
             assert par in seen
             seen.add(c)
-        assert [n.id for n in checks._find_objects_in(s, room)] == sorted(
+        assert [n.id for n in check_lift._find_objects_in(s, room)] == sorted(
             i for i in want if s.node(i).kind == "object")
         assert [n.id for n in observation(s, room, room, None).seen] == _brute_visible(s, room)
     first = s.rooms()[0].id  # the fixture's own guards: the nested room is cut off, the Box hides the Apple

@@ -75,12 +75,12 @@ def test_a_trial_leaves_every_body_findable(book_on_rim):
 
 
 def test_a_lift_from_the_same_state_is_simulated_once(book_on_rim, monkeypatch):
-    import epog_cli.executor.checks as checks
+    import epog_cli.executor.check_lift as check_lift
 
     scene, nav = book_on_rim
     runs = []
-    real = checks._lift
-    monkeypatch.setattr(checks, "_lift", lambda *a: runs.append(a[1:]) or real(*a))
+    real = check_lift._lift
+    monkeypatch.setattr(check_lift, "_lift", lambda *a: runs.append(a[1:]) or real(*a))
     with world(scene, nav) as w:
         first = w.check(Action("Pick", PLATE, COUNTER))
         assert w.check(Action("Pick", PLATE, COUNTER)) == first and len(runs) == 1  # same world: answered

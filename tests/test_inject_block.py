@@ -18,6 +18,8 @@ from test_executor import BREAD, BREAKFAST, COUNTER, two_rooms  # noqa: E402
 from epog_cli.bench.scene_cache import obstacle_from_dict, obstacle_to_dict  # noqa: E402
 from epog_cli.executor import bodies as B  # noqa: E402
 from epog_cli.executor import checks  # noqa: E402
+from epog_cli.executor import worldview
+from epog_cli.executor import check_rays
 from epog_cli.executor.config import ExecutorConfig  # noqa: E402
 from epog_cli.executor.inject import _blocked, _renamed, obstacle_assets, plan_obstacles  # noqa: E402
 from epog_cli.executor.inject_block import Sight, ray_hits, reach_poses, works  # noqa: E402
@@ -86,10 +88,10 @@ def test_a_shield_blocks_every_approach_pose_and_moving_the_named_body_repairs_i
     pick = Action("Pick", BREAD, COUNTER)
     with World(scene, nav, start_room="room|1", obstacles=[ob]) as w:
         bread = w.scene.node(BREAD).box
-        poses = checks.poses_in_reach(w, BREAD)
+        poses = worldview.poses_in_reach(w, BREAD)
         assert len(poses) > 3
         for ap in poses:  # brute force over the poses: each one's own rays are blocked
-            assert checks.blocked(w, pick, bread, {BREAD}, BREAD, ap) is not None, ap
+            assert check_rays.blocked(w, pick, bread, {BREAD}, BREAD, ap) is not None, ap
         exc = w.check(pick)
         assert exc is not None and exc.type == "blocked" and exc.objects == (ob.node.id,)
         # the repair: the named body goes elsewhere, then the Pick runs
@@ -106,7 +108,7 @@ def test_the_numpy_rays_agree_with_the_executor_pose_by_pose():
     pick = Action("Pick", BREAD, COUNTER)
     with World(scene, nav, start_room="room|1", obstacles=[ob]) as w:
         bread = w.scene.node(BREAD).box
-        poses = checks.poses_in_reach(w, BREAD)
+        poses = worldview.poses_in_reach(w, BREAD)
         assert poses == reach_poses(nav, w.scene, BREAD, bread, cfg.reach_m)
         for keep in range(len(ob.nodes()) + 1):  # the shield, then with one body less each time
             shown = [n for j, n in enumerate(ob.nodes()) if j != keep]
@@ -119,7 +121,7 @@ def test_the_numpy_rays_agree_with_the_executor_pose_by_pose():
             for n in hidden:
                 B.set_group(w.cid, w.bodies[n.id], B.HIDDEN)
             try:
-                seen = [checks.blocked(w, pick, bread, {BREAD}, BREAD, ap) is not None for ap in poses]
+                seen = [check_rays.blocked(w, pick, bread, {BREAD}, BREAD, ap) is not None for ap in poses]
             finally:
                 for n in hidden:
                     B.set_group(w.cid, w.bodies[n.id], B.OBJECT)

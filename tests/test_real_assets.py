@@ -154,7 +154,7 @@ def test_real_turned_chairs_block_fewer_cells_than_their_boxes(real_scenes):
 
 # ---- overlapping source boxes ------------------------------------------------------------------
 def test_chairs_tucked_under_tables_are_no_false_collisions(real_scenes):
-    from epog_cli.executor import checks
+    from epog_cli.executor import check_place
     from epog_cli.executor.geometry import grid_points, top_face
     from epog_cli.executor.inject import Obstacle
     from epog_cli.executor.world import World
@@ -177,7 +177,7 @@ def test_chairs_tucked_under_tables_are_no_false_collisions(real_scenes):
                 for px, py in grid_points(top_face(y.box, 0.03), 9):
                     box = Box((px, py, y.box.top + 0.031), (0.06, 0.06, 0.06))
                     w.pose_bodies({probe.id: box})
-                    assert not checks.colliding(w, {probe.id: box}, checks._place_ignore(w, y.id)) & furniture
+                    assert not check_place.colliding(w, {probe.id: box}, check_place._place_ignore(w, y.id)) & furniture
     assert pairs[("Chair", "DiningTable")] >= 2 * 10 and tables >= 3  # pairs: both directions
 
 

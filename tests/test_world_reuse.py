@@ -47,7 +47,7 @@ def answers(w) -> list:
     out = [w.check(a) for a in QUESTIONS]
     res = w.trial([parse_action("Pick(Bread|1|4, CounterTop|1|0)"), parse_action("Place(Bread|1|4, Plate|1|2)")])
     out.append(res)
-    from epog_cli.executor.checks import _lift
+    from epog_cli.executor.check_lift import _lift
     fell = _lift(w, [w.bodies[PLATE]], {w.bodies[BOOK], w.bodies["Fork|1|5"]}, w.bodies[PLATE])
     out.append({w.node_at[b]: d > 0 for b, d in fell.items()})  # which fell (not how far: module doc)
     return out
@@ -119,7 +119,7 @@ def test_another_house_starts_from_an_empty_client(house, monkeypatch):
     with world(scene, nav) as w:
         mess_up(w)
     with world(other, build_navmap(other)) as w:  # shares only furniture: keeps it, the objects go
-        assert not (set(w.bodies) & {PLATE, BOOK}) and state(w)["count"] == len(w._spec_at)
+        assert not (set(w.bodies) & {PLATE, BOOK}) and state(w)["count"] == len(w.pool.spec_at)
     with world(scene, nav) as w:
         assert (state(w), answers(w)) == want
     B.close_idle()

@@ -167,3 +167,20 @@ def shelves(scene: Scene, furniture: str, wall_m: float) -> tuple[tuple[str, Par
         out.append((k.id, Part(((fx0 + fx1) / 2, (fy0 + fy1) / 2, b.bottom - thick / 2),
                                (fx1 - fx0, fy1 - fy0, thick))))
     return tuple(sorted(out))
+
+
+def overlapping_furniture(scene: Scene, tol: float = 0.01) -> dict[str, frozenset[str]]:
+    """Return, per receptacle, the other receptacles whose solid parts interpenetrate its own by
+    more than ``tol`` in the scene as given (a chair tucked under a table). Their boxes overlap
+    only because a box is coarser than the furniture; what is put on one never collides with the
+    other (ParkingArea mats aside)."""
+    recs = [n for n in scene.receptacles() if n.box is not None and n.category != "ParkingArea"]
+    out: dict[str, set[str]] = {}
+    for i, a in enumerate(recs):
+        for b in recs[i + 1:]:
+            if not boxes_overlap(a.box, b.box, tol):
+                continue
+            if any(parts_overlap(pa, pb, tol) for pa in a.solid_parts() for pb in b.solid_parts()):
+                out.setdefault(a.id, set()).add(b.id)
+                out.setdefault(b.id, set()).add(a.id)
+    return {k: frozenset(v) for k, v in out.items()}

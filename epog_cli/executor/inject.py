@@ -41,7 +41,7 @@ import functools
 import hashlib
 import itertools
 import random
-from typing import Callable, Iterator
+from typing import Any, Callable, Iterable, Iterator
 
 
 from epog_cli.executor.config import ExecutorConfig
@@ -146,6 +146,7 @@ def raised(world, ob: Obstacle) -> MotionException | None:
     """Return the exception the obstacle's action raises in ``world`` (None if none or invalid);
     for ``inaccessible``, once its box has shut (it is opened again afterwards)."""
     from epog_cli.executor import checks
+    from epog_cli.executor import check_place
     from epog_cli.planning.primitives import parse_action
     a = parse_action(ob.action)
     if ob.purpose == "inaccessible":
@@ -158,7 +159,7 @@ def raised(world, ob: Obstacle) -> MotionException | None:
             world.reopen(ob.node.id)
     if a.kind == "Place":
         c = closed_enclosure(world.scene, a.target)
-        return MotionException("inaccessible", a, (c,)) if c else checks.place_pose(world, a)[1]
+        return MotionException("inaccessible", a, (c,)) if c else check_place.place_pose(world, a)[1]
     if checks.invalid(world, a):
         return None
     return checks.motion(world, a)[0]
@@ -303,6 +304,7 @@ def _first_working(world, nav, task, assets, kind, chosen, rng, max_trials, bann
     used = {o.action for o in chosen}
     shuffled = list(assets)
     rng.shuffle(shuffled)
+    cands: Iterable[Any]
     if kind == "inaccessible":
         from epog_cli.executor.inject_access import BOX_TYPE, access_candidates
         occupied = _Occupied(world.scene)

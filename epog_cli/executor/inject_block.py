@@ -1,7 +1,7 @@
 """Blocking injection (DESIGN.md §7): a shield of real obstacles on every side a goal child is reached from.
 
 The executor tries a Pick from every approach pose in reach, nearest first
-(:func:`~epog_cli.executor.checks.pick_blocked`), so one body in front of the target blocks only the
+(:func:`~epog_cli.executor.check_rays.pick_blocked`), so one body in front of the target blocks only the
 poses behind it. A *shield* is up to three pickupable ProcTHOR assets at their real size, set down
 on the target's receptacle ``GAP`` from its footprint, each on one side of it through which the line
 from an approach pose in reach to the target enters its footprint, wide side across that line: the
@@ -12,7 +12,7 @@ pushed back on its receptacle (``Obstacle.shifts``: where it and its subtree sta
 things end up at the back of a counter.
 
 Candidates are screened by a vectorised copy of the executor's ray test (:func:`ray_hits`: per
-approach pose the five rays of ``checks.blocked``, where each enters the target's subtree, the
+approach pose the five rays of ``check_rays.blocked``, where each enters the target's subtree, the
 scene's other objects and each candidate body): every pose must see its target blocked by a
 majority of rays, the nearest pose by the lead most, and with the lead gone some pose must see it.
 :func:`works` then checks a shield in the probe world with the executor's own checks.
@@ -40,9 +40,9 @@ ALTERNATIVES = 2  # shields tried per target position (assets in two orders)
 
 # ---- the executor's rays, vectorised --------------------------------------------------------------
 def pose_rays(poses, aim: Box, cfg) -> tuple[np.ndarray, np.ndarray]:
-    """Return (origins, ends), arrays of shape (poses, 5, 3): the rays ``checks.blocked`` casts
+    """Return (origins, ends), arrays of shape (poses, 5, 3): the rays ``check_rays.blocked`` casts
     from each approach pose (``arm_rise_m`` above the aim, clamped to the arm's range) to ``aim``."""
-    from epog_cli.executor.checks import _aim_points
+    from epog_cli.executor.check_rays import _aim_points
 
     oz = min(max(aim.center[2] + cfg.arm_rise_m, cfg.arm_height_min_m), cfg.arm_height_max_m)
     ends = np.array([_aim_points((x, y), aim) for x, y in poses], dtype=float).reshape(-1, 5, 3)
@@ -80,14 +80,14 @@ def corners(boxes: Sequence[Box]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def named(counts: Counter) -> str | None:
-    """Return the body ``checks.blocked`` names for one pose's first hits: the most hit (ties: lowest id)."""
+    """Return the body ``check_rays.blocked`` names for one pose's first hits: the most hit (ties: lowest id)."""
     return sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))[0][0] if counts else None
 
 
 class Sight:
     """The rays from a target's approach poses and what they meet first: the target's subtree
     (``goal``: the ray arrives) or one of the scene's other visible objects (the target's object
-    ancestors are hidden, receptacles are never seen, as in ``checks.blocked``)."""
+    ancestors are hidden, receptacles are never seen, as in ``check_rays.blocked``)."""
 
     def __init__(self, scene: Scene, t: str, boxes: dict[str, Box], poses, cfg) -> None:
         goal = set(boxes)
@@ -205,7 +205,7 @@ def apart(c: np.ndarray, e: np.ndarray, boxes: Sequence[Box]) -> np.ndarray:
 
 def reach_poses(nav, scene: Scene, t: str, box: Box, reach: float) -> list[tuple[float, float]]:
     """Return the approach poses from which the arm reaches ``t`` standing at ``box``, nearest
-    first (``checks.poses_in_reach`` for a target not yet moved there)."""
+    first (``worldview.poses_in_reach`` for a target not yet moved there)."""
     return [ap for ap in approach_poses(nav, place_of(scene, t), box.center[:2])
             if footprint_gap((box_part(box),), ap) <= reach]
 
@@ -324,6 +324,7 @@ def works(world, ob) -> bool:
     rays (moved away) the Pick is not blocked any more."""
     from epog_cli.executor import bodies as B
     from epog_cli.executor import checks
+    from epog_cli.executor import check_rays
     from epog_cli.planning.primitives import parse_action
 
     a = parse_action(ob.action)
@@ -335,7 +336,7 @@ def works(world, ob) -> bool:
     body = world.bodies[ob.node.id]
     B.set_group(world.cid, body, B.HIDDEN)
     try:
-        return checks.pick_blocked(world, a) is None
+        return check_rays.pick_blocked(world, a) is None
     finally:
         B.set_group(world.cid, body, B.OBJECT)
 

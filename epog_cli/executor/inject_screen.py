@@ -55,7 +55,7 @@ class Occupied:
         if not len(idx):
             return np.ones(n, dtype=bool)
         gap = np.minimum(self.hi[idx][None], hi[:, None]) - np.maximum(self.lo[idx][None], lo[:, None])
-        return ~(gap > self.TOL).all(axis=2).any(axis=1)
+        return np.logical_not(np.any(np.all(gap > self.TOL, axis=2), axis=1))
 
     def free_many(self, boxes: Sequence[Box], allowed: Iterable[str]) -> np.ndarray:
         """Return, per box of ``boxes``, whether it overlaps no node box outside ``allowed``."""

@@ -18,13 +18,16 @@ scene, place and hand stay the same (beliefs are values: a changed belief is a n
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 from epog_cli.executor.config import ExecutorConfig
 from epog_cli.planning.belief import Belief, is_placeholder
 from epog_cli.planning.interfaces import TrialResult
 from epog_cli.planning.primitives import Action
 from epog_cli.scene.model import Scene
+
+if TYPE_CHECKING:
+    from epog_cli.executor.world import World
 
 
 def model_scene(belief: Belief) -> Scene:
@@ -56,7 +59,7 @@ class ModelWorlds:
     def __init__(self, nav, config: ExecutorConfig) -> None:
         self.nav = nav
         self.config = config
-        self._world = None
+        self._world: World | None = None
         self._of: tuple | None = None  # (scene, place, holding) the world was built from
         self.built = 0  # model worlds built this episode (for the record)
         self.trials = 0  # sequences tried in them

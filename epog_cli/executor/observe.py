@@ -60,7 +60,8 @@ def seen_node(scene: Scene, node_id: str, link: tuple[str, str] | None = None) -
     if seen is None:
         if len(_SEEN) > 200_000:  # a bound for sweeps over many houses
             _SEEN.clear()
-        seen = _SEEN[key] = SeenNode(*key)
+        seen = _SEEN[key] = SeenNode(n.id, n.category, link[0], "in" if link[1] == "in" else "on", n.open,
+                                     n.pickupable, n.container, n.box)
     return seen
 
 

@@ -5,6 +5,8 @@ checks, :mod:`epog_cli.executor.checks`, in a fresh PyBullet world of the house)
 from __future__ import annotations
 
 from epog_cli.executor import checks
+
+from epog_cli.executor import check_rays
 from epog_cli.executor.config import ExecutorConfig
 from epog_cli.executor.observe import closed_enclosure
 from epog_cli.planning.primitives import Action
@@ -32,7 +34,7 @@ def probe_scene(scene: Scene, config: ExecutorConfig = ExecutorConfig()) -> Prob
             if place not in w.nav.places or checks._reach(w, a) is not None:
                 out["out_of_reach"] += 1
                 continue
-            exc = checks.blocked(w, a, n.box, set(w.scene.subtree(n.id)), n.id)
+            exc = check_rays.blocked(w, a, n.box, set(w.scene.subtree(n.id)), n.id)
             if exc is not None:
                 out["blocked"] += 1
                 out["blocked_by_fixed"] += not w.scene.node(exc.objects[0]).pickupable

@@ -37,9 +37,10 @@ from typing import Sequence
 from epog_cli.executor import bodies as B
 from epog_cli.executor import checks
 from epog_cli.executor.config import ExecutorConfig
-from epog_cli.executor.geometry import boxes_overlap, parts_overlap, shelves, subtree_boxes
+from epog_cli.executor.geometry import overlapping_furniture, shelves, subtree_boxes
 from epog_cli.executor.observe import counted, observation
 from epog_cli.executor.parking import add_parking
+from epog_cli.executor.pool import BodyPool, build, mass_group, node_specs
 from epog_cli.planning.primitives import Action, MotionException, Observation, StepResult
 from epog_cli.scene.model import Box, Scene
 from epog_cli.scene.navigation import place_of
@@ -98,9 +99,8 @@ class World:
                 self.scene.add(node, parent=parent, relation=relation)
             self._apply_moves(ob)
         self.parking = add_parking(self.scene, nav, config)
-        self.cid, self._stock = B.connect(config.gui)
-        # the bodies (fixed once built: an open container's lid is parked, not removed)
-        self._spec_at: dict[int, tuple] = {}  # body -> what it was made as (see _node_specs)
+        self.pool = BodyPool(config.gui)  # the bodies, fixed once built (an open container's lid is parked)
+        self.cid = self.pool.cid
         self.bodies: dict[str, int] = {}
         self.node_at: dict[int, str] = {}
         self.masses: dict[int, float] = {}
@@ -108,11 +108,11 @@ class World:
         self.lift_memo: dict = {}  # the lift simulations of this world by their starting state (checks)
         built = [n for n in self.scene.nodes() if n.box is not None and n.kind in ("receptacle", "object")]
         robot_spec = ("robot", config.robot_radius_m, config.robot_height_m)
-        specs = {n.id: self._node_specs(n) for n in built}
+        specs = {n.id: node_specs(n, config) for n in built}
         shelf_specs = [("shelf", n.id, k, plate) for n in built if n.kind == "receptacle"
                        for k, plate in shelves(self.scene, n.id, config.wall_m)]
-        self._take_stock([("floor",), robot_spec, *(s for n in built for s in specs[n.id]), *shelf_specs])
-        self.floor = self._make(("floor",), (0.0, 0.0, 0.0), B.FLOOR, lambda: B.floor(self.cid))
+        self.pool.take_stock([("floor",), robot_spec, *(s for n in built for s in specs[n.id]), *shelf_specs])
+        self.floor = self.pool.make(("floor",), (0.0, 0.0, 0.0), B.FLOOR, lambda: B.floor(self.cid))
         self.overlapping = overlapping_furniture(self.scene)
         for n in built:
             self._add_body(n.id, specs[n.id])
@@ -121,14 +121,14 @@ class World:
         self.shelf_under: dict[str, int] = {}  # {the thing a plate holds: the plate body}
         for spec in shelf_specs:
             plate = spec[3]
-            body = self._make(spec, plate.center, B.RECEPTACLE,
-                              lambda: B.solid_box(self.cid, plate.center, plate.size, 0.0, B.RECEPTACLE))
+            body = self.pool.make(spec, plate.center, B.RECEPTACLE,
+                                  lambda: B.solid_box(self.cid, plate.center, plate.size, 0.0, B.RECEPTACLE))
             self.shelf_owner[body] = spec[1]
             self.shelf_under[spec[2]] = body
         x, y = nav.point(start_room)
-        self.robot = self._make(robot_spec, (x, y, config.robot_height_m / 2), B.ROBOT,
-                                lambda: B.robot(self.cid, (x, y), config.robot_radius_m, config.robot_height_m))
-        self._stock = {}
+        self.robot = self.pool.make(robot_spec, (x, y, config.robot_height_m / 2), B.ROBOT,
+                                    lambda: B.robot(self.cid, (x, y), config.robot_radius_m, config.robot_height_m))
+        self.pool.done_building()
         self.state.ignored = B.ignore_initial_overlaps(self.cid, self._supports())
         self.state.last_obs = self._perceive()
 
@@ -141,72 +141,19 @@ class World:
         return {b: {self.floor} for b in self.bodies.values() if self.masses.get(b, 0.0) > 0}
 
     # ---- bodies -------------------------------------------------------------------------
-    def _node_specs(self, n) -> list[tuple]:
-        """Return what node ``n``'s body (and its lid, for an openable container) is made of —
-        its kind first (``open_box``, ``parts``, ``solid``; ``lid``), then shape, mass, collision
-        group, everything but the pose —: two bodies of one spec are the same body once posed, so
-        a kept one can stand in for a new one (:meth:`_make`); :func:`_build` makes a new one."""
-        box, cfg = n.box, self.cfg
-        mass, group = self._mass_group(n)
-        if n.container:
-            out = [("open_box", n.id, tuple(box.size), cfg.wall_m, mass, group)]
-            if n.open is not None:
-                out.append(("lid", n.id, tuple(box.size), cfg.wall_m))
-            return out
-        if n.parts and n.kind != "object":
-            return [("parts", n.id, tuple(box.center), tuple(n.parts), group)]
-        return [("solid", n.id, tuple(box.size), mass, group)]
-
-    def _mass_group(self, n) -> tuple[float, int]:
-        """Return (mass, collision group) of node ``n``'s body: an object's mass from its box, at
-        the configured density (0.02-10 kg); furniture is static (mass 0)."""
-        if n.kind != "object":
-            return 0.0, B.RECEPTACLE
-        box = n.box
-        return max(0.02, min(10.0, self.cfg.density_kg_m3 * box.size[0] * box.size[1] * max(box.size[2], 0.004))), \
-            B.OBJECT
-
-    def _take_stock(self, wanted: list[tuple]) -> None:
-        """Keep, of the bodies a closed world left in this client (``self._stock``), those this
-        world makes too (by spec) and remove the others; when fewer are kept than removed (another
-        house), or the client holds bodies the stock does not name, start from an empty world."""
-        stock, want = self._stock, set(wanted)
-        if not stock:
-            return
-        keep = {s: b for s, b in stock.items() if s in want}
-        drop = [b for s, b in stock.items() if s not in keep]
-        if len(keep) < len(drop) or B.body_count(self.cid) != len(stock):
-            B.empty(self.cid)
-            self._stock = {}
-            return
-        B.remove(self.cid, sorted(drop))
-        self._stock = keep
-
-    def _make(self, spec: tuple, center, group: int, make) -> int:
-        """Return the body of ``spec`` at ``center`` (unturned, at rest): the kept one when the
-        stock has it (``bodies.renew``), else ``make()``'s new one."""
-        body = self._stock.pop(spec, None)
-        if body is None:
-            body = make()
-        else:
-            B.renew(self.cid, body, center, group, group in (B.OBJECT, B.HELD))
-
-        self._spec_at[body] = spec
-        return body
-
     def _add_body(self, nid: str, specs: list[tuple] | None = None) -> None:
-        """Give node ``nid`` its body (of ``specs``, its :meth:`_node_specs` when not given; kept or
-        new, :meth:`_make`) and, for an openable container, its lid: on while closed, parked while open."""
+        """Give node ``nid`` its body (of ``specs``, its ``pool.node_specs`` when not given; kept or
+        new, ``BodyPool.make``) and, for an openable container, its lid: on while closed, parked while open."""
         n = self.scene.node(nid)
         box, cid = n.box, self.cid
-        specs = self._node_specs(n) if specs is None else specs
-        mass, group = self._mass_group(n)
-        body = self._make(specs[0], box.center, group, lambda: _build(cid, specs[0], box.center))
+        specs = node_specs(n, self.cfg) if specs is None else specs
+        mass, group = mass_group(n, self.cfg)
+        body = self.pool.make(specs[0], box.center, group, lambda: build(cid, specs[0], box.center))
         self.bodies[nid], self.node_at[body], self.masses[body] = body, nid, mass
         self._created[nid] = (box.size[0], box.size[1])
         if len(specs) > 1:
-            lid = self._make(specs[1], B.lid_center(box.center, box.size, self.cfg.wall_m), B.LID,
-                             lambda: _build(cid, specs[1], box.center))
+            lid = self.pool.make(specs[1], B.lid_center(box.center, box.size, self.cfg.wall_m), B.LID,
+                                 lambda: build(cid, specs[1], box.center))
             if mass > 0:  # a box's lid rests in its walls' tops: they never push each other
                 B.ignore_pair(cid, body, lid)
             if n.open is False:
@@ -221,20 +168,16 @@ class World:
 
     def remove_node(self, nid: str) -> None:
         """Remove ``nid`` and its subtree from the graph and the simulation (for injection trials)."""
-        import pybullet as p
         for i in self.scene.subtree(nid):
             for lids in (self.state.lids, self.state.parked_lids):
                 if i in lids:
-                    lid = lids.pop(i)
-                    self._spec_at.pop(lid, None)
-                    p.removeBody(lid, physicsClientId=self.cid)
+                    self.pool.remove(lids.pop(i))
             if i in self.bodies:
                 b = self.bodies.pop(i)
                 self.state.ignored = {pr for pr in self.state.ignored if b not in pr}
                 self.node_at.pop(b, None)
                 self.masses.pop(b, None)
-                self._spec_at.pop(b, None)
-                p.removeBody(b, physicsClientId=self.cid)
+                self.pool.remove(b)
         self.scene.remove(nid)
 
     def _apply_moves(self, ob) -> list[str]:
@@ -272,7 +215,7 @@ class World:
         for m, _ in (*ob.moves, *ob.shifts) if moves else ():
             parent, rel, box = self._moved_from.pop(m)
             self.scene.replace_node(_with_box(self.scene.node(m), box))
-            self.scene.move(m, parent, rel)
+            self.scene.move(m, parent, "in" if rel == "in" else "on")
             self.pose_bodies({m: box})
         self.state.closing.discard(ob.node.id)
         for node in ob.nodes():
@@ -553,22 +496,14 @@ class World:
         render_png(self, path, width, height)
 
     def close(self) -> None:
-        """Give the physics client back with its bodies, for the next world (``bodies.release``;
+        """Give the physics client back with its bodies, for the next world (``BodyPool.release``;
         the next world keeps those it would make and removes the others); idempotent."""
         if self.cid is not None and self.cid >= 0:
             try:
                 B.restore_pairs(self.cid, self.state.ignored)  # the next world's bodies start as new ones
-                B.release(self.cid, self.cfg.gui, self._kept())
+                self.pool.release()
             finally:
                 self.cid = -1
-
-    def _kept(self) -> dict | None:
-        """Return {spec: body} of every body of the world, or None when that would not name each
-        body of the client exactly once (then the client is emptied)."""
-        stock = {spec: b for b, spec in self._spec_at.items()}
-        if len(stock) != len(self._spec_at) or B.body_count(self.cid) != len(stock):
-            return None
-        return stock
 
     def __enter__(self) -> "World":
         return self
@@ -581,40 +516,6 @@ class World:
             self.close()
         except Exception:
             pass
-
-
-def overlapping_furniture(scene: Scene, tol: float = 0.01) -> dict[str, frozenset[str]]:
-    """Return, per receptacle, the other receptacles whose solid parts interpenetrate its own by
-    more than ``tol`` in the scene as given (a chair tucked under a table). Their boxes overlap
-    only because a box is coarser than the furniture; what is put on one never collides with the
-    other (ParkingArea mats aside)."""
-    recs = [n for n in scene.receptacles() if n.box is not None and n.category != "ParkingArea"]
-    out: dict[str, set[str]] = {}
-    for i, a in enumerate(recs):
-        for b in recs[i + 1:]:
-            if not boxes_overlap(a.box, b.box, tol):
-                continue
-            if any(parts_overlap(pa, pb, tol) for pa in a.solid_parts() for pb in b.solid_parts()):
-                out.setdefault(a.id, set()).add(b.id)
-                out.setdefault(b.id, set()).add(a.id)
-    return {k: frozenset(v) for k, v in out.items()}
-
-
-def _build(cid: int, spec: tuple, center) -> int:
-    """Return a new body made as ``spec`` (:meth:`World._node_specs`) says, by its kind
-    (``spec[0]``), for a node whose box is centred at ``center``."""
-    kind = spec[0]
-    if kind == "open_box":
-        _, _, size, wall, mass, group = spec
-        return B.open_box(cid, center, size, wall, mass, group)
-    if kind == "lid":
-        _, _, size, wall = spec
-        return B.lid(cid, center, size, wall)
-    if kind == "parts":
-        _, _, _, parts, group = spec
-        return B.parts_body(cid, center, parts, group)
-    _, _, size, mass, group = spec
-    return B.solid_box(cid, center, size, mass, group)
 
 
 def _with_box(node, box: Box):
