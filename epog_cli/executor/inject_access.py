@@ -20,6 +20,7 @@ from typing import Iterator
 import numpy as np
 
 from epog_cli.executor.geometry import top_face, wall_of
+from epog_cli.executor.obstacle import Obstacle, dims as _dims
 from epog_cli.planning.primitives import Action
 from epog_cli.scene.assets import assets_of_type
 from epog_cli.scene.model import Box, Node, Scene
@@ -33,11 +34,6 @@ def box_assets(task) -> list:
     if BOX_TYPE in set(task.categories()):
         return []
     return sorted((a for a in assets_of_type(BOX_TYPE) if a.pickupable), key=lambda a: a.asset_id)
-
-
-def _dims(a, yaw90: bool) -> tuple[float, float, float]:
-    x, up, z = a.size_xyz  # ProcTHOR (x, y-up, z) → ours (x, y, z-up)
-    return (z, x, up) if yaw90 else (x, z, up)
 
 
 def inner_floor(box: Box, wall: float) -> float:
@@ -61,8 +57,6 @@ def access_candidates(scene: Scene, task, assets, nid: str, wall: float, free) -
     """Yield inaccessibility obstacles (see the module doc) around goal children of ``task``, per
     child the assets in order, each in its first orientation that fits; ``free(centres, sizes,
     allowed)`` says, per box (arrays of shape (N, 3)), whether it overlaps nothing outside ``allowed``."""
-    from epog_cli.executor.inject import Obstacle
-
     dims = [np.array([_dims(a, yaw90) for a in assets], dtype=float).reshape(-1, 3) for yaw90 in (False, True)]
     for t in _targets(scene, task):
         tn = scene.node(t)
