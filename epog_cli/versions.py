@@ -22,7 +22,7 @@ RECORD_SCHEMA: RecordSchema = get_args(RecordSchema)[0]
 
 #: The benchmark's side of an episode: the PyBullet world, its exceptions and their injection,
 #: navigation and travel, what the robot observes, the scene model and the judge.
-EXECUTOR_VERSION = 2
+EXECUTOR_VERSION = 3
 
 #: Each built-in method (``method=NAME``), by name.
 METHOD_VERSIONS = MappingProxyType({

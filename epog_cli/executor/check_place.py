@@ -32,6 +32,10 @@ from epog_cli.planning.primitives import Action, MotionException
 from epog_cli.scene.navigation import place_of
 from epog_cli.scene.reach import approach_point
 
+#: m: what the robot puts down has its centre this far inside the top face shrunk by ``secure_margin_m``,
+#: so that, spots rounded to the µm, it is securely held when its support is lifted (``check_lift.held_split``)
+SECURE_SLACK = 0.001
+
 
 def _surface(world: WorldView, y: str):
     """Return :func:`_surface_of` node ``y``'s box in world ``world``."""
@@ -52,8 +56,8 @@ def _spots_key(world: WorldView, x: str, y: str) -> tuple:
     """Return the values :func:`_spots` of (x, y) depends on: the target's box, whether it is a
     container, its parts, the placed object's size and the settings (hashable)."""
     yn, cfg = world.scene.node(y), world.cfg
-    return (yn.box, bool(yn.container), yn.parts, world.scene.node(x).box.size, cfg.wall_m, cfg.secure_margin_m,
-            cfg.place_grid)
+    return (yn.box, bool(yn.container), yn.parts, world.scene.node(x).box.size, cfg.wall_m,
+            cfg.secure_margin_m + SECURE_SLACK, cfg.place_grid)
 
 
 def _spots(world: WorldView, x: str, y: str) -> tuple[tuple | None, list[tuple[bool, tuple, frozenset]]]:
@@ -94,7 +98,8 @@ def _spots_of(ybox, container: bool, yparts, xsize, wall_m: float, m: float, n: 
 def _candidates(world: WorldView, approach, spots) -> tuple[tuple[float, bool, tuple[float, float]], ...]:
     """Return the candidate spots in reach of base position ``approach``: (-distance rounded to
     the µm, yaw90, centre), farthest first; ``spots`` is :func:`_spots` of what goes where."""
-    return _candidates_of(spots, (approach[0], approach[1]), world.cfg.secure_margin_m, world.cfg.reach_m)
+    return _candidates_of(spots, (approach[0], approach[1]), world.cfg.secure_margin_m + SECURE_SLACK,
+                          world.cfg.reach_m)
 
 
 @lru_cache(maxsize=CANDIDATES_MEMO)
