@@ -128,7 +128,7 @@ def _brute_candidates(w, x, y, ap):
     yaw, plus the face's point nearest the base, within reach, farthest first."""
     cfg, yb = w.cfg, w.scene.node(y).box
     x0, y0, x1, y1 = yb.footprint()
-    m, n = cfg.secure_margin_m, cfg.place_grid
+    m, n = cfg.secure_margin_m + 0.001, cfg.place_grid  # the doc: 1 mm inside the secure part
     out = set()
     for yaw90 in (False, True):
         mx, my = min(m, (x1 - x0) / 2), min(m, (y1 - y0) / 2)

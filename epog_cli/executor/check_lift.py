@@ -1,18 +1,18 @@
 """The ``unstable`` check: a simulated lift (paper Fig. 4; :mod:`~epog_cli.executor.checks` has the
 order of the checks).
 
-which resting things are *securely held*: lifting x carries x and, recursively,
-  every graph child that is ``in`` its parent or whose centre of mass (box centre) lies inside
-  its parent's top face shrunk by ``secure_margin_m``. Not securely held: the other children
-  (with their subtrees) and any object outside x's subtree whose underside touches (within 1 cm)
-  the top of a carried body over an overlapping area. If there are such things, the lift is
-  simulated: note the poses of the bodies that will move; freeze every other dynamic body; raise the carried bodies kinematically
-  by ``lift_height_m`` over ``lift_steps`` steps, then hold for ``settle_steps`` (240 Hz, gravity
-  on); a not-held thing that moved more than ``fall_threshold_m`` relative to x or tilted more
-  than ``fall_tilt_deg`` has fallen; put the moved bodies back, at rest. Anything fallen → unstable, naming the
-  top-most not-held thing whose subtree moved most. So a fruit well inside a plate is carried
-  with it, and a book overhanging the edge of the object under it drops and makes the Pick fail;
-  a thing near the rim but still supported is simulated and stays (no exception).
+Which resting things are *securely held*: lifting x carries x and, recursively,
+every graph child that is ``in`` its parent or whose centre of mass (box centre) lies inside
+its parent's top face shrunk by ``secure_margin_m``. Not securely held: the other children
+(with their subtrees) and any object outside x's subtree whose underside touches (within 1 cm)
+the top of a carried body over an overlapping area. If there are such things, the lift is
+simulated: note the poses of the bodies that will move; freeze every other dynamic body; raise the carried bodies kinematically
+by ``lift_height_m`` over ``lift_steps`` steps, then hold for ``settle_steps`` (240 Hz, gravity
+on); a not-held thing that moved more than ``fall_threshold_m`` relative to x or tilted more
+than ``fall_tilt_deg`` has fallen; put the moved bodies back, at rest. Anything fallen → unstable, naming the
+top-most not-held thing whose subtree moved most. So a fruit well inside a plate is carried
+with it, and a book overhanging the edge of the object under it drops and makes the Pick fail;
+a thing near the rim but still supported is simulated and stays (no exception).
 """
 
 from __future__ import annotations

@@ -1,18 +1,19 @@
 """The ``collision`` check: the search for a free pose on the target (paper Fig. 4;
 :mod:`~epog_cli.executor.checks` has the order of the checks).
 
-candidate poses for the placed object (with its carried subtree): a
-  ``place_grid``² grid of centres over the target's top face shrunk by ``secure_margin_m``
-  (inside an open container: its interior, keeping the footprint inside the walls), at yaw 0°
-  and 90°, within reach of the approach pose, tried farthest from the robot first (a surface
-  fills from the back, so what is put down first does not stand in the way of what comes next).
-  On furniture with ``parts`` (an L/U counter) only centres on a part count. A pose is free when
-  no body of the subtree penetrates another body (``getClosestPoints`` deeper than
-  ``penetration_tol_m``), the target, its ancestors, furniture overlapping them in the source
-  house (``World.overlapping``: a chair tucked under the table), the robot and the floor aside.
-  The first free pose that is not blocked (rays as above, to the pose) is used. Free poses but
-  all blocked → blocked by the object that blocked most of them; no free pose → collision with
-  the body that spoiled most candidates (the target itself when nothing fits at all).
+Candidate poses for the placed object (with its carried subtree): a
+``place_grid``² grid of centres over the target's top face shrunk by ``secure_margin_m`` and 1 mm
+(:data:`SECURE_SLACK`: what is put down is securely held)
+(inside an open container: its interior, keeping the footprint inside the walls), at yaw 0°
+and 90°, within reach of the approach pose, tried farthest from the robot first (a surface
+fills from the back, so what is put down first does not stand in the way of what comes next).
+On furniture with ``parts`` (an L/U counter) only centres on a part count. A pose is free when
+no body of the subtree penetrates another body (``getClosestPoints`` deeper than
+``penetration_tol_m``), the target, its ancestors, furniture overlapping them in the source
+house (``World.overlapping``: a chair tucked under the table), the robot and the floor aside.
+The first free pose that is not blocked (rays as above, to the pose) is used. Free poses but
+all blocked → blocked by the object that blocked most of them; no free pose → collision with
+the body that spoiled most candidates (the target itself when nothing fits at all).
 """
 
 from __future__ import annotations

@@ -1,12 +1,12 @@
 """The ``blocked`` check (paper Fig. 4; :mod:`~epog_cli.executor.checks` has the order of the checks).
 
-from the approach pose (``arm_rise_m`` above the
-  aim, clamped to the arm's range) five rays go to the target (centre, ±35 % of its half-width
-  across the line of sight, ±35 % of its half-height); the rays see only movable objects
-  (receptacles, robot and the hand's load are ignored), and the target's ancestors are hidden.
-  A ray that hits the target's subtree first (for Place: the placed subtree at its pose, or
-  nothing) is clear; when at least ``ray_majority`` rays hit another object first, the target
-  (pose) is blocked by the object hit most.
+From the approach pose (``arm_rise_m`` above the
+aim, clamped to the arm's range) five rays go to the target (centre, ±35 % of its half-width
+across the line of sight, ±35 % of its half-height); the rays see only movable objects
+(receptacles, robot and the hand's load are ignored), and the target's ancestors are hidden.
+A ray that hits the target's subtree first (for Place: the placed subtree at its pose, or
+nothing) is clear; when at least ``ray_majority`` rays hit another object first, the target
+(pose) is blocked by the object hit most.
 """
 
 from __future__ import annotations
