@@ -8,7 +8,9 @@ server breaks in the middle of a sweep), and Ollama's routes (``/api/chat``, ``/
 Modes: ``ok`` (a scripted answer, or one built by ``answer(messages)``), ``500``, ``404``,
 ``hang`` (never answers until stopped), ``garbage`` (not JSON), ``truncated`` (half a JSON body),
 ``big`` (a 1 MB answer), ``surrogate`` (an answer holding a lone surrogate), ``empty``
-(an empty answer). ``refused()`` returns a base URL on which nothing listens.
+(an empty answer), ``drip`` (a good answer whose body comes one byte every ``drip_s`` seconds,
+after the headers) and ``drip_head`` (the status line and headers drip too): never idle for
+long, so only a wall-clock bound stops them. ``refused()`` returns a base URL on which nothing listens.
 """
 
 from __future__ import annotations
@@ -50,8 +52,9 @@ class StandIn:
 
     def __init__(self, mode: str = "ok", answer: Callable[[list], str] | str = "[]",
                  models: tuple[str, ...] = (MODEL,), models_ok: bool = False,
-                 usage: tuple[int, int] = (10, 5)) -> None:
+                 usage: tuple[int, int] = (10, 5), drip_s: float = 0.5) -> None:
         self.mode, self.answer, self.models, self.models_ok = mode, answer, models, models_ok
+        self.drip_s = drip_s
         self.usage = usage
         self.calls = 0
         self.requests: list[tuple[str, dict]] = []
@@ -105,6 +108,8 @@ class StandIn:
                 if self.path.endswith(("/api/chat", "/api/generate")):
                     return self._send(200, json.dumps(_ollama(self.path, body.get("model"), text, outer.usage)).encode())
                 raw = json.dumps(_completion(text, usage=outer.usage), ensure_ascii=True).encode()
+                if mode in ("drip", "drip_head"):
+                    return outer._drip(self, raw)
                 self._send(200, raw)
 
         self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
@@ -122,6 +127,25 @@ class StandIn:
         h.send_header("Content-Length", str(len(msg)))
         h.end_headers()
         h.wfile.write(msg)
+
+    def _drip(self, h: BaseHTTPRequestHandler, body: bytes) -> None:
+        """Send a 200 answer with ``body`` one byte every ``drip_s`` s (the head too in ``drip_head``)
+        until it is sent, the client hangs up or the server stops."""
+        head = (f"HTTP/1.1 200 OK\r\nContent-Type: application/json\r\nContent-Length: {len(body)}\r\n"
+                "\r\n").encode()
+        if self.mode == "drip":
+            h.wfile.write(head)
+            data = body
+        else:
+            data = head + body
+        try:
+            for i in range(len(data)):
+                h.wfile.write(data[i:i + 1])
+                h.wfile.flush()
+                if self._stop.wait(self.drip_s):
+                    return
+        except OSError:  # the client gave up and closed the connection
+            return
 
     @property
     def root(self) -> str:

@@ -213,6 +213,10 @@ class LiteLLMBackend:
                             f"export {missing[0]}=<your key> in the shell that runs epog "
                             "(keys are read from the environment only, never from configs)")
 
+    def prepare(self) -> None:
+        """Import litellm now (2 s), before an attempt's wall-clock bound starts."""
+        import_litellm()
+
     def _supports_schema(self) -> bool:
         if self._schema_ok is None:
             try:

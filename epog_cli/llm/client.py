@@ -8,9 +8,15 @@
   provider failures raise :class:`LLMCallError` with a message scrubbed of secrets. The planner
   adapters let it through, so the episode ends with ``llm_error`` (not a result) instead of
   carrying on with a default guess.
+* Both bounds are wall clock, whatever the server does (a server that drips one byte every
+  0.5 s defeats an HTTP client's idle-read timeout, which is all ``timeout=`` means to litellm's
+  httpx transports): an attempt runs in a daemon thread that is abandoned, its answer dropped,
+  once ``timeout_s`` has passed (:func:`call_within`; its connection closes when the server
+  stops or goes idle for ``timeout_s``); a backend that runs in this process (``in_process``:
+  ``llm=local``, whose generation stops itself at the deadline) is called directly.
 * The client's clock starts when it is made: once ``episode_timeout_s`` has passed, no attempt
-  starts and :class:`EpisodeTimeout` (reason ``timeout``) is raised; each attempt's own timeout
-  is cut to the time left.
+  starts and :class:`EpisodeTimeout` (reason ``timeout``) is raised; each attempt's own bound
+  is cut to the time left, so the episode's bound stops a call in progress.
 * Every answer is stored in the response cache (when configured), capped at
   ``MAX_ANSWER_CHARS + 1`` characters and marked with whether the caller's ``accept`` check
   passed (it parsed). A live backend is served only answers that parsed (the others are kept for
@@ -23,6 +29,7 @@
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from dataclasses import asdict, dataclass, replace
 from typing import Any, Callable, Sequence
@@ -98,6 +105,34 @@ class EpisodeTimeout(LLMCallError):
     """The episode's wall-clock bound (``llm.episode_timeout_s``) ran out (reason ``timeout``)."""
 
     reason = "timeout"
+
+
+class AttemptTimeout(TimeoutError):
+    """An attempt got no whole answer within its wall-clock bound (retryable, like any timeout)."""
+
+
+def call_within(call: Callable[[Request], RawResponse], request: Request, bound_s: float) -> RawResponse:
+    """Return ``call(request)`` run in a daemon thread, or raise what it raised; AttemptTimeout
+    once ``bound_s`` seconds have passed without its end (the thread is left to finish on its
+    own, its answer dropped; being a daemon it never holds up the process's exit)."""
+    box: list = []
+    done = threading.Event()
+
+    def attempt() -> None:
+        try:
+            box.append((True, call(request)))
+        except BaseException as e:  # handed to the caller as it is
+            box.append((False, e))
+        finally:
+            done.set()
+
+    threading.Thread(target=attempt, name="epog-llm-attempt", daemon=True).start()
+    if not done.wait(bound_s):
+        raise AttemptTimeout(f"no whole answer within {bound_s:.3g} s (wall clock)")
+    ok, value = box[0]
+    if ok:
+        return value
+    raise value
 
 
 def status_of(exc: BaseException) -> int | None:
@@ -187,6 +222,9 @@ class LLMClient:
             return self._account(done, purpose, prompt_version)
         if cache_only:
             raise self._replay_miss(purpose, prompt_version, key)
+        prepare = getattr(self.backend, "prepare", None)
+        if prepare is not None:  # imports and the like, before the attempt's clock starts
+            prepare()
         request = Request(messages=tuple(dict(m) for m in messages), temperature=float(self.settings.temperature),
                           max_tokens=int(self.settings.max_tokens), timeout_s=float(self.settings.timeout_s),
                           schema=schema)
@@ -234,7 +272,9 @@ class LLMClient:
             if left is not None and left < request.timeout_s:
                 request = replace(request, timeout_s=max(0.05, left))
             try:
-                return self.backend.call(request), attempt
+                if getattr(self.backend, "in_process", False):
+                    return self.backend.call(request), attempt
+                return call_within(self.backend.call, request, request.timeout_s), attempt
             except UserError:
                 raise
             except Exception as exc:  # provider errors come in many classes; classified below

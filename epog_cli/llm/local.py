@@ -216,6 +216,9 @@ class LocalBackend(LiteLLMBackend):
     """``llm=local``: litellm → the ``epog-local`` custom provider → llama-cpp-python, on the file
     :func:`resolve_model` names. ``model`` (the cache identity) is ``name@sha256-prefix``."""
 
+    #: generation runs in this process (the client cannot abandon it) and stops itself at the deadline
+    in_process = True
+
     def __init__(self, settings: LLMSettings) -> None:
         if settings.model not in _ACCEPTED_MODELS:
             raise UserError(f"llm.model={settings.model}", "llm=local runs a model file, not a model name",
