@@ -4,13 +4,17 @@
 Interruption (DESIGN.md §10): pool workers ignore SIGINT, so a Ctrl-C reaches the coordinator
 only; when the coordinator stops consuming (Ctrl-C, SIGTERM, the circuit breaker, a set-up error)
 the pool's workers are terminated at once, queued cells never start, and records are only ever
-written atomically, so no half record is left.
+written atomically, so no half record is left. A coordinator that is killed outright (SIGKILL, the
+OOM killer) takes its workers with it (:func:`die_with`), and with them the forkserver and the
+resource tracker, which live only as long as a process holds their pipes.
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import os
 import signal
+import threading
 import time
 import traceback
 from dataclasses import dataclass
@@ -18,6 +22,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping
 
 from epog_cli.bench.cells import Cell
+from epog_cli.bench.pool_server import set_parent_death_signal
 from epog_cli.bench.records import write_record
 from epog_cli.bench.resume import complete_record, recorded
 from epog_cli.bench.sweep_dir import SweepError, record_path
@@ -84,13 +89,54 @@ def run_serial(jobs, run_cell: RunCell, out_dir: str) -> Iterator[Outcome]:
 _DONE = None  # in a pool worker: the queue each finished cell's Outcome goes to (per-cell progress)
 
 
-def worker_init(done=None) -> None:
-    """Set up a pool worker: ignore SIGINT (the coordinator stops the workers), die on SIGTERM;
-    ``done``: the queue to report each finished cell on (:func:`execute_group`)."""
+def worker_init(done=None, coordinator: int | None = None) -> None:
+    """Set up a pool worker: ignore SIGINT (the coordinator stops the workers), die on SIGTERM and
+    with the ``coordinator`` process (its pid); ``done``: the queue to report each finished cell
+    on (:func:`execute_group`)."""
     global _DONE
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _DONE = done
+    if coordinator is not None:
+        die_with(coordinator)
+
+
+EXIT_ORPHANED = 70  # a worker's exit status when its coordinator died first
+
+
+def die_with(pid: int) -> None:
+    """Make this process end (``os._exit``) as soon as process ``pid`` ends, however it ends.
+
+    A forkserver's worker is the server's child, not the coordinator's, and the server lives as
+    long as its children do, so the parent-death signal alone would never fire: a daemon thread
+    waits on the coordinator's pidfd (Linux 5.3+; elsewhere it polls every 0.5 s). The parent-death
+    signal (``prctl(PR_SET_PDEATHSIG, SIGKILL)``, Linux) is set too, for a ``spawn`` pool, whose
+    workers are the coordinator's children."""
+    set_parent_death_signal(signal.SIGKILL)
+    try:
+        fd: int | None = os.pidfd_open(pid)
+    except ProcessLookupError:  # gone already
+        os._exit(EXIT_ORPHANED)
+    except (AttributeError, OSError):  # no pidfd here
+        fd = None
+    threading.Thread(target=_exit_when_gone, args=(pid, fd), name="epog-coordinator-watch", daemon=True).start()
+
+
+def _exit_when_gone(pid: int, fd: int | None) -> None:
+    import select
+
+    if fd is not None:
+        select.select([fd], [], [])  # a pidfd turns readable when its process has ended
+    else:
+        while True:
+            time.sleep(0.5)
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                break
+            except PermissionError:  # alive, another user's (cannot be ours, but do not exit)
+                pass
+    os._exit(EXIT_ORPHANED)
 
 
 def stop_pool(pool) -> None:
@@ -159,7 +205,7 @@ def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_chil
 
     ctx = pool_context(run_cell)
     done = ctx.Queue()
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init, initargs=(done,),
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init, initargs=(done, os.getpid()),
                                max_tasks_per_child=tasks_per_child)
     groups = [[job] for job in jobs] if tasks_per_child else scene_groups(jobs)
     finished = False
@@ -235,7 +281,7 @@ def pool_context(run_cell: RunCell | None = None):
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
         module = getattr(getattr(run_cell, "func", run_cell), "__module__", None)
-        preload = ["epog_cli.bench.launchers", *EPISODE_MODULES] + (
+        preload = ["epog_cli.bench.pool_server", "epog_cli.bench.launchers", *EPISODE_MODULES] + (
             [module] if module and module != "__main__" else [])
         ctx.set_forkserver_preload(preload)
         return ctx
