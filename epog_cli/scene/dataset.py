@@ -6,7 +6,9 @@ ProcTHOR-10k release ships them: JSON Lines, one house per line, optionally gzip
 ``<set>/<split>_<i>``. ``<set>`` is the output folder's name.
 
 One house at a time is read, converted, checked and written to a staging folder beside the
-output, so memory stays flat however long the file is. Only when every input has been read are
+output, so memory stays flat however long the file is; a line (or house file) longer than
+:data:`~epog_cli.scene.limits.MAX_HOUSE_BYTES` is an invalid house (``--skip-invalid`` skips it),
+read past in constant memory and linear time. Only when every input has been read are
 the staged files synced and renamed into the output folder and the ``manifest.json`` written;
 any error before that removes the staging folder, so a failed import writes nothing.
 
@@ -34,6 +36,7 @@ from typing import Any, BinaryIO, cast
 from epog_cli.atomic import fsync_dir
 from epog_cli.errors import SceneFormatError, UserError
 from epog_cli.scene.labels import is_safe_id
+from epog_cli.scene.limits import MAX_HOUSE_BYTES
 
 PAPER = "paper"
 BROKEN_TRAIN_HOUSES = frozenset({4752})  # the released protocol skips it
@@ -111,25 +114,33 @@ class _Counting:
         return True
 
 
-def iter_houses(src: Source, counter: list[int] | None = None) -> Iterator[tuple[int, bytes]]:
+@dataclass(frozen=True)
+class LongLine:
+    """A house too long to be one (``size`` bytes, over ``MAX_HOUSE_BYTES``), not kept in memory."""
+
+    size: int
+
+
+def iter_houses(src: Source, counter: list[int] | None = None) -> Iterator[tuple[int, bytes | LongLine]]:
     """Yield (index, raw JSON bytes) per house of ``src``: the whole file for a house file, one
-    non-blank line each (index = 0-based line) for a dataset. ``counter[0]`` follows the bytes
-    read from disk. SceneFormatError if the file cannot be read or decompressed."""
+    non-blank line each (index = 0-based line) for a dataset; a :class:`LongLine` instead of a house
+    longer than ``MAX_HOUSE_BYTES``. ``counter[0]`` follows the bytes read from disk.
+    SceneFormatError if the file cannot be read or decompressed."""
     try:
         with open(src.path, "rb") as raw:
             if not src.is_dataset:
-                data = raw.read()
+                data = raw.read(MAX_HOUSE_BYTES + 1)
                 if counter is not None:
                     counter[0] = len(data)
-                yield 0, data
+                yield 0, (data if len(data) <= MAX_HOUSE_BYTES else LongLine(os.fstat(raw.fileno()).st_size))
                 return
             counted = _Counting(raw)
             # _Counting reads like the binary file it wraps (all GzipFile asks of a fileobj)
             stream: Any = gzip.GzipFile(fileobj=cast(BinaryIO, counted)) if src.path.name.endswith(".gz") else counted
-            for i, line in enumerate(_lines(stream)):
+            for i, line in enumerate(bounded_lines(stream, MAX_HOUSE_BYTES)):
                 if counter is not None:
                     counter[0] = counted.done
-                if line.strip():
+                if isinstance(line, LongLine) or line.strip():
                     yield i, line
     except (OSError, EOFError, zlib.error) as e:
         problem = str(e) if isinstance(e, (EOFError, zlib.error, gzip.BadGzipFile)) else (e.strerror or str(e))
@@ -137,18 +148,33 @@ def iter_houses(src: Source, counter: list[int] | None = None) -> Iterator[tuple
                                "pass an intact ProcTHOR house or dataset file (gzip for .gz)") from None
 
 
-def _lines(stream: Any, chunk: int = 1 << 20) -> Iterator[bytes]:
-    """Yield the lines of a binary stream (without the newline), reading ``chunk`` bytes at a time."""
-    rest = b""
+def bounded_lines(stream: Any, limit: int, chunk: int = 1 << 20) -> Iterator[bytes | LongLine]:
+    """Yield the lines of a binary stream (without the newline), reading ``chunk`` bytes at a
+    time; a line longer than ``limit`` bytes comes as a :class:`LongLine` of its length, its bytes
+    dropped as they are read. Memory stays below ``limit + 2 * chunk``; each byte is looked at once."""
+    parts: list[bytes] = []
+    size = 0  # of the line so far (parts hold it unless it is over the limit)
     while True:
         block = stream.read(chunk)
         if not block:
             break
-        parts = (rest + block).split(b"\n")
-        rest = parts.pop()
-        yield from parts
-    if rest:
-        yield rest
+        start = 0
+        while (end := block.find(b"\n", start)) >= 0:
+            size += end - start
+            if size > limit:
+                yield LongLine(size)
+            else:
+                yield b"".join([*parts, block[start:end]]) if parts else block[start:end]
+            parts, size, start = [], 0, end + 1
+        size += len(block) - start
+        if size <= limit:
+            parts.append(block[start:])
+        else:
+            parts = []
+    if size > limit:
+        yield LongLine(size)
+    elif size:
+        yield b"".join(parts)
 
 
 # ------------------------------------------------------------------------------------ filter
@@ -363,11 +389,15 @@ def _house_entry(scene, sid: str, name: str, digest: str, task: str | None, src:
     return entry
 
 
-def _convert(data: bytes, sid: str, label: str, src: Source, index: int, selection: Selection):
+def _convert(data: "bytes | LongLine", sid: str, label: str, src: Source, index: int, selection: Selection):
     """Return (scene, text, tasks) for one house, or None when the filter passes it over.
     SceneFormatError when the house is malformed."""
     from epog_cli.scene.procthor import checked_scene_text
 
+    if isinstance(data, LongLine):
+        where = "line holds" if src.is_dataset else "file holds"
+        raise SceneFormatError(label, None, None, f"{where} {data.size} bytes, more than the {MAX_HOUSE_BYTES} "
+                               "a house may have", "a ProcTHOR house is well under 1 MB: check the file")
     try:
         house = json.loads(data)
     except UnicodeDecodeError:

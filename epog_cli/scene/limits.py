@@ -23,6 +23,7 @@ MAX_EXTENT_M = 60.0  # longest side of the floor plan's bounding box
 MAX_CELLS = 40_000  # navigation cells of that bounding box (50 m x 50 m at 0.25 m)
 MAX_NODES = 5_000  # house + rooms + every object, nested ones included
 MAX_SEGMENTS = 600  # walls + doors (every grid move is tested against each of them)
+MAX_HOUSE_BYTES = 8 << 20  # one house's JSON: a ProcTHOR-10k line or house file is well under 1 MB
 SCALE_FIX = "coordinates must be metres (a cm/m mix-up scales a house 100x); split or shrink the house"
 
 
