@@ -55,7 +55,7 @@ def execute_cell(run_cell: RunCell, cell: Cell, cid: str, out_dir: str | None) -
     raw = run_cell(cell)
     rec = complete_record(raw, cell, cid, time.perf_counter() - t0)
     if out_dir is not None:
-        write_record(record_path(out_dir, cid), rec)
+        write_record(record_path(out_dir, cid), rec, within=out_dir)
     return rec
 
 
@@ -319,7 +319,7 @@ def run_dask(jobs, run_cell: RunCell, out_dir: str, workers: int, address: str |
             cid = futures[fut]
             out = outcome_of(cid, fut.result)
             if write_dir is None and out.record is not None:
-                write_record(record_path(out_dir, cid), out.record)
+                write_record(record_path(out_dir, cid), out.record, within=out_dir)
             yield out
     finally:
         client.cancel(list(futures))

@@ -18,7 +18,7 @@ import socket
 import tempfile
 import urllib.parse
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from epog_cli.errors import UserError
 
@@ -199,17 +199,37 @@ def check_variants(cfg: Mapping[str, Any]) -> None:
                             f"use one of: {', '.join(options)} (docs/protocol-variants.md)")
 
 
+def check_no_links(out_dir: str | Path, writes: Sequence[str | Path] = ()) -> None:
+    """Raise UserError naming a symbolic link inside the results folder ``out_dir`` (an entry of
+    it or of its sweep folders, or a part of one of the files in ``writes``): epog never writes
+    through one (:func:`epog_cli.bench.sweep_dir.link_inside`)."""
+    from epog_cli.bench.sweep_dir import link_inside
+
+    link = link_inside(out_dir, writes)
+    if link is not None:
+        raise UserError(str(link), f"is a symbolic link inside --out {out_dir}; epog never writes, locks or "
+                        "deletes through one", "remove the link, or choose another --out")
+
+
+def _cache_file(cfg: Mapping[str, Any]) -> list[str]:
+    cache = (cfg.get("llm") or {}).get("cache")
+    return [str(cache)] if cache else []
+
+
 def preflight_sweep(cfg: Mapping[str, Any], out_dir: str | Path) -> None:
     """Raise UserError for the first set-up mistake of a sweep (see the module docstring)."""
     check_writable(out_dir, "--out")
     check_variants(cfg)
+    check_no_links(out_dir, _cache_file(cfg))
     check_llm(cfg.get("llm"))
     if str(cfg.get("launcher", "local")) == "dask":
         check_dask(cfg.get("dask_address"))
 
 
-def preflight_run(cfg: Mapping[str, Any], out_dir: str | Path) -> None:
-    """Raise UserError for the first set-up mistake of ``epog run`` (output folder, model)."""
+def preflight_run(cfg: Mapping[str, Any], out_dir: str | Path, writes: Sequence[str | Path] = ()) -> None:
+    """Raise UserError for the first set-up mistake of ``epog run`` (output folder, links inside it
+    on the way to the files it ``writes``, model)."""
     check_writable(out_dir, "--out")
     check_variants(cfg)
+    check_no_links(out_dir, [*writes, *_cache_file(cfg)])
     check_llm(cfg.get("llm"))

@@ -336,12 +336,13 @@ def dumps_record(record: Record | Mapping[str, Any]) -> str:
     return dumps_canonical(rec.to_dict())
 
 
-def write_record(path: str | Path, record: Record | Mapping[str, Any]) -> Path:
-    """Validate ``record`` and write it atomically to ``path``; return the path.
+def write_record(path: str | Path, record: Record | Mapping[str, Any], within: str | Path | None = None) -> Path:
+    """Validate ``record`` and write it atomically to ``path``; return the path. No link below
+    ``within`` (the results folder) is followed (:mod:`epog_cli.atomic`).
 
     Nothing is written when the record does not validate (:class:`RecordError`).
     """
-    return write_text_atomic(path, dumps_record(record))
+    return write_text_atomic(path, dumps_record(record), within=within)
 
 
 def read_record(path: str | Path, expected_id: str | None = None) -> Record | None:

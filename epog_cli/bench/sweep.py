@@ -27,7 +27,7 @@ from epog_cli.bench.cells import Cell
 from epog_cli.bench.launchers import LAUNCHERS, Outcome, RunCell, dispatch, submitit_executor
 from epog_cli.bench.resume import plan_sweep
 from epog_cli.bench.sweep_dir import (DirLock, SweepError, check_compatible, clear_error, note_error, record_path,
-                                      records_dir, remove_stale_temps, sweep_manifest)
+                                      records_dir, refuse_links, remove_stale_temps, sweep_manifest)
 from epog_cli.llm.breaker import CircuitBreaker
 from epog_cli.vocabulary import NOT_RESULTS
 
@@ -179,9 +179,10 @@ def run_sweep(cells: Sequence[Cell], run_cell: RunCell, out_dir: str | Path, lau
     t0 = time.perf_counter()
     manifest = sweep_manifest(cells, sweep_config)
     out_dir.mkdir(parents=True, exist_ok=True)
+    refuse_links(out_dir)
     with DirLock(out_dir), _sigterm_interrupts() as signals:
         merged = check_compatible(out_dir, manifest)
-        write_text_atomic(out_dir / "sweep.json", dumps_canonical(merged))
+        write_text_atomic(out_dir / "sweep.json", dumps_canonical(merged), within=out_dir)
         records_dir(out_dir).mkdir(exist_ok=True)
         remove_stale_temps(out_dir)
         plan = plan_sweep(cells, out_dir)

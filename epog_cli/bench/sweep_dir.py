@@ -6,6 +6,10 @@ Layout::
     out_dir/sweep.json                 composed config, versions, git commit, fingerprint, cells
     out_dir/records/<cell_id>.json     one record per finished cell
     out_dir/errors/<cell_id>.txt       traceback of a cell whose episode crashed (re-runs on resume)
+
+No symbolic link inside ``out_dir`` is followed (``out_dir`` itself may be one):
+:func:`link_inside` finds one before anything runs, and every write, lock and deletion goes
+through folders opened without following links (:mod:`epog_cli.atomic`).
 """
 
 from __future__ import annotations
@@ -138,17 +142,68 @@ def _versions_text(results: Any) -> str:
     return ", ".join(f"{k} {v}" for k, v in sorted(results.items()))
 
 
+#: The folders of a sweep directory whose entries :func:`link_inside` looks at (beside its own).
+SWEEP_FOLDERS = ("records", "errors", "scene-cache")
+
+
+def link_inside(out_dir: str | Path, paths: Sequence[str | Path] = ()) -> Path | None:
+    """Return the first symbolic link inside the results folder ``out_dir`` (``None``: none): an
+    entry of ``out_dir`` or of its :data:`SWEEP_FOLDERS`, or a part (below ``out_dir``) of one of
+    ``paths`` (files the run will write, e.g. a record or the response cache; paths outside
+    ``out_dir`` are not looked at)."""
+    out = Path(out_dir)
+    if not out.is_dir():
+        return None
+    for folder in (out, *(out / name for name in SWEEP_FOLDERS)):
+        if folder != out and folder.is_symlink():
+            return folder
+        if folder.is_dir():
+            with os.scandir(folder) as entries:
+                for entry in entries:
+                    if entry.is_symlink():
+                        return Path(entry.path)
+    for path in paths:
+        try:
+            rel = Path(os.path.abspath(path)).relative_to(os.path.abspath(out))
+        except ValueError:
+            continue
+        here = out
+        for part in rel.parts:
+            here = here / part
+            if here.is_symlink():
+                return here
+            if not here.exists():
+                break
+    return None
+
+
+def refuse_links(out_dir: str | Path, paths: Sequence[str | Path] = ()) -> None:
+    """Raise SweepError naming the first symbolic link inside ``out_dir`` (see :func:`link_inside`)."""
+    link = link_inside(out_dir, paths)
+    if link is not None:
+        raise SweepError(str(link), f"is a symbolic link inside the results folder {out_dir}; epog never "
+                         "writes, locks or deletes through one", "remove the link, or choose another --out")
+
+
 class DirLock:
-    """An exclusive lock on a sweep directory, released when the process ends (even by SIGKILL)."""
+    """An exclusive lock on a sweep directory, released when the process ends (even by SIGKILL);
+    a link where the lock file goes is refused (SweepError), never followed."""
 
     def __init__(self, out_dir: Path) -> None:
         self.path = out_dir / ".sweep.lock"
         self.fd: int | None = None
 
     def __enter__(self) -> "DirLock":
+        import errno
         import fcntl
 
-        self.fd = os.open(self.path, os.O_CREAT | os.O_RDWR, 0o644)
+        try:
+            self.fd = os.open(self.path, os.O_CREAT | os.O_RDWR | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+        except OSError as e:
+            if e.errno != errno.ELOOP:
+                raise
+            refuse_links(self.path.parent, [self.path])
+            raise
         try:
             fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -164,24 +219,43 @@ class DirLock:
 
 
 def remove_stale_temps(out_dir: Path) -> None:
-    """Delete the temporaries an interrupted atomic write left in the records folder."""
-    for tmp in records_dir(out_dir).glob(".*.tmp"):
-        try:
-            tmp.unlink()
-        except FileNotFoundError:
-            pass
+    """Delete the temporaries an interrupted atomic write left in the records folder (a records
+    folder that is a link is not looked into)."""
+    from epog_cli.atomic import LinkRefused, open_folder
+
+    try:
+        fd = open_folder(records_dir(out_dir), out_dir, create=False)
+    except (FileNotFoundError, LinkRefused):
+        return
+    try:
+        for name in os.listdir(fd):
+            if name.startswith(".") and name.endswith(".tmp"):
+                try:
+                    os.unlink(name, dir_fd=fd)
+                except FileNotFoundError:
+                    pass
+    finally:
+        os.close(fd)
 
 
 def note_error(out_dir: Path, cid: str, text: str) -> None:
     """Write a crashed cell's error text to ``errors/<cid>.txt`` (atomically)."""
     from epog_cli.atomic import write_text_atomic
 
-    write_text_atomic(out_dir / "errors" / f"{cid}.txt", text)
+    write_text_atomic(out_dir / "errors" / f"{cid}.txt", text, within=out_dir)
 
 
 def clear_error(out_dir: Path, cid: str) -> None:
-    """Delete a cell's error file (it has a record now)."""
+    """Delete a cell's error file (it has a record now); nothing through a link."""
+    from epog_cli.atomic import LinkRefused, open_folder
+
     try:
-        (out_dir / "errors" / f"{cid}.txt").unlink()
+        fd = open_folder(out_dir / "errors", out_dir, create=False)
+    except (FileNotFoundError, LinkRefused):
+        return
+    try:
+        os.unlink(f"{cid}.txt", dir_fd=fd)
     except FileNotFoundError:
         pass
+    finally:
+        os.close(fd)

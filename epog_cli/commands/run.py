@@ -48,7 +48,8 @@ def record_file(out: Path, record: dict) -> Path:
     scene = [path_part(p) for p in str(record["scene"]).split("/") if p] or ["_"]
     path = out.joinpath(*scene, path_part(record["task"]), path_part(record["method"]),
                         f"{path_part(record['cell_id'])}.json")
-    if not path.resolve().is_relative_to(out.resolve()):  # pragma: no cover - path_part forbids it
+    # lexical (links inside ``out`` are the pre-flight's and the writer's to refuse)
+    if not Path(os.path.normpath(path)).is_relative_to(os.path.normpath(out)):  # pragma: no cover - path_part forbids it
         raise ValueError(f"record path {path} escapes {out}")
     return path
 
@@ -57,7 +58,7 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
                 snapshot: Path | None = None) -> dict:
     """Compose the run config, play the episode, print and write its record; return the record.
     Exits with status 1 (after printing and writing the record) when the episode has no result."""
-    from epog_cli.bench.cells import cell_from_config
+    from epog_cli.bench.cells import cell_from_config, cell_id
     from epog_cli.bench.records import validate_record, write_record
     from epog_cli.bench.preflight import preflight_run
     from epog_cli.config import load_config, to_container
@@ -70,7 +71,8 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
         cfg = to_container(load_config("run", [*overrides, f"task={task}"]))
     out_dir = Path(out) if out is not None else Path(cfg["out"])
     cell = cell_from_config(cfg)
-    preflight_run(cfg, out_dir)
+    ident = {"scene": cell.scene, "task": cell.task, "method": cell.method, "cell_id": cell_id(cell)}
+    preflight_run(cfg, out_dir, [record_file(out_dir, ident)])  # no link on the record's way, before the episode
     print_model_line(cfg.get("llm"))
     if source or note:  # where the task comes from (the manifest), or that task= differs from it
         print(f"epog: task: {task} ({source})" if source else f"epog: note: {note}", file=sys.stderr)
@@ -78,7 +80,7 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
         record = _play(cfg, cell, show_progress=not json_out and sys.stderr.isatty(),
                        snapshot=str(snapshot) if snapshot else None)
     record = validate_record(record).to_dict()
-    path = write_record(record_file(out_dir, record), record)
+    path = write_record(record_file(out_dir, record), record, within=out_dir)
     if json_out:
         sys.stdout.write(json.dumps(record, sort_keys=True) + "\n")
     else:
