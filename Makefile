@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 export LITELLM_LOCAL_MODEL_COST_MAP := True
 
-.PHONY: install test test-all run bench lint versions clean
+.PHONY: install test test-all run bench lint fuzz versions clean
 
 install: $(VENV)/.installed
 
@@ -25,6 +25,9 @@ run: install
 
 bench: install
 	$(BIN)/python benchmarks/run_all.py
+
+fuzz: install  ## the long run of the seeded fuzzing of house and scene files (the suite runs 340 cases)
+	$(BIN)/python tests/fuzz_houses.py --seed $${SEED:-25} --houses 3000 --scenes 400 --episodes 40
 
 lint: install  ## ruff (rules explained in pyproject.toml), mypy (scene, planning, bench), the import contracts
 	$(BIN)/ruff check epog_cli tests benchmarks examples

@@ -1,6 +1,29 @@
-"""Errors a user can cause. The CLI prints ``str(err)`` on one line and exits with status 2."""
+"""Errors a user can cause. The CLI prints ``str(err)`` on one line and exits with status 2.
+
+A message never repeats its input in full: a value quoted in it is cut with :func:`quoted`, and
+each part of a :class:`UserError` is cut at :data:`PART_CHARS` whatever it holds (a 10 MB id is
+one short line, not 20 MB of stderr or of an import manifest's skip reasons).
+"""
 
 from __future__ import annotations
+
+QUOTE_CHARS = 80  # of a quoted value
+PART_CHARS = 600  # of each part (what, problem, fix) of a message
+
+
+def quoted(value: object, limit: int = QUOTE_CHARS) -> str:
+    """Return ``repr(value)``, cut to ``limit`` characters with the value's length when longer."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    size = len(value) if isinstance(value, (str, bytes, list, tuple, dict)) else len(text)
+    unit = "items" if isinstance(value, (list, tuple, dict)) else "characters"
+    return f"{text[:limit]}... ({size} {unit})"
+
+
+def cut(text: str, limit: int = PART_CHARS) -> str:
+    """Return ``text`` cut to ``limit`` characters, saying how long it was."""
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
 class UserError(Exception):
@@ -13,7 +36,7 @@ class UserError(Exception):
     exit_code = 2
 
     def __init__(self, what: str, problem: str, fix: str = "") -> None:
-        self.what, self.problem, self.fix = what, problem, fix
+        self.what, self.problem, self.fix = cut(str(what)), cut(str(problem)), cut(str(fix))
         super().__init__(self.render())
 
     def __reduce__(self):
@@ -39,9 +62,9 @@ class SceneFormatError(UserError):
 
     def __init__(self, file: str, node: str | None, field: str | None, problem: str, fix: str = "") -> None:
         self.file, self.node, self.field = file, node, field
-        where = file
+        where = cut(str(file), 300)
         if node is not None:
-            where += f": node {node!r}"
+            where += f": node {quoted(node)}"
         if field is not None:
-            where += f": field {field!r}"
+            where += f": field {quoted(field)}"
         super().__init__(where, problem, fix)

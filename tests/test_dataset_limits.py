@@ -21,7 +21,6 @@ from epog_cli.scene.dataset import LongLine, bounded_lines
 from epog_cli.scene.limits import MAX_HOUSE_BYTES
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
-EPOG = str(Path(sys.executable).with_name("epog"))
 LONG = 256 << 20  # the issue's line: 256 MiB
 
 
@@ -60,14 +59,29 @@ def long_gz(tmp_path_factory) -> Path:
     return path
 
 
+#: Runs ``epog ARGS...`` and writes the process's peak resident memory (VmHWM: of this program
+#: alone — ru_maxrss would count the test process it was forked from) to the file ``argv[1]``.
+MEASURED = """
+import atexit, sys
+from pathlib import Path
+out = Path(sys.argv[1])
+atexit.register(lambda: out.write_text(next(ln for ln in open('/proc/self/status') if ln.startswith('VmHWM'))))
+from epog_cli.cli import main
+main(sys.argv[2:])
+"""
+
+
 def run_measured(*argv: str) -> tuple[int, str, float, float]:
-    """Run epog with ``argv``; return (exit status, stderr, seconds, peak resident MB of that process)."""
+    """Run epog with ``argv``; return (exit status, stderr, seconds, peak resident MB of that program)."""
+    hwm = Path(__file__).parent / f".hwm-{os.getpid()}"
     t0 = time.monotonic()
-    proc = subprocess.Popen([EPOG, *argv], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    err = proc.stderr.read().decode()
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    return proc.returncode, err, time.monotonic() - t0, usage.ru_maxrss / 1024
+    try:
+        proc = subprocess.run([sys.executable, "-c", MEASURED, str(hwm), *argv], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True, timeout=600)
+        peak_kb = int(hwm.read_text().split()[1])
+    finally:
+        hwm.unlink(missing_ok=True)
+    return proc.returncode, proc.stderr, time.monotonic() - t0, peak_kb / 1024
 
 
 def test_a_256_mib_line_is_one_line_exit_2_in_bounded_memory(long_gz, tmp_path):

@@ -407,6 +407,8 @@ def _convert(data: "bytes | LongLine", sid: str, label: str, src: Source, index:
         raise SceneFormatError(label, None, None, f"not valid JSON: {e.msg} at {where}") from None
     except RecursionError:
         raise SceneFormatError(label, None, None, "JSON nested too deeply to be a house") from None
+    except ValueError as e:  # an integer of more digits than Python converts
+        raise SceneFormatError(label, None, None, f"not valid JSON: {e}") from None
     if not selection.rooms_may_pass(house):
         return None
     extra = {"file": src.path.name, "split": src.split, "index": index} if src.is_dataset else None

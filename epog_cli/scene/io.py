@@ -18,16 +18,17 @@ byte-identical files. Reading validates every field and raises
 from __future__ import annotations
 
 import json
-import math
+import os
 from pathlib import Path
 from typing import Any
 
 import networkx as nx
 
 from epog_cli.atomic import dumps_canonical, write_text_atomic
-from epog_cli.errors import SceneFormatError
+from epog_cli.errors import SceneFormatError, quoted
 from epog_cli.scene.labels import is_safe_category, is_safe_id
-from epog_cli.scene.limits import SCALE_FIX, scene_size_problem
+from epog_cli.scene.limits import (MAX_ANGLE, MAX_COORDINATE_M, MAX_HOUSE_BYTES, MAX_SIZE_M, SCALE_FIX, number_problem,
+                                   scene_size_problem)
 from epog_cli.scene.model import LEVEL, Box, Door, Node, Part, Scene, Wall
 
 FORMAT = "epog-scene/1"
@@ -114,21 +115,23 @@ class _Reader:
         if v is None and optional:
             return None
         if typ is float:
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                self.fail(node, key, f"expected a finite number, got {v!r}")
+            problem = number_problem(v, MAX_ANGLE)  # the only float field read so is a yaw
+            if problem:
+                self.fail(node, key, problem)
             return float(v)
         if not isinstance(v, typ) or (typ is int and isinstance(v, bool)):
             name = typ.__name__ if isinstance(typ, type) else "/".join(t.__name__ for t in typ)
             self.fail(node, key, f"expected {name}, got {type(v).__name__}")
         return v
 
-    def vec(self, v: Any, n: int, node: str | None, fld: str) -> tuple[float, ...]:
+    def vec(self, v: Any, n: int, node: str | None, fld: str, bound: float = MAX_COORDINATE_M) -> tuple[float, ...]:
         if not isinstance(v, list) or len(v) != n:
             self.fail(node, fld, f"expected a list of {n} numbers")
         out = []
         for x in v:
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                self.fail(node, fld, f"expected finite numbers, got {x!r}")
+            problem = number_problem(x, bound)
+            if problem:
+                self.fail(node, fld, problem)
             out.append(float(x))
         return tuple(out)
 
@@ -139,7 +142,7 @@ def _read_box(rd: _Reader, nd: dict, nid: str, kind: str) -> Box | None:
         if kind in ("receptacle", "object"):
             rd.fail(nid, "box", "receptacles and objects need a box")
         return None
-    size = rd.vec(bd.get("size"), 3, nid, "box.size")
+    size = rd.vec(bd.get("size"), 3, nid, "box.size", MAX_SIZE_M)
     if min(size) <= 0:
         rd.fail(nid, "box.size", "sizes must be positive")
     return Box(rd.vec(bd.get("center"), 3, nid, "box.center"), size,  # type: ignore[arg-type]
@@ -157,7 +160,7 @@ def _read_parts(rd: _Reader, nd: dict, nid: str) -> tuple[Part, ...] | None:
         fld = f"parts[{i}]"
         if not isinstance(pd, dict):
             rd.fail(nid, fld, "expected an object")
-        size = rd.vec(pd.get("size"), 3, nid, f"{fld}.size")
+        size = rd.vec(pd.get("size"), 3, nid, f"{fld}.size", MAX_SIZE_M)
         if min(size) <= 0:
             rd.fail(nid, f"{fld}.size", "sizes must be positive")
         out.append(Part(rd.vec(pd.get("center"), 3, nid, f"{fld}.center"), size,  # type: ignore[arg-type]
@@ -184,13 +187,13 @@ def _read_node(rd: _Reader, nd: Any, i: int) -> Node:
         rd.fail(nid, "id", "label outside the safe character set [A-Za-z0-9_|.-]")
     cat = rd.get(nd, "category", str, nid)
     if not is_safe_category(cat):
-        rd.fail(nid, "category", f"label {cat!r} outside the safe character set [A-Za-z0-9]")
+        rd.fail(nid, "category", f"label {quoted(cat)} outside the safe character set [A-Za-z0-9]")
     kind = rd.get(nd, "kind", str, nid)
     if kind not in LEVEL:
-        rd.fail(nid, "kind", f"unknown kind {kind!r}", f"one of {sorted(LEVEL)}")
+        rd.fail(nid, "kind", f"unknown kind {quoted(kind)}", f"one of {sorted(LEVEL)}")
     level = rd.get(nd, "level", int, nid)
     if level < 0 or (kind != "object" and level != LEVEL[kind]) or (kind == "object" and level < 3):
-        rd.fail(nid, "level", f"level {level} does not fit kind {kind!r}")
+        rd.fail(nid, "level", f"level {level} does not fit kind {quoted(kind)}")
     asset = rd.get(nd, "asset_id", str, nid, optional=True)
     if asset is not None and not is_safe_id(asset):
         rd.fail(nid, "asset_id", "label outside the safe character set")
@@ -209,9 +212,9 @@ def _read_links(rd: _Reader, data: dict, g: nx.DiGraph) -> None:
         rel = rd.get(ld, "relation", str, dst)
         for end, fld in ((src, "source"), (dst, "target")):
             if end not in g:
-                rd.fail(dst, fld, f"link refers to unknown node {end!r}")
+                rd.fail(dst, fld, f"link refers to unknown node {quoted(end)}")
         if rel not in ("on", "in"):
-            rd.fail(dst, "relation", f"unknown relation {rel!r}", "use 'on' or 'in'")
+            rd.fail(dst, "relation", f"unknown relation {quoted(rel)}", "use 'on' or 'in'")
         if g.in_degree(dst) > 0:
             rd.fail(dst, "links", "node has two parents; a scene graph is a tree")
         g.add_edge(src, dst, relation=rel)
@@ -227,14 +230,14 @@ def _check_tree(rd: _Reader, g: nx.DiGraph) -> set[str]:
     for u, v in g.edges:
         pu, pv = g.nodes[u]["node"], g.nodes[v]["node"]
         if pv.level <= pu.level:
-            rd.fail(v, "level", f"child level {pv.level} is not below its parent {u!r} (level {pu.level})")
+            rd.fail(v, "level", f"child level {pv.level} is not below its parent {quoted(u)} (level {pu.level})")
         if pv.kind == "object" and pv.level != pu.level + 1:
             rd.fail(v, "level", f"object level must be parent level + 1 = {pu.level + 1}")
     room_ids = {n for n in g if g.nodes[n]["node"].kind == "room"}
     for n in g:
         node = g.nodes[n]["node"]
         if node.kind in ("receptacle", "object") and node.room not in room_ids:
-            rd.fail(n, "room", f"names no room of this scene: {node.room!r}")
+            rd.fail(n, "room", f"names no room of this scene: {quoted(node.room)}")
     return room_ids
 
 
@@ -245,7 +248,7 @@ def _read_doors(rd: _Reader, data: dict, room_ids: set[str]) -> tuple[Door, ...]
         r0, r1 = rd.get(dd, "room0", str, did), rd.get(dd, "room1", str, did)
         for r, fld in ((r0, "room0"), (r1, "room1")):
             if r not in room_ids:
-                rd.fail(did, fld, f"names no room of this scene: {r!r}")
+                rd.fail(did, fld, f"names no room of this scene: {quoted(r)}")
         doors.append(Door(did, r0, r1, rd.vec(dd.get("p0"), 2, did, "p0"), rd.vec(dd.get("p1"), 2, did, "p1")))  # type: ignore[arg-type]
     return tuple(doors)
 
@@ -265,11 +268,11 @@ def scene_from_dict(data: Any, file: str = "<scene>") -> Scene:
     if not isinstance(data, dict):
         rd.fail(None, None, "expected a JSON object at top level")
     if data.get("format") != FORMAT:
-        rd.fail(None, "format", f"expected {FORMAT!r}, got {data.get('format')!r}",
+        rd.fail(None, "format", f"expected {quoted(FORMAT)}, got {quoted(data.get('format'))}",
                 "ProcTHOR house files are imported with `epog scenes import`")
     scene_id = rd.get(data, "id", str, None)
     if not is_safe_id(scene_id.replace("/", "-")):
-        rd.fail(None, "id", f"unsafe scene id {scene_id!r}")
+        rd.fail(None, "id", f"unsafe scene id {quoted(scene_id)}")
     g = nx.DiGraph()
     for i, nd in enumerate(rd.get(data, "nodes", list, None)):
         node = _read_node(rd, nd, i)
@@ -295,6 +298,8 @@ def loads_scene(text: str, file: str = "<scene>") -> Scene:
         raise SceneFormatError(file, None, None, f"not valid JSON: {e.msg} at line {e.lineno}") from None
     except RecursionError:
         raise SceneFormatError(file, None, None, "JSON nested too deeply to be a scene") from None
+    except ValueError as e:  # an integer of more digits than Python converts
+        raise SceneFormatError(file, None, None, f"not valid JSON: {e}") from None
     return scene_from_dict(data, file)
 
 
@@ -302,9 +307,15 @@ def read_scene_bytes(path: str | Path) -> bytes:
     """Return the bytes of the scene file at ``path`` (SceneFormatError "cannot read" if unreadable)."""
     p = Path(path)
     try:
-        return p.read_bytes()
+        with open(p, "rb") as f:
+            data = f.read(MAX_HOUSE_BYTES + 1)
+            size = os.fstat(f.fileno()).st_size
     except OSError as e:
         raise SceneFormatError(str(p), None, None, f"cannot read: {e}") from None
+    if len(data) > MAX_HOUSE_BYTES:
+        raise SceneFormatError(str(p), None, None, f"file holds {size} bytes, more than the {MAX_HOUSE_BYTES} a scene may have",
+                               "a scene file of a house is well under 1 MB: check the file")
+    return data
 
 
 def decode_scene(data: bytes, file: str = "<scene>") -> str:

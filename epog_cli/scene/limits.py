@@ -23,8 +23,29 @@ MAX_EXTENT_M = 60.0  # longest side of the floor plan's bounding box
 MAX_CELLS = 40_000  # navigation cells of that bounding box (50 m x 50 m at 0.25 m)
 MAX_NODES = 5_000  # house + rooms + every object, nested ones included
 MAX_SEGMENTS = 600  # walls + doors (every grid move is tested against each of them)
+MAX_COORDINATE_M = 1_000.0  # |x|, |y|, |z| of any point: far beyond any floor plan within MAX_EXTENT_M
+MAX_SIZE_M = MAX_EXTENT_M  # a box's side: nothing in a house is longer than the house
+MAX_ANGLE = 3_600.0  # |angle|: ten turns in degrees (ProcTHOR's rotations), far more in radians (yaw)
+MAX_NESTING = 50  # objects on objects (ProcTHOR nests two or three)
 MAX_HOUSE_BYTES = 8 << 20  # one house's JSON: a ProcTHOR-10k line or house file is well under 1 MB
 SCALE_FIX = "coordinates must be metres (a cm/m mix-up scales a house 100x); split or shrink the house"
+
+
+def number_problem(v: Any, bound: float) -> str | None:
+    """Return why ``v`` is not a JSON number a house may hold — a number (not a bool), finite,
+    within ``±bound`` — in a few words, or ``None``. Integers beyond any float (``10**400``)
+    are refused, not converted."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return f"expected a number, got {type(v).__name__}"
+    try:
+        f = float(v)
+    except OverflowError:
+        return f"expected a finite number, got an integer of {len(str(abs(v)))} digits"
+    if not math.isfinite(f):
+        return f"expected a finite number, got {f!r}"
+    if abs(f) > bound:
+        return f"{f:.6g} is beyond the {bound:g} a house may hold"
+    return None
 
 
 def plan_size(polygons: Iterable[Sequence[tuple[float, float]]]) -> tuple[float, float, int]:

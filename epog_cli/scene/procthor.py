@@ -30,7 +30,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from epog_cli.errors import UserError
+from epog_cli.errors import UserError, quoted
 from epog_cli.scene.assets import Asset, assets, counter_arms
 from epog_cli.scene.io import dumps_scene, loads_scene
 from epog_cli.scene.labels import is_safe_id
@@ -254,7 +254,7 @@ def scene_prefix(out_dir: Path) -> str:
     """Return the scene-id prefix of an output folder (its name); UserError if unusable."""
     prefix = out_dir.name or out_dir.resolve().name
     if not is_safe_id(prefix):
-        raise UserError(str(out_dir), f"folder name {prefix!r} cannot prefix a scene id",
+        raise UserError(str(out_dir), f"folder name {quoted(prefix)} cannot prefix a scene id",
                         "use a folder name of letters, digits and _ . -")
     return prefix
 

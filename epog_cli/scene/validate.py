@@ -14,10 +14,11 @@ from __future__ import annotations
 import math
 from typing import Any, Sequence
 
-from epog_cli.errors import SceneFormatError
+from epog_cli.errors import SceneFormatError, quoted
 from epog_cli.scene.assets import assets
 from epog_cli.scene.labels import is_safe_category, is_safe_id
-from epog_cli.scene.limits import SCALE_FIX, house_size_problem, scene_size_problem
+from epog_cli.scene.limits import (MAX_ANGLE, MAX_COORDINATE_M, MAX_NESTING, SCALE_FIX, house_size_problem, number_problem,
+                                   scene_size_problem)
 from epog_cli.scene.model import Point, Scene
 
 HOUSE_KEYS = ("rooms", "objects", "doors", "walls")
@@ -142,7 +143,7 @@ class _HouseChecker:
             self.fail(where, None, f"expected an object, got {type(d).__name__}")
         nid = self.field(d, "id", where, str)
         if not is_safe_id(nid):
-            self.fail(nid, "id", f"unsafe label {nid!r}", ID_FIX)
+            self.fail(nid, "id", f"unsafe label {quoted(nid)}", ID_FIX)
         return nid
 
     def new_node_id(self, nid: str) -> None:
@@ -151,19 +152,20 @@ class _HouseChecker:
             self.fail(nid, "id", problem, "give every room and object its own id")
         self.node_ids.add(nid)
 
-    def number(self, v: Any, node: str, fld: str) -> float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            self.fail(node, fld, f"expected a finite number, got {v!r}")
+    def number(self, v: Any, node: str, fld: str, bound: float = MAX_COORDINATE_M) -> float:
+        problem = number_problem(v, bound)
+        if problem:
+            self.fail(node, fld, problem)
         return float(v)
 
-    def vec3(self, v: Any, node: str, fld: str) -> tuple[float, float, float]:
+    def vec3(self, v: Any, node: str, fld: str, bound: float = MAX_COORDINATE_M) -> tuple[float, float, float]:
         if not isinstance(v, dict):
             self.fail(node, fld, "expected an object with x, y, z")
         for k in "xyz":
             if k not in v:
                 self.fail(node, f"{fld}.{k}", "missing coordinate")
-        return (self.number(v["x"], node, f"{fld}.x"), self.number(v["y"], node, f"{fld}.y"),
-                self.number(v["z"], node, f"{fld}.z"))
+        return (self.number(v["x"], node, f"{fld}.x", bound), self.number(v["y"], node, f"{fld}.y", bound),
+                self.number(v["z"], node, f"{fld}.z", bound))
 
     def points(self, v: Any, node: str, fld: str) -> list[tuple[float, float, float]]:
         if not isinstance(v, list):
@@ -176,32 +178,34 @@ class _HouseChecker:
         self.new_node_id(rid)
         rtype = self.field(r, "roomType", rid)
         if not is_safe_category(rtype):
-            self.fail(rid, "roomType", f"unsafe label {rtype!r}", CATEGORY_FIX)
+            self.fail(rid, "roomType", f"unsafe label {quoted(rtype)}", CATEGORY_FIX)
         poly = [(x, z) for x, _, z in self.points(self.field(r, "floorPolygon", rid), rid, "floorPolygon")]
         problem = polygon_problem(poly)
         if problem:
             self.fail(rid, "floorPolygon", problem, "give the room a simple polygon of 3 or more vertices")
         return rid
 
-    def obj(self, o: Any, where: str) -> None:
+    def obj(self, o: Any, where: str, depth: int = 0) -> None:
         oid = self.element(o, where)
+        if depth > MAX_NESTING:
+            self.fail(oid, "children", f"objects nested more than {MAX_NESTING} deep", "a house nests two or three")
         self.new_node_id(oid)
         aid = self.field(o, "assetId", oid, str)
         asset = assets().get(aid)
         if asset is None:
-            self.fail(oid, "assetId", f"unknown asset {aid!r}", ASSET_FIX)
+            self.fail(oid, "assetId", f"unknown asset {quoted(aid)}", ASSET_FIX)
         if not is_safe_id(aid):
-            self.fail(oid, "assetId", f"unsafe label {aid!r}", ID_FIX)
+            self.fail(oid, "assetId", f"unsafe label {quoted(aid)}", ID_FIX)
         if not is_safe_category(asset.object_type):
-            self.fail(oid, "assetId", f"asset has unsafe objectType {asset.object_type!r}", ASSET_FIX)
+            self.fail(oid, "assetId", f"asset has unsafe objectType {quoted(asset.object_type)}", ASSET_FIX)
         self.vec3(self.field(o, "position", oid), oid, "position")
         if "rotation" in o:
-            self.vec3(o["rotation"], oid, "rotation")
+            self.vec3(o["rotation"], oid, "rotation", MAX_ANGLE)
         children = o.get("children", [])
         if not isinstance(children, list):
             self.fail(oid, "children", f"expected a list, got {type(children).__name__}")
         for j, c in enumerate(children):
-            self.obj(c, f"{oid}.children[{j}]")
+            self.obj(c, f"{oid}.children[{j}]", depth + 1)
 
     def wall(self, w: Any, i: int, rooms: set[str], seen: dict[str, tuple]) -> None:
         wid = self.element(w, f"walls[{i}]")
@@ -209,8 +213,8 @@ class _HouseChecker:
             self.fail(wid, "id", "duplicate wall id", "give every wall its own id")
         room = self.field(w, "roomId", wid, str)
         if room not in rooms and room != EXTERIOR:
-            self.fail(wid, "roomId", f"names no room of this house: {room!r}",
-                      f"use a room id or {EXTERIOR!r} for a wall facing outside")
+            self.fail(wid, "roomId", f"names no room of this house: {quoted(room)}",
+                      f"use a room id or {quoted(EXTERIOR)} for a wall facing outside")
         seen[wid] = wall_floor_segment(self.points(self.field(w, "polygon", wid), wid, "polygon"))
         a, b = seen[wid]
         if math.dist(a, b) < 1e-6:
@@ -224,16 +228,16 @@ class _HouseChecker:
         seen.add(did)
         for key in ("room0", "room1"):
             if self.field(d, key, did, str) not in rooms and d[key] != EXTERIOR:
-                self.fail(did, key, f"names no room of this house: {d[key]!r}")
+                self.fail(did, key, f"names no room of this house: {quoted(d[key])}")
         for key in ("wall0", "wall1"):
             if self.field(d, key, did, str) not in walls:
-                self.fail(did, key, f"names no wall of this house: {d[key]!r}")
+                self.fail(did, key, f"names no wall of this house: {quoted(d[key])}")
         inner = {d["room0"], d["room1"]} - {EXTERIOR}
         outside = d["wall0"] in exterior or d["wall1"] in exterior or EXTERIOR in (d["room0"], d["room1"])
         if not inner:
             self.fail(did, "room0", "a door needs a room on at least one side")
         if outside and len(inner) > 1:
-            self.fail(did, "wall1", f"a door on an exterior wall joins two rooms ({d['room0']!r}, {d['room1']!r})",
+            self.fail(did, "wall1", f"a door on an exterior wall joins two rooms ({quoted(d['room0'])}, {quoted(d['room1'])})",
                       "a front door names its one room as room0 and room1")
         if not outside and d["room0"] == d["room1"]:
             self.fail(did, "room1", "a door between a room and itself on an inner wall",
@@ -314,27 +318,27 @@ def _check_placement(scene: Scene, file: str) -> None:
         if n.box is None:
             _fail(file, n.id, "box", f"{n.kind} without a box")
         if n.room not in polys:
-            _fail(file, n.id, "room", f"names no room of this scene: {n.room!r}")
+            _fail(file, n.id, "room", f"names no room of this scene: {quoted(n.room)}")
         parent_id = scene.parent(n.id)
         if parent_id is None:
             _fail(file, n.id, "links", f"{n.kind} has no parent")
         parent = scene.node(parent_id)  # type: ignore[arg-type]
         if n.kind == "receptacle":
             if parent.kind != "room" or parent.id != n.room:
-                _fail(file, n.id, "room", f"receptacle hangs under {parent.id!r}, not under its room {n.room!r}")
+                _fail(file, n.id, "room", f"receptacle hangs under {quoted(parent.id)}, not under its room {quoted(n.room)}")
             d = polygon_distance(n.box.center[:2], polys[n.room])  # type: ignore[union-attr, index]
             if d > ROOM_TOLERANCE:
-                _fail(file, n.id, "box.center", f"centre lies {d:.2f} m outside room {n.room!r}")
+                _fail(file, n.id, "box.center", f"centre lies {d:.2f} m outside room {quoted(n.room)}")
             continue
         if parent.kind not in ("receptacle", "object"):
-            _fail(file, n.id, "level", f"object hangs under {parent.kind} {parent.id!r}")
+            _fail(file, n.id, "level", f"object hangs under {parent.kind} {quoted(parent.id)}")
         if n.room != parent.room:
-            _fail(file, n.id, "room", f"room {n.room!r} differs from its parent's {parent.room!r}")
+            _fail(file, n.id, "room", f"room {quoted(n.room)} differs from its parent's {quoted(parent.room)}")
         if n.box.bottom < parent.box.bottom - SUPPORT_TOLERANCE:  # type: ignore[union-attr]
             _fail(file, n.id, "box.center", f"object reaches {parent.box.bottom - n.box.bottom:.2f} m "  # type: ignore[union-attr]
-                  f"below the underside of its parent {parent.id!r}")
+                  f"below the underside of its parent {quoted(parent.id)}")
         if scene.relation(n.id) == "in" and not parent.container:
-            _fail(file, n.id, "relation", f"'in' under {parent.id!r}, which is not a container")
+            _fail(file, n.id, "relation", f"'in' under {quoted(parent.id)}, which is not a container")
 
 
 def _check_doors(scene: Scene, file: str) -> None:
@@ -344,14 +348,14 @@ def _check_doors(scene: Scene, file: str) -> None:
             _fail(file, d.id, "room1", "a door must connect two different rooms")
         for key, rid in (("room0", d.room0), ("room1", d.room1)):
             if rid not in polys:
-                _fail(file, d.id, key, f"names no room of this scene: {rid!r}")
+                _fail(file, d.id, key, f"names no room of this scene: {quoted(rid)}")
             for p in (d.p0, d.p1):
                 dist = boundary_distance(p, polys[rid])  # type: ignore[arg-type]
                 if dist > DOOR_TOLERANCE:
-                    _fail(file, d.id, "p0/p1", f"door end {p} lies {dist:.2f} m off the boundary of {rid!r}")
+                    _fail(file, d.id, "p0/p1", f"door end {p} lies {dist:.2f} m off the boundary of {quoted(rid)}")
     for w in scene.walls:
         if w.room not in polys and w.room != EXTERIOR:
-            _fail(file, w.id, "room", f"names no room of this scene: {w.room!r}")
+            _fail(file, w.id, "room", f"names no room of this scene: {quoted(w.room)}")
 
 
 def check_scene_size(scene: Scene, file: str) -> None:
