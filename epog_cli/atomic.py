@@ -18,6 +18,39 @@ from pathlib import Path
 from typing import Any
 
 
+DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT})
+
+
+def is_disk_full(e: BaseException) -> bool:
+    """Return whether ``e`` says a disk (or the user's quota) is full."""
+    return isinstance(e, OSError) and e.errno in DISK_FULL_ERRNOS
+
+
+def disk_full_error(folder: str | os.PathLike) -> Any:
+    """Return the :class:`~epog_cli.errors.DiskFullError` for ``folder``, with the free space of
+    the disk that holds it (its nearest existing ancestor)."""
+    import shutil
+
+    from epog_cli.errors import DiskFullError
+
+    here = Path(folder).absolute()
+    while not here.exists() and here != here.parent:
+        here = here.parent
+    try:
+        free: int | None = shutil.disk_usage(here).free
+    except OSError:
+        free = None
+    return DiskFullError(str(folder), free)
+
+
+def _write(fd: int, data: bytes) -> None:
+    """Write all of ``data`` to ``fd`` and sync it (the seam where a full disk shows)."""
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+    os.fsync(fd)
+
+
 class LinkRefused(OSError):
     """A write under a results folder met a symbolic link (or a file) where a folder should be."""
 
@@ -46,11 +79,11 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes, *, within: str | os
     try:
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600, dir_fd=dir_fd)
         try:
-            os.fchmod(fd, _MODE)
-            with os.fdopen(fd, "wb") as f:
-                f.write(data)
-                f.flush()
-                os.fsync(f.fileno())
+            try:
+                os.fchmod(fd, _MODE)
+                _write(fd, data)
+            finally:
+                os.close(fd)
             os.replace(tmp, path.name, src_dir_fd=dir_fd, dst_dir_fd=dir_fd)  # a link named so is replaced, not followed
         except BaseException:
             try:

@@ -109,14 +109,15 @@ def report(
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of the ``epog`` script: run the app, turning UserError into exit status 2."""
+    """Entry point of the ``epog`` script: run the app, turning UserError into one line and exit
+    status 2 (1 for a full disk)."""
     try:
         app(args=argv, prog_name="epog", standalone_mode=True)
     except UserError as e:
         from epog_cli.llm.redact import scrub
 
         print(f"epog: error: {scrub(str(e))}", file=sys.stderr)
-        sys.exit(2)
+        sys.exit(e.exit_code)  # 2; 1 for a full disk (DiskFullError)
     except KeyboardInterrupt:
         print("epog: interrupted; nothing half-written was left", file=sys.stderr)
         sys.exit(130)

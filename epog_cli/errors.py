@@ -68,3 +68,21 @@ class SceneFormatError(UserError):
         if field is not None:
             where += f": field {quoted(field)}"
         super().__init__(where, problem, fix)
+
+
+class DiskFullError(UserError):
+    """The disk holding a results folder filled up while epog wrote there: one line naming the
+    folder and the space left, exit status 1 (the input was fine). Every record written before
+    is whole (atomic writes), so the same command, run again once there is room, resumes."""
+
+    exit_code = 1
+
+    def __init__(self, folder: str, free_bytes: int | None) -> None:
+        self.folder, self.free_bytes = folder, free_bytes
+        free = "unknown" if free_bytes is None else f"{free_bytes} bytes"
+        super().__init__(folder, f"the disk is full ({free} free); what was written so far is whole",
+                         "free some space, then run the same command again: it resumes where it stopped")
+
+    def __reduce__(self):
+        """Return how to rebuild the error in another process."""
+        return (type(self), (self.folder, self.free_bytes))

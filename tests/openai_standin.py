@@ -5,7 +5,7 @@
 server breaks in the middle of a sweep), and Ollama's routes (``/api/chat``, ``/api/generate``,
 ``/api/show``) for the self-hosted recipes. ``requests`` lists (path, JSON body) of every POST;
 ``usage`` is the (prompt, completion) token count each answer reports.
-Modes: ``ok`` (a scripted answer, or one built by ``answer(messages)``), ``500``, ``404``,
+Modes: ``ok`` (a scripted answer, or one built by ``answer(messages)``), ``500``, ``404``, ``401``,
 ``hang`` (never answers until stopped), ``garbage`` (not JSON), ``truncated`` (half a JSON body),
 ``big`` (a 1 MB answer), ``surrogate`` (an answer holding a lone surrogate), ``empty``
 (an empty answer), ``drip`` (a good answer whose body comes one byte every ``drip_s`` seconds,
@@ -75,7 +75,7 @@ class StandIn:
                 self.wfile.write(body)
 
             def do_GET(self):
-                if outer.mode in ("500", "404", "hang") and not outer.models_ok:
+                if outer.mode in ("500", "404", "401", "hang") and not outer.models_ok:
                     return outer._fail(self)
                 if self.path.rstrip("/").endswith("/models"):
                     data = [{"id": m, "object": "model", "owned_by": "standin"} for m in outer.models]
@@ -90,7 +90,7 @@ class StandIn:
                     return self._send(200, json.dumps({"model_info": {}, "details": {}, "template": ""}).encode())
                 outer.calls += 1
                 mode = outer.mode
-                if mode in ("500", "404", "hang"):
+                if mode in ("500", "404", "401", "hang"):
                     return outer._fail(self)
                 if mode == "garbage":
                     return self._send(200, b"<html>this is not json</html>", "text/html")
@@ -120,7 +120,7 @@ class StandIn:
         if self.mode == "hang":
             self._stop.wait(120)
             return
-        code = 500 if self.mode == "500" else 404
+        code = {"500": 500, "401": 401}.get(self.mode, 404)
         msg = b'{"error": {"message": "stand-in failure", "type": "server_error"}}'
         h.send_response(code)
         h.send_header("Content-Type", "application/json")

@@ -5,6 +5,7 @@ tests; imported as a top-level module so pool workers can unpickle it."""
 from __future__ import annotations
 
 import os
+import signal
 import time
 from pathlib import Path
 
@@ -38,4 +39,15 @@ def dying_run_cell(cell, folder: str) -> dict:
     if cell.method == "oracle":
         Path(folder, "oracle-started").touch()
         os._exit(9)
+    return fake_run_cell(cell)
+
+
+def dying_once_run_cell(cell, folder: str) -> dict:
+    """Return ``fake_run_cell(cell)`` (leaving ``folder/ran~<scene>~<method>~<ns>``); the ``epog`` cell of
+    ``test/breakfast_00`` kills its worker (as the OOM killer would) mid-episode, every time it runs."""
+    Path(folder, f"ran~{cell.scene.replace('/', '%')}~{cell.method}~{time.monotonic_ns()}").touch()
+    if cell.method == "epog" and cell.scene == "test/breakfast_00":
+        time.sleep(0.2)
+        os.kill(os.getpid(), signal.SIGKILL)
+    time.sleep(0.1)
     return fake_run_cell(cell)

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from epog_cli.bench.resume import identity_mismatch
-from epog_cli.bench.sweep_dir import read_manifest
+from epog_cli.bench.sweep_dir import manifest_problem, read_manifest
 from epog_cli.vocabulary import NOT_RESULTS
 
 
@@ -21,6 +21,12 @@ def audit_records(directory: str | Path, records: Sequence[Any]) -> tuple[list[A
     """Return (the records a table may use, warning lines) for the records of ``directory``."""
     manifest = read_manifest(directory) or {}
     cells = manifest.get("cells") if isinstance(manifest.get("cells"), dict) else {}
+    notes: list[str] = []
+    broken = manifest_problem(directory)
+    if broken:  # the table is still right for the records it has; what it cannot check, it says
+        path = Path(directory) / "sweep.json"
+        notes.append(f"{path} is {broken}: the records are tabled without their cells' check and missing cells "
+                     f"cannot be counted (repair: rm {path}, then run the same `epog ablate` again)")
     kept: list[Any] = []
     mismatched: list[str] = []
     not_results: Counter[str] = Counter()
@@ -33,7 +39,6 @@ def audit_records(directory: str | Path, records: Sequence[Any]) -> tuple[list[A
             not_results[r.failure_reason] += 1
         else:
             kept.append(r)
-    notes = []
     if mismatched:
         notes.append(f"left out {len(mismatched)} record(s) that are not their cell's, e.g. {mismatched[0]}; "
                      "`epog ablate` re-runs them")

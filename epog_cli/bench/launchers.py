@@ -11,6 +11,7 @@ resource tracker, which live only as long as a process holds their pipes.
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
 import signal
@@ -29,6 +30,7 @@ from epog_cli.bench.sweep_dir import SweepError, record_path
 from epog_cli.errors import UserError
 
 LAUNCHERS = ("local", "dask", "slurm")
+log = logging.getLogger("epog.sweep")
 KILL_GRACE_S = 2.0
 
 RunCell = Callable[[Cell], Mapping[str, Any]]
@@ -44,6 +46,7 @@ class Outcome:
     error: str | None = None
     trace: str = ""
     user_error: UserError | None = None
+    disk_full: bool = False  # the error was a full disk (the sweep stops: DiskFullError)
 
 
 def execute_cell(run_cell: RunCell, cell: Cell, cid: str, out_dir: str | None) -> dict[str, Any]:
@@ -61,8 +64,10 @@ def execute_cell(run_cell: RunCell, cell: Cell, cid: str, out_dir: str | None) -
 
 def _failed(cid: str, e: Exception) -> Outcome:
     """Return the Outcome of cell ``cid`` that ended with ``e`` (its traceback as the trace)."""
+    from epog_cli.atomic import is_disk_full
+
     return Outcome(cid, None, f"{type(e).__name__}: {e}", "".join(traceback.format_exception(e)),
-                   e if isinstance(e, UserError) else None)
+                   e if isinstance(e, UserError) else None, is_disk_full(e))
 
 
 def _safe(run_cell: RunCell, cell: Cell, cid: str, write_dir: str | None) -> Outcome:
@@ -87,16 +92,30 @@ def run_serial(jobs, run_cell: RunCell, out_dir: str) -> Iterator[Outcome]:
 
 
 _DONE = None  # in a pool worker: the queue each finished cell's Outcome goes to (per-cell progress)
+_STARTED = None  # in a pool worker: the queue each cell's Started note goes to, before it runs
 
 
-def worker_init(done=None, coordinator: int | None = None) -> None:
+@dataclass(frozen=True)
+class Started:
+    """A pool worker's note that process ``pid`` begins cell ``cell_id`` (sent synchronously, so
+    the coordinator knows which cell a worker had when it died)."""
+
+    cell_id: str
+    pid: int
+
+
+class WorkerDied(RuntimeError):
+    """The pool worker running a cell died (killed, out of memory, crashed in C code)."""
+
+
+def worker_init(done=None, coordinator: int | None = None, started=None) -> None:
     """Set up a pool worker: ignore SIGINT (the coordinator stops the workers), die on SIGTERM and
     with the ``coordinator`` process (its pid); ``done``: the queue to report each finished cell
-    on (:func:`execute_group`)."""
-    global _DONE
+    on, ``started``: each cell as it begins (:func:`execute_group`)."""
+    global _DONE, _STARTED
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _DONE = done
+    _DONE, _STARTED = done, started
     if coordinator is not None:
         die_with(coordinator)
 
@@ -181,12 +200,17 @@ def execute_group(run_cell: RunCell, jobs, out_dir: str | None) -> list[Outcome]
     the pool can pickle it."""
     out = []
     for cid, cell in jobs:
+        if _STARTED is not None:
+            _STARTED.put(Started(cid, os.getpid()))
         out.append(_safe(run_cell, cell, cid, out_dir))
         if _DONE is not None:
             _DONE.put(out[-1])
         if out[-1].user_error is not None:
             break
     return out
+
+
+MAX_POOLS = 20  # pools one sweep may start (a new one after each worker death) before it gives up
 
 
 def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_child: int | None,
@@ -199,19 +223,45 @@ def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_chil
     worker (:func:`execute_group`): its episodes share the scene's work in memory and take over the
     PyBullet bodies of the one before (``executor.world``), as in a serial sweep. Each cell's
     outcome still comes as soon as it ends (through a queue). With ``tasks_per_child`` (a fresh
-    process after so many episodes) every job is its own task."""
+    process after so many episodes) every job is its own task.
+
+    A worker that dies (the OOM killer, a crash in C code) breaks the whole pool — Python's pool
+    then fails every task and ends the other workers — so only the cell the dead worker had is
+    marked (:class:`WorkerDied`; its record when it had written one), and every cell not done yet
+    goes on in a new pool (at most :data:`MAX_POOLS` in all)."""
+    ctx = pool_context(run_cell)
+    todo = [[job] for job in jobs] if tasks_per_child else scene_groups(jobs)
+    seen: set[str] = set()
+    tail = [on_tail]
+    for _ in range(MAX_POOLS):
+        todo = yield from _pool_pass(todo, run_cell, out_dir, workers, tasks_per_child, ctx, seen, tail)
+        if not todo:
+            return
+        log.warning("a pool worker died; the %d cell(s) not done go on in a new pool", sum(len(g) for g in todo))
+    for cid, cell in (job for group in todo for job in group):
+        yield _recorded_or_failed(out_dir, cid, cell, WorkerDied(f"pool workers died {MAX_POOLS} times"))
+
+
+def _pool_pass(groups, run_cell: RunCell, out_dir: str, workers: int, tasks_per_child: int | None, ctx,
+               seen: set[str], tail: list):
+    """Run ``groups`` in one pool, yielding outcomes; return the groups (their cells not done)
+    left when a worker died and broke the pool, else ``[]`` (a generator: ``yield from`` it).
+    Each pool has queues of its own: a worker killed while writing may leave a queue's lock held."""
     import queue
     from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
 
-    ctx = pool_context(run_cell)
-    done = ctx.Queue()
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init, initargs=(done, os.getpid()),
-                               max_tasks_per_child=tasks_per_child)
-    groups = [[job] for job in jobs] if tasks_per_child else scene_groups(jobs)
+    done, started = ctx.Queue(), ctx.SimpleQueue()
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init,
+                               initargs=(done, os.getpid(), started), max_tasks_per_child=tasks_per_child)
+    procs: dict[int, Any] = {}  # every worker this pool had, by pid
+    running: dict[int, str] = {}  # the cell each worker began last
     finished = False
-    seen: set[str] = set()
 
     def fresh(outcomes):  # each cell once: from the queue, or from its group's result if that came first
+        while not started.empty():
+            note = started.get()
+            running[note.pid] = note.cell_id
         for o in outcomes:
             if o.cell_id not in seen:
                 seen.add(o.cell_id)
@@ -220,28 +270,56 @@ def run_pool(jobs, run_cell: RunCell, out_dir: str, workers: int, tasks_per_chil
     try:
         pending = {pool.submit(execute_group, run_cell, group, out_dir): group for group in groups}
         while pending:
+            procs.update(getattr(pool, "_processes", None) or {})
             try:
                 yield from fresh([done.get(timeout=0.05)])
             except queue.Empty:
-                pass
+                yield from fresh([])
             for fut in [f for f in pending if f.done()]:
                 yield from fresh(_drained(done))  # what the group's worker reported before it ended
                 group = pending.pop(fut)
-                if on_tail is not None and len(pending) < workers:
-                    tail, on_tail = on_tail, None
-                    tail()
+                if tail[0] is not None and len(pending) < workers:
+                    tail[0], run_tail = None, tail[0]
+                    run_tail()
                 try:
                     outcomes = fut.result()
-                except Exception as e:  # the worker process died (killed, out of memory): its unreported cells
+                except BrokenProcessPool:  # a worker died: every task of this pool fails alike
+                    left = [group, *pending.values()]
+                    for p in procs.values():  # the pool ends the others (SIGTERM): let them go
+                        p.join(KILL_GRACE_S)
+                    yield from fresh(_drained(done))  # what they reported meanwhile
+                    dead = _cells_of_dead_workers(procs, running, seen)
+                    yield from fresh(_recorded_or_failed(out_dir, cid, cell, WorkerDied(dead[cid]))
+                                     for g in left for cid, cell in g if cid in dead)
+                    return [kept for g in left if (kept := [job for job in g if job[0] not in seen])]
+                except Exception as e:  # the task itself failed: its unreported cells
                     outcomes = [_recorded_or_failed(out_dir, cid, cell, e) for cid, cell in group if cid not in seen]
                 yield from fresh(outcomes)
         finished = True
+        return []
     finally:
         if finished:
             pool.shutdown(wait=True)
-        else:  # interrupted, or the consumer stopped early: nothing more may run or spend
+        else:  # a worker died, the run was interrupted, or the consumer stopped early
             stop_pool(pool)
         done.close()
+        started.close()
+
+
+def _cells_of_dead_workers(procs: Mapping[int, Any], running: Mapping[int, str], seen: set[str]) -> dict[str, str]:
+    """Return {cell id: what happened} for the cells whose worker died. The pool ends the other
+    workers with SIGTERM when one dies, so a worker that ended otherwise is the one; when that
+    cannot be told (all ended by SIGTERM), every cell in progress counts."""
+    busy = {pid: cid for pid, cid in running.items() if cid not in seen}
+    dead = {}
+    for pid, cid in busy.items():
+        code = getattr(procs.get(pid), "exitcode", None)
+        if code is not None and code != -signal.SIGTERM:
+            how = f"killed by signal {-code}" if code < 0 else f"exit status {code}"
+            dead[cid] = (f"the pool worker running this cell died ({how}{', e.g. the out-of-memory killer' if code == -9 else ''}); "
+                         "the sweep went on in a new pool")
+    return dead or {cid: "the pool worker running this cell ended abruptly; the sweep went on in a new pool"
+                    for cid in busy.values()}
 
 
 def _drained(done) -> list[Outcome]:

@@ -14,20 +14,18 @@ Ctrl-C or SIGTERM stops the workers at once and raises :class:`SweepInterrupted`
 
 from __future__ import annotations
 
-import signal
-import threading
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
-from epog_cli.atomic import dumps_canonical, write_text_atomic
+from epog_cli.atomic import disk_full_error, dumps_canonical, is_disk_full, write_text_atomic
 from epog_cli.bench.cells import Cell
 from epog_cli.bench.launchers import LAUNCHERS, Outcome, RunCell, dispatch, submitit_executor
 from epog_cli.bench.resume import plan_sweep
 from epog_cli.bench.sweep_dir import (DirLock, SweepError, check_compatible, clear_error, note_error, record_path,
                                       records_dir, refuse_links, remove_stale_temps, sweep_manifest)
+from epog_cli.interrupts import sigterm_interrupts
 from epog_cli.llm.breaker import CircuitBreaker
 from epog_cli.vocabulary import NOT_RESULTS
 
@@ -70,26 +68,6 @@ class SweepInterrupted(KeyboardInterrupt):
         super().__init__(f"{signame}: {recorded} of {total} cells recorded")
 
 
-@contextmanager
-def _sigterm_interrupts() -> Iterator[list[str]]:
-    """Turn SIGTERM into KeyboardInterrupt meanwhile (main thread only); yield a list that
-    receives the signal's name when one arrived."""
-    got: list[str] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield got
-        return
-
-    def on_term(signum, frame):
-        got.append("SIGTERM")
-        raise KeyboardInterrupt("SIGTERM")
-
-    old = signal.signal(signal.SIGTERM, on_term)
-    try:
-        yield got
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
 def _check_picklable(run_cell: RunCell) -> None:
     import pickle
 
@@ -126,6 +104,9 @@ def _consume(outcomes: Iterator[Outcome], tally: _Tally, out_dir: Path, bar, bre
         for out in outcomes:
             tally.finished += 1
             if out.record is None:
+                if out.disk_full:  # its record could not be written: nor will the next one's
+                    user_error = disk_full_error(out_dir)
+                    break
                 if out.user_error is not None:
                     user_error = out.user_error
                     break
@@ -170,7 +151,8 @@ def run_sweep(cells: Sequence[Cell], run_cell: RunCell, out_dir: str | Path, lau
     ``on_tail``: called once in this process when a local pool has fewer cells left than workers
     (e.g. to import what comes after the sweep while a core is free).
     SweepError: unknown launcher, bad worker count, incompatible or busy directory; UserError: a set-up
-    mistake a cell ran into. SweepInterrupted: Ctrl-C or SIGTERM (workers stopped, lock released).
+    mistake a cell ran into; DiskFullError (a UserError, exit status 1): the disk filled up (the
+    records written are whole; running again resumes). SweepInterrupted: Ctrl-C or SIGTERM (workers stopped, lock released).
     """
     _check_launch(launcher, workers, run_cell)
     out_dir = Path(out_dir)
@@ -180,9 +162,12 @@ def run_sweep(cells: Sequence[Cell], run_cell: RunCell, out_dir: str | Path, lau
     manifest = sweep_manifest(cells, sweep_config)
     out_dir.mkdir(parents=True, exist_ok=True)
     refuse_links(out_dir)
-    with DirLock(out_dir), _sigterm_interrupts() as signals:
+    with DirLock(out_dir), sigterm_interrupts() as signals:
         merged = check_compatible(out_dir, manifest)
-        write_text_atomic(out_dir / "sweep.json", dumps_canonical(merged), within=out_dir)
+        try:
+            write_text_atomic(out_dir / "sweep.json", dumps_canonical(merged), within=out_dir)
+        except OSError as e:
+            raise disk_full_error(out_dir) if is_disk_full(e) else e from None
         records_dir(out_dir).mkdir(exist_ok=True)
         remove_stale_temps(out_dir)
         plan = plan_sweep(cells, out_dir)
@@ -195,6 +180,11 @@ def run_sweep(cells: Sequence[Cell], run_cell: RunCell, out_dir: str | Path, lau
                 if plan.todo:
                     outcomes = dispatch(plan.todo, run_cell, str(out_dir), launcher, workers, options)
                     _consume(outcomes, tally, out_dir, bar, CircuitBreaker(int(breaker_after)))
+        except OSError as e:
+            if not is_disk_full(e):
+                raise
+            remove_stale_temps(out_dir)
+            raise disk_full_error(out_dir) from None
         except KeyboardInterrupt:
             remove_stale_temps(out_dir)
             recorded = sum(record_path(out_dir, cid).exists() for cid, _ in plan.todo) + len(plan.done)

@@ -22,6 +22,7 @@ from typing import Any, Mapping, Sequence
 from epog_cli.bench.cells import (SWEEP_VERSIONS, Cell, cell_id, fingerprint, method_fingerprint, results_versions,
                                   short_hash, strip_config)
 from epog_cli.bench.records import code_version, provenance
+from epog_cli.errors import cut, quoted
 
 
 class SweepError(ValueError):
@@ -102,20 +103,25 @@ def check_compatible(out_dir: str | Path, manifest: Mapping[str, Any]) -> dict[s
     Compatible: same format, shared results versions (executor, record schema) and fingerprint (so
     the same ablation), and the same config and results versions for every method both ran. The
     code version may differ (it is provenance): an edit that changes no results version resumes.
-    A directory with records but no sweep.json is refused too.
+    Without a sweep.json (deleted, e.g. after it was found unreadable), records are accepted only
+    when each is named after a cell of this sweep — a cell's id hashes its scene, task, method,
+    llm, seed, the config that changes results and the results versions, so such a record is this
+    sweep's (resume checks each one further).
     """
     path = Path(out_dir) / "sweep.json"
     if not path.exists():
-        if records_dir(out_dir).is_dir() and any(records_dir(out_dir).glob("*.json")):
-            raise SweepError(str(out_dir), "holds records but no sweep.json, so they cannot be checked",
-                            "choose another --out directory")
+        strangers = [p.stem for p in _record_files(out_dir) if p.stem not in manifest["cells"]]
+        if strangers:
+            raise SweepError(str(out_dir), f"holds {len(strangers)} record(s) of cells that are not this sweep's "
+                            f"(e.g. {quoted(strangers[0])}) and no sweep.json to tell which sweep wrote them",
+                            "run the overrides of the sweep that wrote them, or choose another --out directory")
         return dict(manifest)
     try:
         old = json.loads(path.read_text(encoding="utf-8"))
         old_fp, old_methods = old["fingerprint"], dict(old.get("methods", {}))
         old_cells = dict(old.get("cells") or {})
-    except (OSError, ValueError, KeyError, TypeError):
-        raise SweepError(str(path), "is not a readable sweep manifest", "choose another --out directory") from None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
+        raise unreadable_manifest(out_dir, e) from None
     fix = "use another --out directory, or the epog release and overrides that wrote it"
     if old.get("format") != manifest["format"] or old.get("results") != manifest["results"]:
         raise SweepError(str(out_dir), f"was written by epog {old.get('code_version')} (results versions "
@@ -183,6 +189,35 @@ def refuse_links(out_dir: str | Path, paths: Sequence[str | Path] = ()) -> None:
     if link is not None:
         raise SweepError(str(link), f"is a symbolic link inside the results folder {out_dir}; epog never "
                          "writes, locks or deletes through one", "remove the link, or choose another --out")
+
+
+def _record_files(out_dir: str | Path) -> list[Path]:
+    folder = records_dir(out_dir)
+    return sorted(folder.glob("*.json")) if folder.is_dir() else []
+
+
+def manifest_problem(out_dir: str | Path) -> str | None:
+    """Return what is wrong with the directory's sweep.json in a few words (``None``: readable or
+    absent)."""
+    path = Path(out_dir) / "sweep.json"
+    if not path.exists():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        return f"not JSON ({cut(str(e), 120)})" if isinstance(e, ValueError) else f"unreadable ({e.strerror or e})"
+    if not isinstance(data, dict) or "fingerprint" not in data:
+        return "JSON, but not a sweep manifest (no fingerprint)"
+    return None
+
+
+def unreadable_manifest(out_dir: str | Path, e: BaseException | None = None) -> SweepError:
+    """Return the SweepError for a sweep.json that cannot be read, saying how to repair it."""
+    path = Path(out_dir) / "sweep.json"
+    problem = manifest_problem(out_dir) or f"not a sweep manifest ({type(e).__name__})"
+    return SweepError(str(path), f"is {problem}; the {len(_record_files(out_dir))} record(s) beside it are "
+                      "untouched", f"delete it (rm {path}) and run the same `epog ablate` again: it keeps the "
+                      "records that are cells of the sweep and writes a new sweep.json")
 
 
 class DirLock:

@@ -80,7 +80,12 @@ def run_command(overrides: list[str], *, json_out: bool = False, out: Path | Non
         record = _play(cfg, cell, show_progress=not json_out and sys.stderr.isatty(),
                        snapshot=str(snapshot) if snapshot else None)
     record = validate_record(record).to_dict()
-    path = write_record(record_file(out_dir, record), record, within=out_dir)
+    try:
+        path = write_record(record_file(out_dir, record), record, within=out_dir)
+    except OSError as e:
+        from epog_cli.atomic import disk_full_error, is_disk_full
+
+        raise disk_full_error(out_dir) if is_disk_full(e) else e from None
     if json_out:
         sys.stdout.write(json.dumps(record, sort_keys=True) + "\n")
     else:

@@ -142,7 +142,7 @@ class ResponseCache:
     """A SQLite-backed map from cache key to :class:`CachedAnswer`, safe across processes.
 
     Connections are opened per process (a forked child reconnects) and guarded by a lock within
-    a process.
+    a process. The file is made by the first :meth:`put`, never by a read.
     """
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
@@ -166,8 +166,15 @@ class ResponseCache:
             self._conn, self._pid = conn, os.getpid()
         return self._conn
 
+    def _absent(self) -> bool:
+        """Return whether no cache file exists yet (reading one must not make it: a call that
+        fails, e.g. a rejected key, leaves nothing behind)."""
+        return self._conn is None and not self.path.exists()
+
     def get(self, key: str, parsed_only: bool = False) -> CachedAnswer | None:
         """Return the stored answer for ``key`` (only a parsed one when ``parsed_only``), or ``None``."""
+        if self._absent():
+            return None
         with self._lock:
             row = self._connection().execute(
                 "SELECT text, tokens_in, tokens_out, cost_usd, finish_reason, parsed FROM responses WHERE key = ?",
@@ -188,6 +195,8 @@ class ResponseCache:
             return cur.rowcount == 1
 
     def __len__(self) -> int:
+        if self._absent():
+            return 0
         with self._lock:
             return int(self._connection().execute("SELECT COUNT(*) FROM responses").fetchone()[0])
 

@@ -33,8 +33,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, cast
 
-from epog_cli.atomic import fsync_dir
+from epog_cli.atomic import disk_full_error, fsync_dir, is_disk_full
 from epog_cli.errors import SceneFormatError, UserError
+from epog_cli.interrupts import sigterm_interrupts
 from epog_cli.scene.labels import is_safe_id
 from epog_cli.scene.limits import MAX_HOUSE_BYTES
 
@@ -446,13 +447,16 @@ def import_sources(paths: Sequence[Path], out_dir: Path, filter: str | None = No
     prog = Progress()
     staging = Staging(out_dir)
     try:
-        _run(sources, prefix, selection, limit, skip_invalid, staging, report, prog, on_progress)
-        report.tasks = dict(selection.counts)
-        head = {"set": prefix, "command": command, "filter": filter,
-                "sources": [{"file": s.path.name, "split": s.split} for s in sources]}
-        report.manifest = staging.commit(head)
-    except BaseException:
+        with sigterm_interrupts():  # SIGTERM removes the staging folder too, as Ctrl-C does
+            _run(sources, prefix, selection, limit, skip_invalid, staging, report, prog, on_progress)
+            report.tasks = dict(selection.counts)
+            head = {"set": prefix, "command": command, "filter": filter,
+                    "sources": [{"file": s.path.name, "split": s.split} for s in sources]}
+            report.manifest = staging.commit(head)
+    except BaseException as e:
         staging.discard()
+        if is_disk_full(e):  # nothing was committed: the same command, run again, starts afresh
+            raise disk_full_error(out_dir) from None
         raise
     return report
 
