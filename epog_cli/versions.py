@@ -66,7 +66,7 @@ TRACKED = MappingProxyType({
 #: reports and figures, scene import and generation (a scene file is hashed by its content),
 #: transport (cache, breaker, redaction) and these tables themselves.
 NOT_RESULTS = ("__init__.py", "api.py", "atomic.py", "cli.py", "config.py", "*/config.py", "config_ranges.py",
-               "errors.py", "plugins.py", "registry.py", "versions.py", "behaviour.py", "commands/*.py", "bench/__init__.py", "bench/audit.py",
+               "errors.py", "plugins.py", "registry.py", "interrupts.py", "bench/pool_server.py", "versions.py", "behaviour.py", "commands/*.py", "bench/__init__.py", "bench/audit.py",
                "bench/cells.py", "bench/compose.py", "bench/figures.py", "bench/floorplan.py", "bench/intervals.py",
                "bench/launchers.py", "bench/metrics.py", "bench/paper.py", "bench/preflight.py", "bench/progress.py",
                "bench/report.py", "bench/report_exceptions.py", "bench/resume.py", "bench/scene_cache.py", "bench/stress.py",
