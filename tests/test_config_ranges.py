@@ -71,7 +71,7 @@ BAD = st.one_of(
 )
 
 
-@settings(max_examples=30, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=30, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow])
 @given(path=st.sampled_from(sorted(FIELDS)), bad=BAD)
 def test_nan_inf_negative_and_huge_values_are_refused_naming_the_setting(path, bad):
     """The property, through Hydra's composition: whatever the field and the bad number, one

@@ -13,26 +13,16 @@ import time
 
 import pytest
 from openai_standin import MODEL, StandIn
+from test_reliability_llm import GOOD, ROOMS, settings
 
 from epog_cli.llm.client import AttemptTimeout, EpisodeTimeout, LLMCallError, LLMClient, call_within
 from epog_cli.llm.predictor import LLMLocationPredictor
 from epog_cli.llm.settings import LLMSettings
-from epog_cli.planning.interfaces import PlaceOption
-
-ROOMS = (PlaceOption("room|4", "Bedroom"), PlaceOption("room|6", "Kitchen"))
-GOOD = '{"room": "room|6"}'
 
 
 @pytest.fixture
 def key(monkeypatch):
     monkeypatch.setenv("OPENAI_API_KEY", "sk-standin-0000000000")
-
-
-def settings(base: str, tmp_path, **kw) -> LLMSettings:
-    values = dict(backend="litellm", model=f"openai/{MODEL}", api_base=base, max_retries=0, backoff_s=0.01,
-                  cache_path=str(tmp_path / "cache.sqlite"))
-    values.update(kw)
-    return LLMSettings(**values)
 
 
 def timed_predict(s: LLMSettings) -> tuple[BaseException, float]:

@@ -107,7 +107,8 @@ def test_outage_mid_sweep_exits_1_and_counts_cells_without_result(mode, models_o
     assert code == 1 and "1 cells ended without a result (llm_error 1)" in err and "run the same" in err
     [rec] = [json.loads(p.read_text()) for p in (out / "records").glob("*.json")]
     assert rec["failure_reason"] == "llm_error" and rec["llm_calls"] == 0 and rec["success"] is False
-    assert (out / "llm-cache.sqlite").is_file()  # the response cache defaults beside the records
+    # the response cache defaults beside the records, and is made by the first answer: none came
+    assert not (out / "llm-cache.sqlite").exists()
 
 
 def test_api_key_override_is_refused_without_echo(capsys):

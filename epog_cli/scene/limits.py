@@ -23,7 +23,9 @@ MAX_EXTENT_M = 60.0  # longest side of the floor plan's bounding box
 MAX_CELLS = 40_000  # navigation cells of that bounding box (50 m x 50 m at 0.25 m)
 MAX_NODES = 5_000  # house + rooms + every object, nested ones included
 MAX_SEGMENTS = 600  # walls + doors (every grid move is tested against each of them)
-MAX_COORDINATE_M = 1_000.0  # |x|, |y|, |z| of any point: far beyond any floor plan within MAX_EXTENT_M
+# |x|, |y|, |z| of any point: beyond any unit mix-up (those are the extent check's to name), far
+# below what breaks arithmetic (1e308 * 2 is inf)
+MAX_COORDINATE_M = 1e6
 MAX_SIZE_M = MAX_EXTENT_M  # a box's side: nothing in a house is longer than the house
 MAX_ANGLE = 3_600.0  # |angle|: ten turns in degrees (ProcTHOR's rotations), far more in radians (yaw)
 MAX_NESTING = 50  # objects on objects (ProcTHOR nests two or three)
