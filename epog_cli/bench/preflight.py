@@ -212,7 +212,7 @@ def check_no_links(out_dir: str | Path, writes: Sequence[str | Path] = ()) -> No
 
 
 def _cache_file(cfg: Mapping[str, Any]) -> list[str]:
-    cache = (cfg.get("llm") or {}).get("cache")
+    cache = cfg["llm"]["cache"]
     return [str(cache)] if cache else []
 
 
