@@ -116,3 +116,21 @@ def test_a_house_file_beyond_the_bound_is_refused_unread(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert done.value.code == 2 and len(err.splitlines()) == 1
     assert f"file holds {MAX_HOUSE_BYTES + 10} bytes" in err and not (tmp_path / "set").exists()
+
+
+def test_a_5_mb_id_is_quoted_cut_in_the_message_and_the_manifest(tmp_path, capsys):
+    """Point 7: before, a 10 MB id gave 20 MB of stderr and, with --skip-invalid, a 20 MB manifest."""
+    from epog_cli.cli import main
+
+    house = json.loads((SHARED / "procthor10k-houses" / "ai2thor_train_4.json").read_text())
+    house["objects"][0]["id"] = "A" * (5 << 20)
+    src = tmp_path / "train.jsonl"
+    src.write_text(json.dumps(house) + "\n" + house_line("ai2thor_house_3703.json").decode() + "\n")
+    with pytest.raises(SystemExit) as done:
+        main(["scenes", "import", str(src), "--out", str(tmp_path / "set")])
+    err = capsys.readouterr().err
+    assert done.value.code == 2 and len(err) < 1000 and f"... ({5 << 20} characters)" in err, err[:2000]
+    with pytest.raises(SystemExit) as done:
+        main(["scenes", "import", str(src), "--out", str(tmp_path / "set"), "--skip-invalid"])
+    assert done.value.code in (0, None)
+    assert (tmp_path / "set" / "manifest.json").stat().st_size < 10_000
