@@ -40,7 +40,7 @@ _SCENE = ("scene/model.py", "scene/io.py", "scene/validate.py", "scene/labels.py
           "scene/assets.py", "scene/tasks.py", "scene/feasibility.py", "scene/reach.py", "scene/navigation.py",
           "scene/nav_*.py", "scene/floorgrid.py")
 _PLANNING = ("planning/**", "methods/base.py", "methods/common.py", "scene/assets.py")
-_LLM = ("llm/client.py", "llm/backends.py", "llm/local.py", "llm/gguf.py", "llm/parsing.py", "llm/prompts.py",
+_LLM = ("llm/client.py", "llm/backends.py", "llm/local.py", "llm/replay.py", "llm/gguf.py", "llm/parsing.py", "llm/prompts.py",
         "llm/prompts/*.txt", "llm/predictor.py", "llm/settings.py")
 _EPOG = ("methods/epog.py", *_PLANNING, *_LLM)
 _EXPLORE = ("methods/explore_pog.py", "methods/exploration.py")

@@ -45,7 +45,7 @@ def _lint_imports(root: Path) -> subprocess.CompletedProcess:
 
 def test_the_import_contracts_hold():
     """pyproject.toml's [tool.importlinter] contracts (DESIGN.md §2): the layers, pure scene and
-    planning, the registry a leaf, pybullet/litellm/pandas in their packages."""
+    planning, the registry a leaf, no circle inside a package, pybullet/litellm/pandas in their packages."""
     p = _lint_imports(REPO)
     assert p.returncode == 0, p.stdout + p.stderr
     assert "0 broken" in p.stdout
@@ -59,6 +59,28 @@ def test_a_lazy_upward_import_breaks_the_contracts(tmp_path):
                      "    return ExecutorConfig.reach_m\n")
     p = _lint_imports(tmp_path)
     assert p.returncode != 0 and "epog_cli.scene.tasks -> epog_cli.executor.config" in p.stdout, p.stdout
+
+
+def test_a_circle_inside_a_package_breaks_the_contracts(tmp_path):
+    """The modules of a package import one another one way only, lazily or for type checking
+    too: the three circles untangled (llm.backends <-> llm.local, scene.procthor <-> scene.dataset,
+    planning.search.arrangement <-> bounds) each come back as a broken contract."""
+    shutil.copytree(REPO / "epog_cli", tmp_path / "epog_cli", ignore=shutil.ignore_patterns("__pycache__", "scenes"))
+    pkg = tmp_path / "epog_cli"
+    edits = {pkg / "llm" / "backends.py": "\n\ndef _local():\n    from epog_cli.llm.local import PROVIDER\n\n    return PROVIDER\n",
+             pkg / "scene" / "procthor.py": "\n\ndef _plan(p):\n    from epog_cli.scene.dataset import plan_sources\n\n"
+                                            "    return plan_sources(p)\n",
+             pkg / "planning" / "search" / "arrangement.py": "\n\nif TYPE_CHECKING:\n"
+                                                             "    from epog_cli.planning.search.bounds import Bounds\n"}
+    for path, tail in edits.items():
+        head = "from typing import TYPE_CHECKING\n" if "TYPE_CHECKING" in tail else ""
+        text = path.read_text()
+        path.write_text(text.replace("from __future__ import annotations\n", f"from __future__ import annotations\n{head}", 1)
+                        + tail)
+    p = _lint_imports(tmp_path)
+    assert p.returncode != 0, p.stdout
+    for package in ("epog_cli.llm", "epog_cli.scene", "epog_cli.planning.search"):
+        assert f"No cycles are allowed in {package}." in p.stdout, p.stdout
 
 
 def test_the_pre_commit_hooks_run_ruff_and_the_import_contracts():

@@ -183,7 +183,7 @@ def test_local_runs_a_model_file_and_the_shipped_one_by_default(tmp_path, monkey
     for spelling in ("", None, "local/smollm2-135m-instruct", "epog-local/smollm2-135m-instruct"):
         b = local.LocalBackend(LLMSettings(backend="local", model=spelling))
         assert (b.provider, b.model.split("@")[0]) == ("epog-local", "smollm2-135m-instruct")
-    from epog_cli.llm.backends import ReplayBackend
+    from epog_cli.llm.replay import ReplayBackend
     replay = ReplayBackend(LLMSettings(backend="replay", model="local/smollm2-135m-instruct"))
     assert (replay.provider, replay.model) == (b.provider, b.model)
 

@@ -22,7 +22,7 @@ from gguf_files import write_gguf
 from epog_cli.bench.cells import cell_key, llm_label
 from epog_cli.errors import UserError
 from epog_cli.llm import local
-from epog_cli.llm.backends import ReplayBackend
+from epog_cli.llm.replay import ReplayBackend
 from epog_cli.llm.client import LLMClient
 from epog_cli.llm.gguf import GGUFError, model_slug, read_info
 from epog_cli.llm.settings import LLMSettings

@@ -15,7 +15,8 @@ from epog_cli.errors import SceneFormatError
 from epog_cli.scene.catalog import load_task
 from epog_cli.scene.io import dumps_scene, loads_scene, save_scene
 from epog_cli.scene.navigation import build_navmap
-from epog_cli.scene.procthor import checked_scene, import_houses
+from epog_cli.scene.dataset import import_houses
+from epog_cli.scene.procthor import checked_scene
 from epog_cli.scene.tasks import room_types, start_room
 from epog_cli.vocabulary import TASKS
 

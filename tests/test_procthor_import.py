@@ -14,7 +14,8 @@ from epog_cli.errors import SceneFormatError, UserError
 from epog_cli.scene.assets import assets
 from epog_cli.scene.io import dumps_scene, load_scene
 from epog_cli.scene.model import Box, Node
-from epog_cli.scene.procthor import aabb_size, house_to_scene, import_houses
+from epog_cli.scene.dataset import import_houses
+from epog_cli.scene.procthor import aabb_size, house_to_scene
 from epog_cli.scene.validate import point_in_polygon, segment_distance, validate_scene
 
 

@@ -1,7 +1,8 @@
 """LLM backends: what one attempt of a call does, per ``llm=<name>``.
 
 ``offline`` (no generative model), ``local`` (SmolLM2 in-process, see :mod:`epog_cli.llm.local`),
-``litellm`` (any provider string) and ``replay`` (answers only from the response cache). A
+``litellm`` (any provider string) and ``replay`` (answers only from the response cache, see
+:mod:`epog_cli.llm.replay`). A
 backend knows its cache identity (provider, model), checks its environment before the first call
 (missing key, model not installed) and performs one attempt; retries, caching and usage belong
 to :class:`epog_cli.llm.client.LLMClient`.
@@ -250,39 +251,11 @@ class LiteLLMBackend:
         return replace(raw, cost_usd=0.0) if self.self_hosted else raw
 
 
-class ReplayBackend:
-    """Answers only from the response cache (same keys as the run that recorded them)."""
-
-    name, generative, cache_only = "replay", True, True
-
-    def __init__(self, settings: LLMSettings) -> None:
-        self.settings = settings
-        if settings.model_path or settings.model.startswith(("local/", "epog-local/")):
-            from epog_cli.llm.local import PROVIDER, resolve_model  # noqa: PLC0415
-
-            # a local model is known by its file's content: a moved copy replays, a changed one never
-            self.provider, self.model = PROVIDER, resolve_model(settings.model_path).identity
-        else:
-            self.provider, self.model = model_identity(settings.model)
-
-    def check(self) -> None:
-        """Raise UserError unless a cache file to replay from exists."""
-        path = self.settings.cache_path
-        if not path or not os.path.isfile(path):
-            raise UserError(f"llm.cache={path}", "llm=replay needs an existing response cache",
-                            "record one first with llm=litellm (same llm.model and settings), "
-                            "then point llm.cache at it")
-
-    def call(self, request: Request) -> RawResponse:
-        """Raise: a replay never calls a model (the client reports the miss)."""
-        raise UserError("llm=replay", "no recorded answer", "record it with llm=litellm first")
-
-
 BACKENDS: Registry = Registry("llm backend", "llm")
 BACKENDS.register("offline", OfflineBackend)
 BACKENDS.register("uninformed", UninformedBackend)
 BACKENDS.register("litellm", LiteLLMBackend)
-BACKENDS.register("replay", ReplayBackend)
+BACKENDS.register("replay", "epog_cli.llm.replay:ReplayBackend")
 BACKENDS.register("local", "epog_cli.llm.local:LocalBackend")
 
 

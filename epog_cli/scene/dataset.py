@@ -511,3 +511,15 @@ def _one(data, sid, stem, label, src, index, selection, skip_invalid, staging, r
     report.imported += 1
     if len(report.first_paths) < SHOW_SKIPPED:
         report.first_paths.append(report.out_dir / name)
+
+
+def import_houses(paths: list[Path], out_dir: Path) -> list[Path]:
+    """Import ProcTHOR house files into ``out_dir/<stem>.json`` (scene id ``<out_dir name>/<stem>``)
+    with a ``manifest.json``; return the written paths in input order. Every input is read and
+    checked before anything is written: on the first bad input this raises
+    SceneFormatError/UserError and writes nothing (see the module doc)."""
+    sources = plan_sources([Path(p) for p in paths])
+    if any(s.is_dataset for s in sources):
+        raise UserError("import_houses", "takes house JSON files only", "use import_sources")
+    import_sources([s.path for s in sources], out_dir)
+    return [Path(out_dir) / f"{s.path.stem}.json" for s in sources]

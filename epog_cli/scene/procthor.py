@@ -276,17 +276,3 @@ def checked_scene_text(house: Any, scene_id: str, file: str, sha256: str | None 
 def checked_scene(house: Any, scene_id: str, file: str, sha256: str | None = None) -> Scene:
     """Return the imported scene after every check (see :func:`checked_scene_text`)."""
     return checked_scene_text(house, scene_id, file, sha256)[0]
-
-
-def import_houses(paths: list[Path], out_dir: Path) -> list[Path]:
-    """Import ProcTHOR house files into ``out_dir/<stem>.json`` (scene id ``<out_dir name>/<stem>``)
-    with a ``manifest.json``; return the written paths in input order. Every input is read and
-    checked before anything is written: on the first bad input this raises
-    SceneFormatError/UserError and writes nothing (see :mod:`epog_cli.scene.dataset`)."""
-    from epog_cli.scene.dataset import import_sources, plan_sources
-
-    sources = plan_sources([Path(p) for p in paths])
-    if any(s.is_dataset for s in sources):
-        raise UserError("import_houses", "takes house JSON files only", "use dataset.import_sources")
-    import_sources([s.path for s in sources], out_dir)
-    return [Path(out_dir) / f"{s.path.stem}.json" for s in sources]

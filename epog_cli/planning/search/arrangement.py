@@ -8,14 +8,26 @@ Open and Close bits of a state, never on its Pick bits (apart from the hand, whi
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple, Protocol
 
 from epog_cli.planning.search.problem import OrderingProblem
 
-if TYPE_CHECKING:
-    from epog_cli.planning.search.bounds import Bounds
-
 Places = frozenset[str]
+
+
+class BoundsView(Protocol):
+    """What an arrangement asks of the bounds (:class:`.bounds.Bounds`, which builds it): the
+    problem ``p``, the metric closure ``d``, per action the Place bits it can hang from
+    (``relevant``), the (Place, its Pick) pairs (``place_pick``) and :meth:`where`."""
+
+    p: OrderingProblem
+    d: dict[tuple[str, str], float]
+    relevant: tuple[int, ...]
+    place_pick: tuple[tuple[int, int | None], ...]
+
+    def where(self, i: int, mask: int, memo: dict) -> Places:
+        """Return the places action ``i`` can happen at from state ``mask`` on."""
+        ...
 
 
 class Mover(NamedTuple):
@@ -38,7 +50,7 @@ class Arrangement:
     ``stretch[a][b]`` — the least length of mover a's Pick → its Place → mover b's Pick (``None``
     when a == b, or a or b lacks Pick places)."""
 
-    def __init__(self, bounds: "Bounds", static: int, parent: "Arrangement | None" = None,
+    def __init__(self, bounds: BoundsView, static: int, parent: "Arrangement | None" = None,
                  done: int | None = None) -> None:
         p, n = bounds.p, len(bounds.p.actions)
         memo: dict = {}
